@@ -1,0 +1,221 @@
+"""Offline text-to-speech voices (espeak-ng, flite, festival) as distinct "persons".
+
+A :class:`Voice` is one person. Train / unseen splits are made by person, so a voice used for
+unseen speakers is never heard in training. Engines that render the same recorded speaker
+(flite ``slt`` and festival ``cmu_us_slt_arctic_hts``; flite ``kal`` and festival ``kal_diphone``)
+share one ``person`` id, so they always fall on the same side of the split.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import shutil
+import subprocess
+import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+ESPEAK_ACCENTS = (
+    "en-us",
+    "en-gb",
+    "en-gb-scotland",
+    "en-gb-x-gbclan",
+    "en-gb-x-rp",
+    "en-gb-x-gbcwmd",
+    "en-029",
+    "en-us-nyc",
+)
+# flite voice -> person (CMU ARCTIC / diphone speaker). awb_time is limited-domain: excluded.
+FLITE_VOICES = {"kal": "kal", "kal16": "kal", "awb": "awb", "rms": "rms", "slt": "slt"}
+# festival voice -> person
+FESTIVAL_VOICES = {"kal_diphone": "kal", "ked_diphone": "ked", "cmu_us_slt_arctic_hts": "slt"}
+# Recorded persons held out for unseen speakers.
+UNSEEN_PERSONS = frozenset({"rms", "ked"})
+UNSEEN_VARIANT_FRACTION = 0.2
+
+
+@dataclass(frozen=True)
+class Voice:
+    """One TTS person.
+
+    Attributes:
+        engine: ``espeak-ng``, ``flite`` or ``festival``.
+        name: the engine's voice name (espeak: ``accent+variant``).
+        person: the speaker identity used for splitting.
+    """
+
+    engine: str
+    name: str
+    person: str
+
+    @property
+    def id(self) -> str:
+        return f"{self.engine}:{self.name}"
+
+
+class TTSError(RuntimeError):
+    """A TTS engine failed; the message names the engine, voice and text."""
+
+
+def _stable_unit(s: str) -> float:
+    return int(hashlib.sha1(s.encode()).hexdigest()[:8], 16) / 0xFFFFFFFF
+
+
+@functools.lru_cache(maxsize=1)
+def espeak_variants() -> tuple[str, ...]:
+    """Variant names installed with espeak-ng (``espeak-ng --voices=variant``)."""
+    if shutil.which("espeak-ng") is None:
+        return ()
+    out = subprocess.run(
+        ["espeak-ng", "--voices=variant"], capture_output=True, text=True, check=True
+    ).stdout
+    names = []
+    for line in out.splitlines()[1:]:
+        cols = line.split()
+        if len(cols) >= 5 and cols[4].startswith("!v/"):
+            names.append(cols[4][3:])
+    return tuple(sorted(set(names)))
+
+
+def variant_split(variant: str) -> str:
+    """Deterministic person split for an espeak-ng variant: ``train`` or ``unseen``."""
+    return "unseen" if _stable_unit("variant:" + variant) < UNSEEN_VARIANT_FRACTION else "train"
+
+
+@functools.lru_cache(maxsize=1)
+def _flite_voices() -> tuple[str, ...]:
+    if shutil.which("flite") is None:
+        return ()
+    out = subprocess.run(["flite", "-lv"], capture_output=True, text=True).stdout
+    have = set(out.replace("Voices available:", "").split())
+    return tuple(v for v in FLITE_VOICES if v in have)
+
+
+@functools.lru_cache(maxsize=1)
+def _festival_voices() -> tuple[str, ...]:
+    if shutil.which("festival") is None:
+        return ()
+    roots = [Path("/usr/share/festival/voices"), Path("/usr/lib/festival/voices")]
+    have = {d.name for r in roots if r.is_dir() for lang in r.iterdir() for d in lang.iterdir()}
+    return tuple(v for v in FESTIVAL_VOICES if v in have)
+
+
+def available_voices() -> list[Voice]:
+    """Every English voice found on this machine, one :class:`Voice` per person/engine pair."""
+    voices: list[Voice] = []
+    for v in _flite_voices():
+        voices.append(Voice("flite", v, FLITE_VOICES[v]))
+    for v in _festival_voices():
+        voices.append(Voice("festival", v, FESTIVAL_VOICES[v]))
+    for variant in espeak_variants():
+        for accent in ESPEAK_ACCENTS:
+            voices.append(Voice("espeak-ng", f"{accent}+{variant}", f"espeak-{accent}+{variant}"))
+    return voices
+
+
+def voice_split(voice: Voice) -> str:
+    """``train`` or ``unseen`` for a voice (by person; espeak-ng by variant)."""
+    if voice.engine == "espeak-ng":
+        return variant_split(voice.name.split("+", 1)[1])
+    return "unseen" if voice.person in UNSEEN_PERSONS else "train"
+
+
+def select_voices(n_espeak: int, seed: int = 0) -> list[Voice]:
+    """All flite/festival voices plus ``n_espeak`` espeak-ng persons, spread over accents.
+
+    The espeak-ng persons are chosen so that both splits are represented in proportion.
+    Raises :class:`TTSError` when no engine is installed.
+    """
+    voices = available_voices()
+    if not voices:
+        raise TTSError(
+            "no TTS engine found: install espeak-ng, flite and festival "
+            "(`make setup` does, or `apt-get install espeak-ng flite festival festvox-kallpc16k`)"
+        )
+    other = [v for v in voices if v.engine != "espeak-ng"]
+    esp = [v for v in voices if v.engine == "espeak-ng"]
+    rng = np.random.default_rng(seed)
+    picked: list[Voice] = []
+    for split in ("train", "unseen"):
+        pool = [v for v in esp if voice_split(v) == split]
+        share = UNSEEN_VARIANT_FRACTION if split == "unseen" else 1 - UNSEEN_VARIANT_FRACTION
+        k = min(len(pool), max(1, int(round(n_espeak * share))))
+        idx = rng.choice(len(pool), size=k, replace=False) if pool else []
+        picked.extend(pool[i] for i in sorted(idx))
+    return other + picked
+
+
+@dataclass(frozen=True)
+class Prosody:
+    """Per-utterance variation: ``rate`` (1 = normal speed) and ``pitch`` (1 = normal)."""
+
+    rate: float = 1.0
+    pitch: float = 1.0
+
+
+def synthesize(voice: Voice, text: str, out: Path, prosody: Prosody = Prosody()) -> None:
+    """Speak ``text`` with ``voice`` into the WAV file ``out`` (engine's native rate)."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if voice.engine == "espeak-ng":
+        cmd = [
+            "espeak-ng",
+            "-v",
+            voice.name,
+            "-s",
+            str(int(round(160 * prosody.rate))),
+            "-p",
+            str(int(np.clip(round(50 * prosody.pitch), 0, 99))),
+            "-w",
+            str(out),
+            text,
+        ]
+    elif voice.engine == "flite":
+        cmd = [
+            "flite",
+            "-voice",
+            voice.name,
+            "--setf",
+            f"duration_stretch={1.0 / prosody.rate:.3f}",
+            "--setf",
+            f"int_f0_target_mean={110 * prosody.pitch if voice.person != 'slt' else 170 * prosody.pitch:.1f}",
+            "-t",
+            text,
+            "-o",
+            str(out),
+        ]
+    elif voice.engine == "festival":
+        synthesize_festival_batch(voice, [(text, out, prosody)])
+        return
+    else:
+        raise TTSError(f"unknown TTS engine {voice.engine!r}")
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    if res.returncode != 0 or not out.is_file() or out.stat().st_size <= 44:
+        raise TTSError(f"{voice.id} failed on {text!r}: {res.stderr.strip()[:300]}")
+
+
+def synthesize_festival_batch(
+    voice: Voice, jobs: Sequence[tuple[str, Path, Prosody]]
+) -> None:
+    """Render many utterances with one festival process (loading a voice costs ~0.5 s)."""
+    if not jobs:
+        return
+    lines = [f"(voice_{voice.name})"]
+    for text, out, prosody in jobs:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        safe = text.replace("\\", " ").replace('"', " ")
+        lines.append(f"(Parameter.set 'Duration_Stretch {1.0 / prosody.rate:.3f})")
+        lines.append(f'(utt.save.wave (utt.synth (Utterance Text "{safe}")) "{out}" \'riff)')
+    with tempfile.NamedTemporaryFile("w", suffix=".scm", delete=False) as f:
+        f.write("\n".join(lines) + "\n")
+        script = f.name
+    try:
+        res = subprocess.run(["festival", "--batch", script], capture_output=True, text=True)
+    finally:
+        Path(script).unlink(missing_ok=True)
+    bad = [str(o) for _, o, _ in jobs if not o.is_file() or o.stat().st_size <= 44]
+    if res.returncode != 0 or bad:
+        raise TTSError(f"{voice.id} failed ({len(bad)} files missing): {res.stderr.strip()[:300]}")

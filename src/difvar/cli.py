@@ -1,0 +1,156 @@
+"""The ``difvar`` command line (Typer)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, help="Dif-VAR: teach a robot to follow spoken commands.")
+sounds_app = typer.Typer(no_args_is_help=True, help="Sound corpora: build, inspect.")
+app.add_typer(sounds_app, name="sounds")
+console = Console()
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+
+def _fail(msg: str) -> None:
+    console.print(f"[bold red]error:[/] {msg}")
+    raise typer.Exit(2)
+
+
+@sounds_app.command("build")
+def sounds_build(
+    name: Annotated[str, typer.Argument(help="sound set: wordset, ...")],
+    out: Annotated[Optional[Path], typer.Option(help="target folder (default data/sounds/NAME)")] = None,
+    n_espeak: Annotated[Optional[int], typer.Option(help="espeak-ng persons (default: the set's)")] = None,
+    takes: Annotated[Optional[int], typer.Option(help="utterances per voice and intent")] = None,
+    seed: int = 0,
+    jobs: int = 2,
+) -> None:
+    """Generate a sound set offline and write its clips and manifest.csv."""
+    from difvar.audio import CORPORA, build_corpus
+    from difvar.utils import read_json
+
+    if name not in CORPORA:
+        _fail(f"unknown sound set {name!r}; known: {', '.join(sorted(CORPORA))}")
+    path = build_corpus(name, out, n_espeak=n_espeak, takes=takes, seed=seed, jobs=jobs)
+    info = read_json(path / "corpus.json")
+    console.print(f"[green]built[/] {name} in {path}: {info['clips']} clips, {info['build_seconds']} s")
+    for split in ("train", "unseen"):
+        console.print(f"  {split}: {info[split]['clips']} clips, {info[split]['speakers']} speakers")
+
+
+@app.command()
+def collect(
+    out: Annotated[Path, typer.Option(help="pairs file (.h5)")],
+    env: str = "row",
+    sounds: str = "wordset",
+    n: Annotated[int, typer.Option(help="number of pairs")] = 20000,
+    domain: str = "original",
+    seed: int = 0,
+    image_size: int = 64,
+) -> None:
+    """Collect (image, sound, intent) pairs with the env's exploration policy."""
+    from difvar.config import CollectConfig
+    from difvar.pipeline import collect as do_collect
+    from difvar.representation import load_pairs
+
+    cfg = CollectConfig(env=env, sounds=sounds, n=n, domain=domain, seed=seed, image_size=image_size)  # type: ignore[arg-type]
+    path = do_collect(cfg, out)
+    data = load_pairs(path)
+    counts = {str(i): int((data.intents == i).sum()) for i in range(data.n_intents + 1)}
+    console.print(f"[green]wrote[/] {len(data)} pairs to {path}; per intent (last = empty): {counts}")
+
+
+@app.command("train-rep")
+def train_rep(
+    pairs: Annotated[Path, typer.Option(help="pairs file from `difvar collect`")],
+    out: Annotated[Path, typer.Option(help="output folder")],
+    epochs: int = 12,
+    batch_size: int = 256,
+    lr: float = 1e-3,
+    temperature: float = 0.1,
+    sounds: Annotated[Optional[str], typer.Option(help="sound set for the unseen-speaker metric")] = None,
+    seed: int = 0,
+    device: str = "auto",
+) -> None:
+    """Train Dif-VAR (SupCon + BCE); resumes from OUT/last.pt."""
+    from difvar.config import RepTrainConfig
+    from difvar.pipeline import train_rep as do_train
+
+    cfg = RepTrainConfig(epochs=epochs, batch_size=batch_size, lr=lr, temperature=temperature, seed=seed, device=device)
+    metrics = do_train(pairs, out, cfg, sounds)
+    table = Table("metric", "value", title=f"Dif-VAR ({out})")
+    for k, v in metrics.items():
+        table.add_row(k, f"{v:.4f}" if isinstance(v, float) else str(v))
+    console.print(table)
+
+
+@app.command("train-rl")
+def train_rl(
+    rep: Annotated[Path, typer.Option(help="Dif-VAR folder from `difvar train-rep`")],
+    out: Annotated[Path, typer.Option(help="run folder")],
+    env: str = "row",
+    sounds: str = "wordset",
+    method: str = "difvar-flat",
+    steps: int = 200_000,
+    n_envs: int = 4,
+    reward: Annotated[str, typer.Option(help="'ic' (Eq. 5) or 'i' (Eq. 4)")] = "ic",
+    seed: int = 0,
+    device: str = "auto",
+) -> None:
+    """Train PPO with the intrinsic reward; resumes from OUT/checkpoints."""
+    from difvar.config import RLConfig
+    from difvar.methods import get_method
+
+    cfg = RLConfig(env=env, sounds=sounds, method=method, steps=steps, n_envs=n_envs, reward=reward, seed=seed, device=device)  # type: ignore[arg-type]
+    info = get_method(method).train(cfg, out, rep=rep)
+    console.print(f"[green]trained[/] {info['steps']} steps in {info['wall_seconds']} s ({info.get('steps_per_second')} steps/s); run: {out}")
+
+
+@app.command()
+def evaluate(
+    run: Annotated[Path, typer.Option(help="run folder from `difvar train-rl`")],
+    domain: str = "unseen",
+    episodes_per_intent: int = 50,
+    seeds: int = 3,
+    method: Annotated[Optional[str], typer.Option(help="default: the run's method")] = None,
+) -> None:
+    """Success rate per intent; writes RUN/eval-<domain>.json."""
+    from difvar.config import EvalConfig
+    from difvar.methods import get_method
+    from difvar.methods.base import run_config
+
+    if not (run / "config.yaml").is_file():
+        _fail(f"{run}: not a run folder (no config.yaml); train one with `difvar train-rl`")
+    name = method or run_config(run).method
+    res = get_method(name).evaluate(run, EvalConfig(domain=domain, episodes_per_intent=episodes_per_intent, seeds=seeds))  # type: ignore[arg-type]
+    table = Table("intent", "success rate", title=f"{name} on {res['env']} ({domain}), {res['episodes']} episodes")
+    for k, v in res["per_intent"].items():
+        table.add_row(k, f"{v:.1%}")
+    table.add_row("[bold]all", f"[bold]{res['success_rate']:.1%}")
+    console.print(table)
+    console.print(f"wrote {run / f'eval-{domain}.json'}")
+
+
+@app.command()
+def demo(
+    out: Path = Path("runs/demo"),
+    pairs: int = 12_000,
+    rep_epochs: int = 10,
+    rl_steps: int = 250_000,
+    n_envs: int = 4,
+) -> None:
+    """The main job: sounds -> pairs -> Dif-VAR -> PPO -> success on unseen speakers."""
+    from difvar.pipeline import DemoBudget, run_demo
+
+    run_demo(out, DemoBudget(pairs=pairs, rep_epochs=rep_epochs, rl_steps=rl_steps, n_envs=n_envs))
+
+
+if __name__ == "__main__":  # pragma: no cover
+    app()

@@ -1,0 +1,142 @@
+"""Typed configuration for every stage (pydantic), with YAML in and out.
+
+Every run directory holds its resolved config (``config.yaml``), so a run can be read,
+resumed and reproduced from its folder alone.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Literal, TypeVar
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field
+
+from difvar.utils import PathLike, write_text_atomic
+
+
+class StrictModel(BaseModel):
+    """Base config: unknown fields are errors (a typo must not be silently ignored)."""
+
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+class MFCCConfig(StrictModel):
+    """MFCC features as in the authors' code: 16 kHz, 40 coefficients, 25 ms / 10 ms, 100 frames."""
+
+    sample_rate: int = Field(16000, description="Hz; every clip is resampled to this rate")
+    n_mfcc: int = Field(40, description="coefficients per frame (m)")
+    win_ms: float = Field(25.0, description="analysis window length in ms")
+    hop_ms: float = Field(10.0, description="hop between frames in ms")
+    n_frames: int = Field(100, description="frames per clip (l); pad with zeros or truncate")
+    n_mels: int = Field(64, description="mel bands before the DCT")
+
+
+class RepModelConfig(StrictModel):
+    """Dif-VAR network sizes (Sec. 3.1): encoders f^I, f^S, heads g^I, g^S, b^I."""
+
+    image_size: int = Field(64, description="input images are (3, image_size, image_size)")
+    image_channels: tuple[int, ...] = (32, 64, 64, 128)
+    sound_channels: tuple[int, ...] = (32, 64, 128)
+    hidden_dim: int = Field(256, description="d_I = d_S, size of h^I and h^S")
+    proj_hidden: int = 128
+    embed_dim: int = Field(32, description="d, size of z^I and z^S on the unit sphere")
+    n_frames: int = 100
+    n_mfcc: int = 40
+
+
+class RepTrainConfig(StrictModel):
+    """Training of Dif-VAR with SupCon + BCE (Eq. 2), or SSC + BCE when fine-tuning (Alg. 1)."""
+
+    model: RepModelConfig = RepModelConfig()
+    epochs: int = 12
+    batch_size: int = 256
+    lr: float = 1e-3
+    weight_decay: float = 1e-5
+    temperature: float = Field(0.1, description="tau in Eq. 1 / Eq. 6")
+    alpha_contrastive: float = Field(1.0, description="alpha_1 in Eq. 2")
+    alpha_bce: float = Field(1.0, description="alpha_2 in Eq. 2")
+    val_fraction: float = Field(0.1, description="held-out fraction of pairs for image metrics")
+    image_shift: int = Field(2, description="max random image shift (px) used as augmentation")
+    seed: int = 0
+    device: str = "auto"
+    num_threads: int = 2
+
+
+class CollectConfig(StrictModel):
+    """Collection of (I, S, y) pairs with an exploration policy."""
+
+    env: str = "row"
+    sounds: str = "wordset"
+    domain: Literal["original", "unseen"] = "original"
+    n: int = 20000
+    steps_per_episode: int = Field(10, description="exploration states visited per scene layout")
+    seed: int = 0
+    image_size: int = 64
+
+
+class PPOConfig(StrictModel):
+    """Stable-Baselines3 PPO hyper-parameters."""
+
+    learning_rate: float = 3e-4
+    n_steps: int = Field(128, description="rollout steps per env between updates")
+    batch_size: int = 256
+    n_epochs: int = 4
+    gamma: float = 0.95
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.01
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    features_dim: int = 128
+
+
+class RLConfig(StrictModel):
+    """RL with the intrinsic reward of a trained representation (Sec. 3.2)."""
+
+    env: str = "row"
+    sounds: str = "wordset"
+    method: str = "difvar-flat"
+    steps: int = 200_000
+    n_envs: int = 4
+    vec_env: Literal["subproc", "dummy"] = "subproc"
+    reward: Literal["i", "ic"] = Field(
+        "ic", description="'i' = Eq. 4 (image only), 'ic' = Eq. 5 (adds the current sound)"
+    )
+    image_size: int = 64
+    ppo: PPOConfig = PPOConfig()
+    checkpoint_every: int = Field(50_000, description="env steps between policy checkpoints")
+    seed: int = 0
+    device: str = "auto"
+    torch_threads: int = 1
+    env_kwargs: dict[str, Any] = Field(default_factory=dict)
+
+
+class EvalConfig(StrictModel):
+    """Evaluation: success rate per intent and per domain."""
+
+    domain: Literal["original", "unseen"] = "unseen"
+    episodes_per_intent: int = 50
+    seeds: int = 3
+    deterministic: bool = True
+    seed: int = 10_000
+
+
+M = TypeVar("M", bound=BaseModel)
+
+
+def save_config(cfg: BaseModel, path: PathLike) -> None:
+    """Write a config as YAML, atomically."""
+    write_text_atomic(path, yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False))
+
+
+def load_config(cls: type[M], path: PathLike) -> M:
+    """Read a YAML config; errors name the file and the bad field."""
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"{p}: config file not found")
+    data = yaml.safe_load(p.read_text(encoding="utf-8")) or {}
+    try:
+        return cls.model_validate(data)
+    except Exception as exc:  # pydantic.ValidationError carries the field names
+        raise ValueError(f"{p}: invalid {cls.__name__}: {exc}") from exc

@@ -1,0 +1,272 @@
+"""Shared machinery of the command-following worlds: goal sounds, sound triggers, camera.
+
+Every env follows one convention (Gymnasium 1.x):
+
+* observation ``Dict``: ``image`` ``(3, H, W)`` uint8 (camera), ``robot`` ``(k,)`` float32
+  (robot state M_t), ``sound`` ``(l, m)`` float32 (the goal command's MFCC S_g, fixed per episode);
+* ``info``: ``intent`` (intent id of the current view, ``M`` = empty), ``goal`` (the goal intent id),
+  ``sound`` (the current sound S_t, zeros when none), ``is_success`` (bool);
+* the env's reward is the hand-tuned task reward (used only by the E2E and Oracle baselines);
+  Dif-VAR replaces it with its intrinsic reward and never reads it.
+"""
+
+from __future__ import annotations
+
+import abc
+import functools
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pybullet as p
+from pybullet_utils import bullet_client
+
+from difvar.audio.bank import SoundBank
+from difvar.audio.corpora import corpus_dir
+
+DOMAINS = ("original", "unseen")
+MFCC_BOUND = 1e4  # |MFCC| of audio in [-1, 1] stays far below this
+
+
+@functools.lru_cache(maxsize=16)
+def _cached_bank(root: str, split: str, intents: tuple[str, ...] | None) -> SoundBank:
+    return SoundBank(root, split, list(intents) if intents else None)
+
+
+def load_bank(
+    sounds: str, domain: str, sounds_dir: str | Path | None = None, intents: list[str] | None = None
+) -> SoundBank:
+    """The goal/trigger sounds of a domain: ``train`` speakers for original, ``unseen`` otherwise.
+
+    Banks are cached per process (env workers share one copy per corpus and split).
+    """
+    if domain not in DOMAINS:
+        raise ValueError(f"domain must be one of {DOMAINS}, got {domain!r}")
+    root = Path(sounds_dir) if sounds_dir is not None else corpus_dir(sounds)
+    if not (root / "manifest.csv").is_file():
+        raise FileNotFoundError(
+            f"{root}: sound set {sounds!r} not built; run `difvar sounds build {sounds}`"
+        )
+    split = "train" if domain == "original" else "unseen"
+    return _cached_bank(str(root.resolve()), split, tuple(intents) if intents else None)
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A pinhole camera: position, target, up vector, vertical field of view (deg)."""
+
+    eye: tuple[float, float, float]
+    target: tuple[float, float, float]
+    up: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    fov: float = 50.0
+    near: float = 0.05
+    far: float = 5.0
+
+    def matrices(self, width: int, height: int) -> tuple[list[float], list[float]]:
+        view = p.computeViewMatrix(self.eye, self.target, self.up)
+        proj = p.computeProjectionMatrixFOV(self.fov, width / height, self.near, self.far)
+        return list(view), list(proj)
+
+    def project(self, points: np.ndarray, width: int, height: int) -> np.ndarray:
+        """Pixel coordinates ``(n, 2)`` (u right, v down) of world points ``(n, 3)``."""
+        view, proj = self.matrices(width, height)
+        v = np.asarray(view, dtype=np.float64).reshape(4, 4).T
+        pr = np.asarray(proj, dtype=np.float64).reshape(4, 4).T
+        hom = np.c_[points, np.ones(len(points))] @ (pr @ v).T
+        ndc = hom[:, :3] / hom[:, 3:4]
+        u = (ndc[:, 0] + 1) / 2 * width
+        vv = (1 - ndc[:, 1]) / 2 * height
+        return np.c_[u, vv]
+
+
+class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
+    """Base class: a PyBullet scene, a goal sound per episode, a sound for the current view.
+
+    Subclasses define :attr:`intent_names`, ``_build_scene``, ``_reset_scene``, ``_apply_action``,
+    ``_view_intent``, ``_robot_state``, ``_task_reward`` and ``_is_success``.
+
+    Args:
+        sounds: corpus name (``difvar sounds build NAME``) whose intents map onto the env's.
+        domain: ``original`` (training speakers / visuals) or ``unseen``.
+        image_size: camera resolution ``H = W`` in pixels.
+        episode_length: steps per episode ``T`` (truncation).
+        goal_intent: fix the goal intent of every episode (evaluation per intent); ``None`` = random.
+        sounds_dir: corpus folder, if not the default ``data/sounds/<sounds>``.
+        sound_intents: corpus intent names in env intent order (default: corpus order).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+    intent_names: tuple[str, ...] = ()
+    robot_dim: int = 2
+
+    def __init__(
+        self,
+        sounds: str = "wordset",
+        domain: str = "original",
+        image_size: int = 64,
+        episode_length: int = 30,
+        goal_intent: int | None = None,
+        sounds_dir: str | Path | None = None,
+        sound_intents: list[str] | None = None,
+        render_mode: str | None = "rgb_array",
+        render_size: int = 256,
+    ) -> None:
+        super().__init__()
+        if domain not in DOMAINS:
+            raise ValueError(f"domain must be one of {DOMAINS}, got {domain!r}")
+        self.domain = domain
+        self.image_size = int(image_size)
+        self.episode_length = int(episode_length)
+        self.render_mode = render_mode
+        self.render_size = render_size
+        self.bank = load_bank(sounds, domain, sounds_dir, sound_intents)
+        self.sounds = sounds
+        if self.bank.n_intents < self.n_intents:
+            raise ValueError(
+                f"sound set {sounds!r} has {self.bank.n_intents} intents "
+                f"({self.bank.intents}); {type(self).__name__} needs {self.n_intents}"
+            )
+        if goal_intent is not None and not 0 <= goal_intent < self.n_intents:
+            raise ValueError(f"goal_intent must be in [0, {self.n_intents}), got {goal_intent}")
+        self.goal_intent = goal_intent
+        l, m = self.bank.shape
+        self.observation_space = gym.spaces.Dict(
+            {
+                "image": gym.spaces.Box(0, 255, (3, self.image_size, self.image_size), np.uint8),
+                "robot": gym.spaces.Box(-1.0, 1.0, (self.robot_dim,), np.float32),
+                "sound": gym.spaces.Box(-MFCC_BOUND, MFCC_BOUND, (l, m), np.float32),
+            }
+        )
+        self._silence = self.bank.silence()
+        self.client = bullet_client.BulletClient(connection_mode=p.DIRECT)
+        self._build_scene()
+        self._t = 0
+        self._goal = 0
+        self._goal_sound = self._silence
+
+    # ----------------------------------------------------------------- properties
+    @property
+    def n_intents(self) -> int:
+        """M, the number of (non-empty) intents; intent id ``M`` is the empty intent."""
+        return len(self.intent_names)
+
+    @property
+    def empty_intent(self) -> int:
+        return self.n_intents
+
+    # ----------------------------------------------------------------- subclass API
+    camera: Camera
+
+    @abc.abstractmethod
+    def _build_scene(self) -> None:
+        """Subclass hook."""
+
+    @abc.abstractmethod
+    def _reset_scene(self, rng: np.random.Generator) -> None:
+        """Subclass hook."""
+
+    @abc.abstractmethod
+    def _apply_action(self, action: Any) -> None:
+        """Subclass hook."""
+
+    @abc.abstractmethod
+    def _view_intent(self) -> int:
+        """Subclass hook."""
+
+    @abc.abstractmethod
+    def _robot_state(self) -> np.ndarray:
+        """Subclass hook."""
+
+    @abc.abstractmethod
+    def _task_reward(self) -> float:
+        """Subclass hook."""
+
+    @abc.abstractmethod
+    def _is_success(self) -> bool:
+        """Subclass hook."""
+
+    def _current_camera(self) -> Camera:
+        """The camera of the current episode (domain randomisation may change it)."""
+        return self.camera
+
+    # ----------------------------------------------------------------- gym API
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        super().reset(seed=seed)
+        options = options or {}
+        goal = options.get("intent", self.goal_intent)
+        self._goal = int(self.np_random.integers(self.n_intents)) if goal is None else int(goal)
+        self._goal_sound = self.bank.sample(self._goal, self.np_random)
+        self._t = 0
+        self._reset_scene(self.np_random)
+        return self._observe()
+
+    def step(
+        self, action: Any
+    ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        self._apply_action(action)
+        self._t += 1
+        obs, info = self._observe()
+        truncated = self._t >= self.episode_length
+        return obs, float(self._task_reward()), False, truncated, info
+
+    def exploration_step(self, rng: np.random.Generator) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """Move to an exploration state for pair collection (default: one random action)."""
+        self._apply_action(self.action_space.sample())
+        return self._observe()
+
+    def _observe(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        intent = self._view_intent()
+        sound = self._silence if intent == self.empty_intent else self.bank.sample(intent, self.np_random)
+        sound = sound.copy()
+        obs = {
+            "image": self.camera_image(),
+            "robot": self._robot_state().astype(np.float32),
+            "sound": self._goal_sound.copy(),
+        }
+        info = {
+            "intent": intent,
+            "goal": self._goal,
+            "sound": sound,
+            "is_success": bool(self._is_success()),
+            "t": self._t,
+        }
+        return obs, info
+
+    # ----------------------------------------------------------------- rendering
+    def camera_image(self, size: int | None = None) -> np.ndarray:
+        """The robot's camera view, ``(3, size, size)`` uint8 (TinyRenderer, no shadows)."""
+        size = size or self.image_size
+        view, proj = self._current_camera().matrices(size, size)
+        _, _, rgba, _, _ = self.client.getCameraImage(
+            size,
+            size,
+            view,
+            proj,
+            shadow=0,
+            renderer=p.ER_TINY_RENDERER,
+            flags=p.ER_NO_SEGMENTATION_MASK,
+        )
+        img = np.asarray(rgba, dtype=np.uint8).reshape(size, size, 4)[:, :, :3]
+        return np.ascontiguousarray(img.transpose(2, 0, 1))
+
+    def render(self) -> np.ndarray:
+        """A larger camera frame for videos, ``(H, W, 3)`` uint8."""
+        return self.camera_image(self.render_size).transpose(1, 2, 0)
+
+    def close(self) -> None:
+        if getattr(self, "client", None) is not None:
+            try:
+                self.client.disconnect()
+            except p.error:
+                pass
+            self.client = None  # type: ignore[assignment]
+
+
+def quat_down(yaw: float = 0.0) -> tuple[float, float, float, float]:
+    """Quaternion of a tool pointing straight down, rotated by ``yaw`` about z."""
+    return tuple(p.getQuaternionFromEuler([0.0, math.pi, yaw]))  # type: ignore[return-value]

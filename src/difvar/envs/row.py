@@ -1,0 +1,175 @@
+"""Row (paper App. B.1): a Kuka iiwa moves its gripper above the n-th of four blocks in a row.
+
+Studied from the authors' environment, rebuilt for speed:
+
+* four identical blocks lie in a line at a random place on the table; the target is the n-th
+  block from the left *in the camera image* (ordinal, so the robot must reason spatially);
+* a fixed camera at the side sees gripper and blocks from a distorted angle;
+* the gripper moves in the horizontal plane at a fixed height; joints are set by inverse
+  kinematics (the arm is kinematic: nothing in Row needs contact dynamics);
+* when the gripper is above a block the env emits that block's sound S_t, otherwise none (the
+  empty intent); success = the gripper is above the target block at the end of the episode.
+
+Action and horizon (our choice, documented in the README): 5 discrete actions
+(stay, +x, -x, +y, -y) of ``action_step`` = 5 cm and ``episode_length`` = 30 steps. Any
+start is at most ~19 steps from any block, so 30 steps leave room to arrive and stay. The
+authors' 2 cm x 100 steps needs ~3M steps of PPO; this scale learns in well under 1M.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from difvar.envs.assets import lowpoly_kuka_urdf
+from difvar.envs.base import Camera, CommandEnv, quat_down
+
+# Geometry (metres, robot base at the origin, table top at z = 0).
+BLOCK_SIZE = 0.05
+BLOCK_SPACING = 0.11
+TIP_HEIGHT = 0.13
+WORKSPACE_LO = np.array([0.40, -0.30])
+WORKSPACE_HI = np.array([0.72, 0.30])
+ROW_CENTER_LO = np.array([0.47, -0.11])
+ROW_CENTER_HI = np.array([0.64, 0.11])
+IK_TOLERANCE = 0.002
+IK_MAX_PASSES = 4
+ABOVE_RADIUS = 0.04
+REST_POSE = [0.0, 0.6, 0.0, -1.4, 0.0, 1.1, 0.0]
+MOVES = np.array([[0, 0], [1, 0], [-1, 0], [0, 1], [0, -1]], dtype=np.float64)
+
+
+class RowEnv(CommandEnv):
+    """The Row task. See the module docstring; extra args beyond :class:`CommandEnv`:
+
+    Args:
+        action_step: gripper displacement per move action (m).
+        above_radius: horizontal distance (m) within which the gripper is "above" a block.
+        camera: override the side camera.
+    """
+
+    intent_names = ("first block", "second block", "third block", "fourth block")
+    robot_dim = 2
+
+    def __init__(
+        self,
+        sounds: str = "wordset",
+        domain: str = "original",
+        image_size: int = 64,
+        episode_length: int = 30,
+        action_step: float = 0.05,
+        above_radius: float = ABOVE_RADIUS,
+        camera: Camera | None = None,
+        **kwargs: Any,
+    ) -> None:
+        self.action_step = float(action_step)
+        self.above_radius = float(above_radius)
+        self.camera = camera or Camera(eye=(0.95, -0.42, 0.78), target=(0.52, 0.0, 0.0), fov=50.0)
+        self.action_space = gym.spaces.Discrete(len(MOVES))
+        self._tip = np.zeros(2)
+        self._blocks = np.zeros((4, 2))
+        self._order = np.arange(4)
+        super().__init__(sounds=sounds, domain=domain, image_size=image_size, episode_length=episode_length, **kwargs)
+
+    # ----------------------------------------------------------------- scene
+    def _build_scene(self) -> None:
+        c = self.client
+        table = c.createVisualShape(c.GEOM_BOX, halfExtents=[0.8, 0.9, 0.02], rgbaColor=[0.72, 0.62, 0.48, 1])
+        c.createMultiBody(baseMass=0, baseVisualShapeIndex=table, basePosition=[0.5, 0.0, -0.02])
+        floor = c.createVisualShape(c.GEOM_BOX, halfExtents=[3, 3, 0.01], rgbaColor=[0.35, 0.38, 0.42, 1])
+        c.createMultiBody(baseMass=0, baseVisualShapeIndex=floor, basePosition=[0.5, 0, -0.75])
+        self.robot = c.loadURDF(lowpoly_kuka_urdf(), useFixedBase=True)
+        self._tip_link = c.getNumJoints(self.robot) - 1
+        self._arm_joints = list(range(7))
+        for j, q in zip(self._arm_joints, REST_POSE):
+            c.resetJointState(self.robot, j, q)
+        vis = c.createVisualShape(c.GEOM_BOX, halfExtents=[BLOCK_SIZE / 2] * 3, rgbaColor=[0.85, 0.15, 0.12, 1])
+        self._block_ids = [
+            c.createMultiBody(baseMass=0, baseVisualShapeIndex=vis, basePosition=[0.5, 0, BLOCK_SIZE / 2])
+            for _ in range(4)
+        ]
+        self._down = quat_down(0.0)
+
+    def _reset_scene(self, rng: np.random.Generator) -> None:
+        center = rng.uniform(ROW_CENTER_LO, ROW_CENTER_HI)
+        offsets = (np.arange(4) - 1.5) * BLOCK_SPACING
+        self._blocks = np.c_[np.full(4, center[0]), center[1] + offsets]
+        for bid, xy in zip(self._block_ids, self._blocks):
+            self.client.resetBasePositionAndOrientation(bid, [xy[0], xy[1], BLOCK_SIZE / 2], [0, 0, 0, 1])
+        # Ordinal order = left to right in the camera image.
+        cam = self._current_camera()
+        uv = cam.project(np.c_[self._blocks, np.full(4, BLOCK_SIZE / 2)], self.image_size, self.image_size)
+        self._order = np.argsort(uv[:, 0])
+        for j, q in zip(self._arm_joints, REST_POSE):
+            self.client.resetJointState(self.robot, j, q)
+        self._move_tip(rng.uniform(WORKSPACE_LO, WORKSPACE_HI))
+
+    def _move_tip(self, xy: np.ndarray) -> None:
+        """Put the gripper tip at ``xy`` (clipped to the workspace) at the fixed height, by IK."""
+        target = np.clip(xy, WORKSPACE_LO, WORKSPACE_HI)
+        goal = [float(target[0]), float(target[1]), TIP_HEIGHT]
+        for _ in range(IK_MAX_PASSES):  # re-solve from the last solution until within tolerance
+            q = self.client.calculateInverseKinematics(
+                self.robot, self._tip_link, goal, self._down, maxNumIterations=50, residualThreshold=1e-5
+            )
+            for j in self._arm_joints:
+                self.client.resetJointState(self.robot, j, q[j])
+            if np.linalg.norm(self.tip_position() - goal) < IK_TOLERANCE:
+                break
+        self._tip = target
+
+    # ----------------------------------------------------------------- dynamics
+    def _apply_action(self, action: Any) -> None:
+        a = int(np.asarray(action).item())
+        if not 0 <= a < len(MOVES):
+            raise ValueError(f"RowEnv action must be in [0, {len(MOVES)}), got {action!r}")
+        if a:
+            self._move_tip(self._tip + MOVES[a] * self.action_step)
+
+    def exploration_step(self, rng: np.random.Generator) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """Teleport the gripper: above a random block (60 %), else anywhere in the workspace."""
+        if rng.random() < 0.6:
+            k = int(rng.integers(4))
+            r = self.above_radius * np.sqrt(rng.random()) * 0.95
+            ang = rng.uniform(0, 2 * np.pi)
+            self._move_tip(self._blocks[k] + r * np.array([np.cos(ang), np.sin(ang)]))
+        else:
+            self._move_tip(rng.uniform(WORKSPACE_LO, WORKSPACE_HI))
+        return self._observe()
+
+    # ----------------------------------------------------------------- task
+    def tip_position(self) -> np.ndarray:
+        """Actual tool-tip position (forward kinematics), ``(3,)`` metres."""
+        return np.array(self.client.getLinkState(self.robot, self._tip_link, computeForwardKinematics=True)[4])
+
+    def block_positions(self) -> np.ndarray:
+        """Block centres in ordinal (image left-to-right) order, ``(4, 2)`` metres."""
+        return self._blocks[self._order]
+
+    def _view_intent(self) -> int:
+        d = np.linalg.norm(self.block_positions() - self._tip, axis=1)
+        k = int(np.argmin(d))
+        return k if d[k] < self.above_radius else self.empty_intent
+
+    def _robot_state(self) -> np.ndarray:
+        return 2 * (self._tip - WORKSPACE_LO) / (WORKSPACE_HI - WORKSPACE_LO) - 1
+
+    def _task_reward(self) -> float:
+        """Hand-tuned reward (E2E / Oracle only): 1 above the target, else minus the distance."""
+        d = float(np.linalg.norm(self.block_positions()[self._goal] - self._tip))
+        return 1.0 if d < self.above_radius else -d
+
+    def _is_success(self) -> bool:
+        return self._view_intent() == self._goal
+
+    def oracle_action(self) -> int:
+        """The scripted solver's move (privileged state): greedy towards the target block."""
+        delta = self.block_positions()[self._goal] - self._tip
+        if np.linalg.norm(delta) < self.above_radius * 0.6:
+            return 0
+        axis = int(np.argmax(np.abs(delta)))
+        if abs(delta[axis]) < self.action_step / 2:
+            return 0
+        return (1 if delta[0] > 0 else 2) if axis == 0 else (3 if delta[1] > 0 else 4)

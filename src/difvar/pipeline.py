@@ -1,0 +1,108 @@
+"""The end-to-end job (``difvar demo``): sounds -> pairs -> Dif-VAR -> PPO -> evaluation."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+
+from difvar.audio import SoundBank, ensure_corpus
+from difvar.config import CollectConfig, EvalConfig, RepTrainConfig, RLConfig
+from difvar.envs import make_env
+from difvar.methods import get_method
+from difvar.representation import collect_pairs, load_pairs, save_pairs, train_representation
+from difvar.utils import PathLike, write_json
+
+
+def collect(cfg: CollectConfig, out: PathLike, progress: bool = True) -> Path:
+    """Collect ``cfg.n`` pairs into an HDF5 file (builds the sound set if needed)."""
+    ensure_corpus(cfg.sounds)
+    env = make_env(cfg.env, sounds=cfg.sounds, domain=cfg.domain, image_size=cfg.image_size)
+    try:
+        data = collect_pairs(env, cfg.n, cfg.seed, cfg.steps_per_episode, progress)
+    finally:
+        env.close()
+    data.attrs["env_name"] = cfg.env
+    save_pairs(out, data)
+    return Path(out)
+
+
+def train_rep(pairs: PathLike, out: PathLike, cfg: RepTrainConfig, sounds: str | None = None, progress: bool = True) -> dict[str, Any]:
+    """Train Dif-VAR on a pairs file; unseen-speaker accuracy from the sound set's unseen split."""
+    data = load_pairs(pairs)
+    name = sounds or str(data.attrs.get("sounds", ""))
+    unseen = None
+    if name:
+        bank = SoundBank(ensure_corpus(name), "unseen")
+        unseen = (bank.features, bank.labels)
+    return train_representation(data, cfg, out, unseen, progress=progress)
+
+
+@dataclass
+class DemoBudget:
+    """The demo's default budget: fits in ~20 minutes on a 2-core machine."""
+
+    pairs: int = 12_000
+    rep_epochs: int = 10
+    rl_steps: int = 250_000
+    n_envs: int = 4
+    episodes_per_intent: int = 50
+    seeds: int = 1
+
+
+def run_demo(out: PathLike = "runs/demo", budget: DemoBudget | None = None, progress: bool = True) -> dict[str, Any]:
+    """Build sounds, collect pairs, train Dif-VAR and PPO on Row, evaluate on unseen speakers."""
+    b = budget or DemoBudget()
+    con = Console()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.time()
+    times: dict[str, float] = {}
+
+    con.rule("[bold]1/5 sounds: wordset (offline TTS voices)")
+    ensure_corpus("wordset")
+    times["sounds"] = time.time() - t0
+
+    con.rule(f"[bold]2/5 collecting {b.pairs} image-sound pairs in Row")
+    t = time.time()
+    pairs = out / "pairs.h5"
+    if not pairs.is_file():
+        collect(CollectConfig(env="row", sounds="wordset", n=b.pairs), pairs, progress)
+    times["collect"] = time.time() - t
+
+    con.rule("[bold]3/5 training Dif-VAR (SupCon + BCE)")
+    t = time.time()
+    rep_metrics = train_rep(pairs, out / "rep", RepTrainConfig(epochs=b.rep_epochs), "wordset", progress)
+    times["train_rep"] = time.time() - t
+    con.print({k: round(v, 3) for k, v in rep_metrics.items() if isinstance(v, float)})
+
+    con.rule(f"[bold]4/5 PPO with the intrinsic reward, {b.rl_steps} steps")
+    t = time.time()
+    method = get_method("difvar-flat")
+    rl_cfg = RLConfig(env="row", sounds="wordset", steps=b.rl_steps, n_envs=b.n_envs)
+    method.train(rl_cfg, out / "policy", rep=out / "rep", progress=progress)
+    times["train_rl"] = time.time() - t
+
+    con.rule("[bold]5/5 evaluating on unseen speakers")
+    t = time.time()
+    ev = method.evaluate(out / "policy", EvalConfig(domain="unseen", episodes_per_intent=b.episodes_per_intent, seeds=b.seeds), progress)
+    times["evaluate"] = time.time() - t
+    summary = {
+        "success_rate_unseen": ev["success_rate"],
+        "per_intent": ev["per_intent"],
+        "budget": vars(b),
+        "rep_metrics": rep_metrics,
+        "seconds": {k: round(v, 1) for k, v in times.items()} | {"total": round(time.time() - t0, 1)},
+        "run_dir": str(out / "policy"),
+    }
+    write_json(out / "demo.json", summary)
+    con.rule("[bold green]done")
+    con.print(
+        f"Success rate on unseen speakers: [bold]{ev['success_rate']:.1%}[/] over {ev['episodes']} episodes\n"
+        f"Budget: {b.pairs} pairs, {b.rep_epochs} Dif-VAR epochs, {b.rl_steps} PPO steps, "
+        f"{summary['seconds']['total'] / 60:.1f} min\nRun directory: {out / 'policy'}"
+    )
+    return summary

@@ -1,0 +1,154 @@
+"""The Dif-VAR network (Sec. 3.1, Fig. 2a): two encoders, two projection heads, an empty head.
+
+* f^I: image ``(N, 3, n, n)`` uint8 -> h^I ``(N, d_I)``; f^S: MFCC ``(N, l, m)`` -> h^S ``(N, d_S)``.
+* g^I, g^S: h -> z ``(N, d)``, L2-normalised onto the unit sphere.
+* b^I: h^I -> logit of "non-empty" (e = 1).
+* Gating (Eq. 3): v^I = 1{sigmoid(b^I) >= 0.5} z^I, v^S = 1{S != 0} z^S.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from difvar.config import RepModelConfig
+
+
+def _conv_stack(in_ch: int, channels: tuple[int, ...], first_kernel: int) -> nn.Sequential:
+    layers: list[nn.Module] = []
+    c = in_ch
+    for i, out in enumerate(channels):
+        k = first_kernel if i == 0 else 3
+        layers += [nn.Conv2d(c, out, k, stride=2, padding=k // 2), nn.ReLU(inplace=True)]
+        c = out
+    return nn.Sequential(*layers)
+
+
+class ImageEncoder(nn.Module):
+    """f^I: a stride-2 CNN on ``(N, 3, n, n)`` uint8 images -> ``(N, hidden_dim)``."""
+
+    def __init__(self, cfg: RepModelConfig) -> None:
+        super().__init__()
+        self.conv = _conv_stack(3, cfg.image_channels, first_kernel=5)
+        with torch.no_grad():
+            n = self.conv(torch.zeros(1, 3, cfg.image_size, cfg.image_size)).numel()
+        self.fc = nn.Sequential(nn.Flatten(), nn.Linear(n, cfg.hidden_dim), nn.ReLU(inplace=True))
+
+    def forward(self, image: torch.Tensor) -> torch.Tensor:
+        x = image.float() / 255.0 if image.dtype == torch.uint8 else image
+        return self.fc(self.conv(x))
+
+
+class SoundEncoder(nn.Module):
+    """f^S: a CNN on MFCC ``(N, l, m)`` -> ``(N, hidden_dim)``.
+
+    The MFCC is standardised per coefficient with statistics of the training sounds, stored
+    as buffers (``mfcc_mean``, ``mfcc_std``) so the checkpoint carries them.
+    """
+
+    def __init__(self, cfg: RepModelConfig) -> None:
+        super().__init__()
+        self.register_buffer("mfcc_mean", torch.zeros(cfg.n_mfcc))
+        self.register_buffer("mfcc_std", torch.ones(cfg.n_mfcc))
+        self.conv = _conv_stack(1, cfg.sound_channels, first_kernel=3)
+        self.fc = nn.Sequential(
+            nn.AdaptiveAvgPool2d((4, 2)),
+            nn.Flatten(),
+            nn.Linear(cfg.sound_channels[-1] * 8, cfg.hidden_dim),
+            nn.ReLU(inplace=True),
+        )
+
+    def set_stats(self, mean: np.ndarray, std: np.ndarray) -> None:
+        self.mfcc_mean.copy_(torch.as_tensor(mean, dtype=torch.float32))
+        self.mfcc_std.copy_(torch.as_tensor(np.maximum(std, 1e-3), dtype=torch.float32))
+
+    def forward(self, mfcc: torch.Tensor) -> torch.Tensor:
+        x = (mfcc - self.mfcc_mean) / self.mfcc_std
+        return self.fc(self.conv(x.unsqueeze(1)))
+
+
+def _head(cfg: RepModelConfig) -> nn.Sequential:
+    return nn.Sequential(
+        nn.Linear(cfg.hidden_dim, cfg.proj_hidden), nn.ReLU(inplace=True), nn.Linear(cfg.proj_hidden, cfg.embed_dim)
+    )
+
+
+@dataclass
+class DifVAROutput:
+    """Everything one forward pass gives (all ``(N, ...)`` tensors)."""
+
+    h_image: torch.Tensor
+    z_image: torch.Tensor
+    empty_logit: torch.Tensor
+    h_sound: torch.Tensor
+    z_sound: torch.Tensor
+
+
+class DifVAR(nn.Module):
+    """Dif-VAR: image and sound branches mapping into one unit hypersphere (Fig. 2a-b)."""
+
+    def __init__(self, cfg: RepModelConfig) -> None:
+        super().__init__()
+        self.cfg = cfg
+        self.f_image = ImageEncoder(cfg)
+        self.f_sound = SoundEncoder(cfg)
+        self.g_image = _head(cfg)
+        self.g_sound = _head(cfg)
+        self.b_image = nn.Linear(cfg.hidden_dim, 1)
+        self.register_buffer("centroids", torch.zeros(0, cfg.embed_dim))
+
+    def encode_image(self, image: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``(N, 3, n, n)`` -> (h^I, z^I unit, b^I logit ``(N,)``)."""
+        h = self.f_image(image)
+        return h, F.normalize(self.g_image(h), dim=1), self.b_image(h).squeeze(1)
+
+    def encode_sound(self, mfcc: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(N, l, m)`` -> (h^S, z^S unit)."""
+        h = self.f_sound(mfcc)
+        return h, F.normalize(self.g_sound(h), dim=1)
+
+    def forward(self, image: torch.Tensor, mfcc: torch.Tensor) -> DifVAROutput:
+        hi, zi, e = self.encode_image(image)
+        hs, zs = self.encode_sound(mfcc)
+        return DifVAROutput(hi, zi, e, hs, zs)
+
+    @torch.no_grad()
+    def embed_images(self, image: torch.Tensor) -> torch.Tensor:
+        """v^I (Eq. 3): z^I where b^I predicts non-empty, else the zero vector. ``(N, d)``."""
+        _, z, e = self.encode_image(image)
+        return z * (e >= 0.0).float().unsqueeze(1)  # sigmoid(e) >= 0.5  <=>  e >= 0
+
+    @torch.no_grad()
+    def embed_sounds(self, mfcc: torch.Tensor) -> torch.Tensor:
+        """v^S (Eq. 3): z^S for real sounds, the zero vector for S = 0. ``(N, d)``."""
+        _, z = self.encode_sound(mfcc)
+        present = mfcc.flatten(1).abs().amax(1) > 0
+        return z * present.float().unsqueeze(1)
+
+    @torch.no_grad()
+    def classify(self, v: torch.Tensor) -> torch.Tensor:
+        """Nearest-centroid intent by cosine (Eq. 7): ``(N, d)`` -> ``(N,)`` ids; -1 for v = 0."""
+        if len(self.centroids) == 0:
+            raise RuntimeError("model has no centroids; train it or call set_centroids first")
+        c = F.normalize(self.centroids, dim=1)
+        ids = (v @ c.T).argmax(1)
+        return torch.where(v.abs().amax(1) > 0, ids, torch.full_like(ids, -1))
+
+    def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs):  # type: ignore[no-untyped-def]
+        # The number of centroids (intents) is known only from the checkpoint: resize first.
+        key = prefix + "centroids"
+        if key in state_dict:
+            self.centroids = torch.zeros_like(state_dict[key], device=self.centroids.device)
+        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
+
+    def set_centroids(self, centroids: torch.Tensor) -> None:
+        """Store per-intent centroids C_i ``(M, d)`` (saved with the weights)."""
+        self.centroids = centroids.detach().to(self.centroids.device).float()
+
+    @property
+    def embed_dim(self) -> int:
+        return self.cfg.embed_dim

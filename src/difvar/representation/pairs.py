@@ -1,0 +1,131 @@
+"""Visual-audio pairs (I, S, y) in HDF5, and their collection from an environment.
+
+File layout (h5py, chunked, gzip):
+
+* ``images``  ``(N, 3, n, n)`` uint8 — camera views I;
+* ``sounds``  ``(N, l, m)`` float32 — MFCC S of the sound heard with the view (zeros = none);
+* ``intents`` ``(N,)`` int16 — y, with M = the empty intent;
+* ``empty``   ``(N,)`` bool — S = 0;
+* ``episode`` ``(N,)`` int32 — scene layout index (held-out splits are made by episode);
+* attributes: env, sounds, domain, n_intents, intent_names, seed, created.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from difvar.utils import PathLike, atomic_path
+
+
+@dataclass
+class PairData:
+    """Pairs held in memory. Shapes as in the module docstring."""
+
+    images: np.ndarray
+    sounds: np.ndarray
+    intents: np.ndarray
+    empty: np.ndarray
+    episode: np.ndarray
+    attrs: dict[str, object]
+
+    def __len__(self) -> int:
+        return len(self.intents)
+
+    @property
+    def n_intents(self) -> int:
+        return int(self.attrs["n_intents"])
+
+    def subset(self, idx: np.ndarray) -> PairData:
+        return PairData(
+            self.images[idx], self.sounds[idx], self.intents[idx], self.empty[idx], self.episode[idx], dict(self.attrs)
+        )
+
+    @staticmethod
+    def concat(parts: list[PairData]) -> PairData:
+        return PairData(
+            *(np.concatenate([getattr(p, f) for p in parts]) for f in ("images", "sounds", "intents", "empty", "episode")),
+            attrs=dict(parts[0].attrs),
+        )
+
+
+def save_pairs(path: PathLike, data: PairData) -> None:
+    """Write pairs to HDF5 atomically."""
+    n = len(data)
+    with atomic_path(path, suffix=".h5") as tmp, h5py.File(tmp, "w") as f:
+        chunk = max(1, min(n, 256))
+        f.create_dataset("images", data=data.images, chunks=(chunk, *data.images.shape[1:]), compression="gzip", compression_opts=4)
+        f.create_dataset("sounds", data=data.sounds, chunks=(chunk, *data.sounds.shape[1:]), compression="gzip", compression_opts=4)
+        f.create_dataset("intents", data=data.intents.astype(np.int16))
+        f.create_dataset("empty", data=data.empty.astype(bool))
+        f.create_dataset("episode", data=data.episode.astype(np.int32))
+        for k, v in data.attrs.items():
+            f.attrs[k] = v
+
+
+def load_pairs(path: PathLike) -> PairData:
+    """Read a pairs file; the error names the file and the missing dataset."""
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"{p}: pairs file not found (make one with `difvar collect`)")
+    with h5py.File(p, "r") as f:
+        missing = [k for k in ("images", "sounds", "intents", "empty") if k not in f]
+        if missing:
+            raise ValueError(f"{p}: not a difvar pairs file (missing datasets {missing})")
+        n = len(f["intents"])
+        episode = f["episode"][:] if "episode" in f else np.arange(n, dtype=np.int32)
+        attrs = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in f.attrs.items()}
+        data = PairData(
+            f["images"][:], f["sounds"][:].astype(np.float32), f["intents"][:].astype(np.int64),
+            f["empty"][:].astype(bool), episode.astype(np.int64), attrs,
+        )
+    if "n_intents" not in data.attrs:
+        data.attrs["n_intents"] = int(data.intents.max())
+    bad = (data.empty != ~data.sounds.reshape(n, -1).any(1))
+    if bad.any():
+        raise ValueError(f"{p}: {int(bad.sum())} pairs have an 'empty' flag that disagrees with S = 0")
+    return data
+
+
+def collect_pairs(env: object, n: int, seed: int = 0, steps_per_episode: int = 10, progress: bool = True) -> PairData:
+    """Collect ``n`` pairs from ``env`` with its exploration policy.
+
+    Each scene layout (``env.reset``) is visited at ``steps_per_episode`` exploration states;
+    the pair is (camera image, the sound the env emits there, the intent of the view).
+    Empty-intent views are kept with S = 0 and y = M.
+    """
+    from rich.progress import Progress
+
+    rng = np.random.default_rng(seed)
+    obs, _ = env.reset(seed=seed)  # type: ignore[attr-defined]
+    images = np.empty((n, *obs["image"].shape), np.uint8)
+    l, m = obs["sound"].shape
+    sounds = np.empty((n, l, m), np.float32)
+    intents = np.empty(n, np.int64)
+    episode = np.empty(n, np.int64)
+    ep = 0
+    with Progress(disable=not progress, transient=True) as bar:
+        task = bar.add_task("collecting pairs", total=n)
+        for i in range(n):
+            if i and i % steps_per_episode == 0:
+                ep += 1
+                env.reset(seed=int(rng.integers(2**31)))  # type: ignore[attr-defined]
+            o, info = env.exploration_step(rng)  # type: ignore[attr-defined]
+            images[i], sounds[i], intents[i], episode[i] = o["image"], info["sound"], info["intent"], ep
+            if i % 100 == 0:
+                bar.update(task, completed=i)
+    empty = ~sounds.reshape(n, -1).any(1)
+    attrs: dict[str, object] = {
+        "env": type(env).__name__,
+        "sounds": getattr(env, "sounds", ""),
+        "domain": getattr(env, "domain", ""),
+        "n_intents": int(env.n_intents),  # type: ignore[attr-defined]
+        "intent_names": list(env.intent_names),  # type: ignore[attr-defined]
+        "seed": seed,
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S"),
+    }
+    return PairData(images, sounds, intents, empty, episode, attrs)

@@ -1,0 +1,120 @@
+"""The intrinsic-reward VecEnv wrapper (Sec. 3.2): one batched Dif-VAR pass for all envs.
+
+Per step it computes v^I_t for every env's image and v^S_t for every current sound, in one
+forward pass each, and the reward
+
+* ``"i"``  (Eq. 4): r = v^I_t . v^S_g
+* ``"ic"`` (Eq. 5): r = v^I_t . v^S_g + v^S_t . v^S_g
+
+The goal embedding v^S_g is computed once per episode (at reset) and cached. The simulator's
+reward is discarded (kept in ``info["task_reward"]`` for logging only).
+
+On the step where an episode ends, the VecEnv has already reset that env, so ``obs`` holds the
+next episode's first image and goal. The reward of that final step is computed from the
+episode's own final image (``info["terminal_observation"]``) and its own goal (the cached
+v^S_g from before the reset) — the authors' code mixed in the next episode's by mistake.
+``terminal_observation`` is rewritten in the policy's observation space, so PPO bootstraps
+truncated episodes from the right state.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+
+from difvar.representation import RewardModel
+
+POLICY_KEYS = ("image", "robot")
+
+
+class IntrinsicRewardVecEnv(VecEnvWrapper):
+    """Adds ``v_image`` (v^I_t) and ``v_goal`` (v^S_g) to observations; reward from the model.
+
+    Args:
+        venv: a VecEnv of :class:`difvar.envs.CommandEnv` (Dict observations with ``image``,
+            ``robot``, ``sound``; infos with ``sound``).
+        model: the frozen representation.
+        reward: ``"i"`` (Eq. 4) or ``"ic"`` (Eq. 5).
+        device: torch device for the forward passes.
+    """
+
+    def __init__(self, venv: VecEnv, model: RewardModel, reward: str = "ic", device: str = "cpu") -> None:
+        if reward not in ("i", "ic"):
+            raise ValueError(f"reward must be 'i' (Eq. 4) or 'ic' (Eq. 5), got {reward!r}")
+        space = venv.observation_space
+        if not isinstance(space, gym.spaces.Dict) or not {"image", "robot", "sound"} <= set(space.spaces):
+            raise ValueError("IntrinsicRewardVecEnv needs Dict observations with image, robot and sound")
+        d = int(model.embed_dim)
+        obs_space = gym.spaces.Dict(
+            {
+                "image": space["image"],
+                "robot": space["robot"],
+                "v_image": gym.spaces.Box(-1.0, 1.0, (d,), np.float32),
+                "v_goal": gym.spaces.Box(-1.0, 1.0, (d,), np.float32),
+            }
+        )
+        super().__init__(venv, observation_space=obs_space)
+        self.model = model
+        self.reward_kind = reward
+        self.device = device
+        self._goal_v = np.zeros((self.num_envs, d), np.float32)
+        self._sound_shape = space["sound"].shape
+
+    # ------------------------------------------------------------------ model calls
+    def _embed_images(self, images: np.ndarray) -> np.ndarray:
+        with torch.inference_mode():
+            return self.model.embed_images(torch.as_tensor(images, device=self.device)).cpu().numpy()
+
+    def _embed_sounds(self, sounds: np.ndarray) -> np.ndarray:
+        with torch.inference_mode():
+            return self.model.embed_sounds(torch.as_tensor(sounds, device=self.device)).cpu().numpy()
+
+    def _policy_obs(self, obs: dict[str, np.ndarray], v_image: np.ndarray, v_goal: np.ndarray) -> dict[str, np.ndarray]:
+        return {"image": obs["image"], "robot": obs["robot"], "v_image": v_image, "v_goal": v_goal.copy()}
+
+    # ------------------------------------------------------------------ VecEnv API
+    def reset(self) -> dict[str, np.ndarray]:  # type: ignore[override]
+        obs = self.venv.reset()
+        assert isinstance(obs, dict)
+        self._goal_v = self._embed_sounds(obs["sound"])
+        return self._policy_obs(obs, self._embed_images(obs["image"]), self._goal_v)
+
+    def step_wait(self) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, list[dict[str, Any]]]:  # type: ignore[override]
+        obs, task_reward, dones, infos = self.venv.step_wait()
+        assert isinstance(obs, dict)
+        done_idx = np.flatnonzero(dones)
+        # Images and current sounds of the step just taken (the final ones for ended episodes).
+        step_images = obs["image"].copy()
+        for i in done_idx:
+            step_images[i] = infos[i]["terminal_observation"]["image"]
+        images = np.concatenate([step_images, obs["image"][done_idx]])
+        v_images = self._embed_images(images)
+        v_step, v_new = v_images[: self.num_envs], v_images[self.num_envs :]
+        sounds = [obs["sound"][done_idx]]
+        if self.reward_kind == "ic":
+            sounds.insert(0, np.stack([info["sound"] for info in infos]))
+        v_sounds = self._embed_sounds(np.concatenate(sounds)) if sum(len(s) for s in sounds) else np.zeros((0, self._goal_v.shape[1]), np.float32)
+        reward = np.sum(v_step * self._goal_v, axis=1)
+        if self.reward_kind == "ic":
+            reward = reward + np.sum(v_sounds[: self.num_envs] * self._goal_v, axis=1)
+            v_goal_new = v_sounds[self.num_envs :]
+        else:
+            v_goal_new = v_sounds
+        for k, i in enumerate(done_idx):
+            term = infos[i]["terminal_observation"]
+            infos[i]["terminal_observation"] = {
+                "image": term["image"],
+                "robot": term["robot"],
+                "v_image": v_step[i].copy(),
+                "v_goal": self._goal_v[i].copy(),
+            }
+            self._goal_v[i] = v_goal_new[k]
+            v_step[i] = v_new[k]
+        for i, info in enumerate(infos):
+            info["task_reward"] = float(task_reward[i])
+            info["intrinsic_reward"] = float(reward[i])
+        return self._policy_obs(obs, v_step, self._goal_v), reward.astype(np.float32), dones, infos

@@ -1,0 +1,53 @@
+"""Shared fixtures: a tiny real wordset (a few TTS voices), tiny pairs and a tiny Dif-VAR.
+
+Everything runs the real code on small budgets; ``DIFVAR_DATA`` points at a session folder so
+tests never touch the user's ``data/``.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+
+@pytest.fixture(scope="session")
+def data_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("difvar-data")
+    os.environ["DIFVAR_DATA"] = str(root)
+    return root
+
+
+@pytest.fixture(scope="session")
+def wordset(data_root: Path) -> Path:
+    """The wordset with all flite/festival voices and 5 espeak-ng persons, 1 take each."""
+    from difvar.audio import build_corpus
+
+    return build_corpus("wordset", data_root / "sounds" / "wordset", n_espeak=5, takes=1, jobs=1, progress=False)
+
+
+@pytest.fixture(scope="session")
+def row_pairs(wordset: Path):
+    from difvar.envs import make_env
+    from difvar.representation import collect_pairs
+
+    env = make_env("row")
+    try:
+        return collect_pairs(env, 400, seed=0, steps_per_episode=10, progress=False)
+    finally:
+        env.close()
+
+
+@pytest.fixture(scope="session")
+def tiny_rep(row_pairs, wordset: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from difvar.audio import SoundBank
+    from difvar.config import RepTrainConfig
+    from difvar.representation import train_representation
+
+    out = tmp_path_factory.mktemp("rep")
+    bank = SoundBank(wordset, "unseen")
+    train_representation(row_pairs, RepTrainConfig(epochs=3, batch_size=64), out, (bank.features, bank.labels), progress=False)
+    return out

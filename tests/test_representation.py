@@ -1,0 +1,64 @@
+import json
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import torch
+
+from difvar.config import RepModelConfig, RepTrainConfig
+from difvar.representation import DifVAR, load_pairs, load_representation, save_pairs, train_representation
+
+
+def test_model_shapes_norms_and_gating() -> None:
+    model = DifVAR(RepModelConfig()).eval()
+    img = torch.randint(0, 256, (5, 3, 64, 64), dtype=torch.uint8)
+    snd = torch.randn(5, 100, 40)
+    snd[2] = 0
+    out = model(img, snd)
+    assert out.z_image.shape == (5, 32) and out.z_sound.shape == (5, 32) and out.empty_logit.shape == (5,)
+    torch.testing.assert_close(out.z_image.norm(dim=1), torch.ones(5))
+    vs = model.embed_sounds(snd)
+    assert vs[2].abs().sum() == 0 and torch.all(vs[[0, 1, 3, 4]].norm(dim=1) > 0.99)
+    vi = model.embed_images(img)
+    gate = out.empty_logit >= 0
+    assert torch.all((vi.norm(dim=1) > 0.99) == gate)
+
+
+def test_pairs_roundtrip_and_errors(row_pairs, tmp_path: Path) -> None:
+    path = tmp_path / "p.h5"
+    save_pairs(path, row_pairs)
+    back = load_pairs(path)
+    np.testing.assert_array_equal(back.images, row_pairs.images)
+    np.testing.assert_array_equal(back.intents, row_pairs.intents)
+    assert back.n_intents == 4 and back.attrs["env"] == "RowEnv"
+    assert set(np.unique(back.intents)) == {0, 1, 2, 3, 4}
+    assert np.array_equal(back.empty, back.intents == 4)
+    with h5py.File(tmp_path / "bad.h5", "w") as f:
+        f.create_dataset("images", data=np.zeros((1, 3, 4, 4), np.uint8))
+    with pytest.raises(ValueError, match="bad.h5"):
+        load_pairs(tmp_path / "bad.h5")
+    with pytest.raises(FileNotFoundError, match="missing.h5"):
+        load_pairs(tmp_path / "missing.h5")
+
+
+def test_train_writes_checkpoint_metrics_and_resumes(tiny_rep: Path, row_pairs) -> None:
+    for f in ("rep.pt", "last.pt", "config.yaml", "rep-metrics.json", "loss.png", "embeddings.png"):
+        assert (tiny_rep / f).is_file(), f
+    assert any((tiny_rep / "tb").iterdir())
+    metrics = json.loads((tiny_rep / "rep-metrics.json").read_text())
+    for k in ("sound_intent_acc_unseen", "image_intent_acc", "image_empty_acc"):
+        assert 0.0 <= metrics[k] <= 1.0
+    model = load_representation(tiny_rep)
+    assert model.centroids.shape == (4, 32)
+    # Resume: training again with the same config finds last.pt at the final epoch, trains nothing.
+    before = (tiny_rep / "last.pt").stat().st_mtime
+    train_representation(row_pairs, RepTrainConfig(epochs=3, batch_size=64), tiny_rep, progress=False)
+    assert (tiny_rep / "last.pt").stat().st_mtime == before
+
+
+def test_training_reduces_the_loss(tiny_rep: Path) -> None:
+    """Real optimisation on tiny data: the loss of the last epoch is well below the first."""
+    history = json.loads((tiny_rep / "history.json").read_text())
+    assert len(history) == 3
+    assert history[-1]["loss"] < history[0]["loss"] - 0.2

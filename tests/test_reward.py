@@ -1,0 +1,54 @@
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from difvar.representation import load_representation
+from difvar.rl import IntrinsicRewardVecEnv, make_vec_env
+
+
+def _embed(model, images=None, sounds=None) -> np.ndarray:
+    if images is not None:
+        return model.embed_images(torch.as_tensor(images)).numpy()
+    return model.embed_sounds(torch.as_tensor(sounds)).numpy()
+
+
+def test_reward_is_the_dot_product_and_uses_the_ending_episode(tiny_rep: Path) -> None:
+    model = load_representation(tiny_rep)
+    venv = make_vec_env("row", 2, seed=0, kind="dummy", env_kwargs={"episode_length": 3})
+    env = IntrinsicRewardVecEnv(venv, model, reward="ic")
+    obs = env.reset()
+    goal_sounds = np.stack([e._goal_sound for e in venv.envs])
+    np.testing.assert_allclose(obs["v_goal"], _embed(model, sounds=goal_sounds), atol=1e-5)
+    for t in range(3):
+        goal_before = np.stack([e._goal_sound for e in venv.envs]).copy()
+        obs, reward, dones, infos = env.step(np.array([3, 4]))
+        v_goal = _embed(model, sounds=goal_before)
+        if t < 2:
+            assert not dones.any()
+            images = obs["image"]
+        else:  # the episode ended: the reward uses the final image and the old goal
+            assert dones.all()
+            images = np.stack([i["terminal_observation"]["image"] for i in infos])
+            assert not np.array_equal(images, obs["image"])
+            for i, info in enumerate(infos):
+                np.testing.assert_allclose(info["terminal_observation"]["v_goal"], v_goal[i], atol=1e-5)
+                np.testing.assert_allclose(info["terminal_observation"]["v_image"], _embed(model, images=images[i : i + 1])[0], atol=1e-5)
+            new_goal = _embed(model, sounds=np.stack([e._goal_sound for e in venv.envs]))
+            np.testing.assert_allclose(obs["v_goal"], new_goal, atol=1e-5)
+        v_img = _embed(model, images=images)
+        cur = _embed(model, sounds=np.stack([i["sound"] for i in infos]))
+        expected = (v_img * v_goal).sum(1) + (cur * v_goal).sum(1)
+        np.testing.assert_allclose(reward, expected, atol=1e-5)
+        assert set(obs) == {"image", "robot", "v_image", "v_goal"}
+    env.close()
+
+
+def test_image_only_reward(tiny_rep: Path) -> None:
+    model = load_representation(tiny_rep)
+    venv = make_vec_env("row", 2, seed=1, kind="dummy")
+    env = IntrinsicRewardVecEnv(venv, model, reward="i")
+    obs = env.reset()
+    obs2, reward, _, _ = env.step(np.array([0, 0]))
+    np.testing.assert_allclose(reward, (obs2["v_image"] * obs["v_goal"]).sum(1), atol=1e-5)
+    env.close()
