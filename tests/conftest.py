@@ -26,7 +26,9 @@ def wordset(data_root: Path) -> Path:
     """The wordset with all flite/festival voices and 5 espeak-ng persons, 1 take each."""
     from difvar.audio import build_corpus
 
-    return build_corpus("wordset", data_root / "sounds" / "wordset", n_espeak=5, takes=1, jobs=1, progress=False)
+    return build_corpus(
+        "wordset", data_root / "sounds" / "wordset", n_espeak=5, takes=1, jobs=1, progress=False
+    )
 
 
 @pytest.fixture(scope="session")
@@ -49,5 +51,11 @@ def tiny_rep(row_pairs, wordset: Path, tmp_path_factory: pytest.TempPathFactory)
 
     out = tmp_path_factory.mktemp("rep")
     bank = SoundBank(wordset, "unseen")
-    train_representation(row_pairs, RepTrainConfig(epochs=3, batch_size=64), out, (bank.features, bank.labels), progress=False)
+    train_representation(
+        row_pairs,
+        RepTrainConfig(epochs=3, batch_size=64),
+        out,
+        (bank.features, bank.labels),
+        progress=False,
+    )
     return out

@@ -8,7 +8,9 @@ from difvar.representation.losses import empty_bce_loss, ssc_loss, supcon_loss, 
 
 def _rand(n: int, d: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
     g = torch.Generator().manual_seed(seed)
-    return F.normalize(torch.randn(n, d, generator=g), dim=1), F.normalize(torch.randn(n, d, generator=g), dim=1)
+    return F.normalize(torch.randn(n, d, generator=g), dim=1), F.normalize(
+        torch.randn(n, d, generator=g), dim=1
+    )
 
 
 def supcon_loop(zi: torch.Tensor, zs: torch.Tensor, y: torch.Tensor, tau: float) -> float:

@@ -7,7 +7,13 @@ import pytest
 import torch
 
 from difvar.config import RepModelConfig, RepTrainConfig
-from difvar.representation import DifVAR, load_pairs, load_representation, save_pairs, train_representation
+from difvar.representation import (
+    DifVAR,
+    load_pairs,
+    load_representation,
+    save_pairs,
+    train_representation,
+)
 
 
 def test_model_shapes_norms_and_gating() -> None:
@@ -16,7 +22,11 @@ def test_model_shapes_norms_and_gating() -> None:
     snd = torch.randn(5, 100, 40)
     snd[2] = 0
     out = model(img, snd)
-    assert out.z_image.shape == (5, 32) and out.z_sound.shape == (5, 32) and out.empty_logit.shape == (5,)
+    assert (
+        out.z_image.shape == (5, 32)
+        and out.z_sound.shape == (5, 32)
+        and out.empty_logit.shape == (5,)
+    )
     torch.testing.assert_close(out.z_image.norm(dim=1), torch.ones(5))
     vs = model.embed_sounds(snd)
     assert vs[2].abs().sum() == 0 and torch.all(vs[[0, 1, 3, 4]].norm(dim=1) > 0.99)
@@ -53,7 +63,9 @@ def test_train_writes_checkpoint_metrics_and_resumes(tiny_rep: Path, row_pairs) 
     assert model.centroids.shape == (4, 32)
     # Resume: training again with the same config finds last.pt at the final epoch, trains nothing.
     before = (tiny_rep / "last.pt").stat().st_mtime
-    train_representation(row_pairs, RepTrainConfig(epochs=3, batch_size=64), tiny_rep, progress=False)
+    train_representation(
+        row_pairs, RepTrainConfig(epochs=3, batch_size=64), tiny_rep, progress=False
+    )
     assert (tiny_rep / "last.pt").stat().st_mtime == before
 
 

@@ -32,8 +32,14 @@ def test_reward_is_the_dot_product_and_uses_the_ending_episode(tiny_rep: Path) -
             images = np.stack([i["terminal_observation"]["image"] for i in infos])
             assert not np.array_equal(images, obs["image"])
             for i, info in enumerate(infos):
-                np.testing.assert_allclose(info["terminal_observation"]["v_goal"], v_goal[i], atol=1e-5)
-                np.testing.assert_allclose(info["terminal_observation"]["v_image"], _embed(model, images=images[i : i + 1])[0], atol=1e-5)
+                np.testing.assert_allclose(
+                    info["terminal_observation"]["v_goal"], v_goal[i], atol=1e-5
+                )
+                np.testing.assert_allclose(
+                    info["terminal_observation"]["v_image"],
+                    _embed(model, images=images[i : i + 1])[0],
+                    atol=1e-5,
+                )
             new_goal = _embed(model, sounds=np.stack([e._goal_sound for e in venv.envs]))
             np.testing.assert_allclose(obs["v_goal"], new_goal, atol=1e-5)
         v_img = _embed(model, images=images)

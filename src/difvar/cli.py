@@ -4,16 +4,28 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 from rich.console import Console
 from rich.table import Table
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, help="Dif-VAR: teach a robot to follow spoken commands.")
-sounds_app = typer.Typer(no_args_is_help=True, help="Sound corpora: build, inspect.")
-app.add_typer(sounds_app, name="sounds")
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    help="Dif-VAR: teach a robot to follow spoken commands.",
+)
 console = Console()
+
+
+def _mount() -> None:
+    """Sub-command groups live beside the code they drive."""
+    from difvar.audio.cli import app as sounds_app
+    from difvar.envs.cli import render
+
+    app.add_typer(sounds_app, name="sounds", help="Sound corpora: build, import, check, show.")
+    app.command()(render)
+
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
@@ -21,28 +33,6 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 def _fail(msg: str) -> None:
     console.print(f"[bold red]error:[/] {msg}")
     raise typer.Exit(2)
-
-
-@sounds_app.command("build")
-def sounds_build(
-    name: Annotated[str, typer.Argument(help="sound set: wordset, ...")],
-    out: Annotated[Optional[Path], typer.Option(help="target folder (default data/sounds/NAME)")] = None,
-    n_espeak: Annotated[Optional[int], typer.Option(help="espeak-ng persons (default: the set's)")] = None,
-    takes: Annotated[Optional[int], typer.Option(help="utterances per voice and intent")] = None,
-    seed: int = 0,
-    jobs: int = 2,
-) -> None:
-    """Generate a sound set offline and write its clips and manifest.csv."""
-    from difvar.audio import CORPORA, build_corpus
-    from difvar.utils import read_json
-
-    if name not in CORPORA:
-        _fail(f"unknown sound set {name!r}; known: {', '.join(sorted(CORPORA))}")
-    path = build_corpus(name, out, n_espeak=n_espeak, takes=takes, seed=seed, jobs=jobs)
-    info = read_json(path / "corpus.json")
-    console.print(f"[green]built[/] {name} in {path}: {info['clips']} clips, {info['build_seconds']} s")
-    for split in ("train", "unseen"):
-        console.print(f"  {split}: {info[split]['clips']} clips, {info[split]['speakers']} speakers")
 
 
 @app.command()
@@ -60,11 +50,15 @@ def collect(
     from difvar.pipeline import collect as do_collect
     from difvar.representation import load_pairs
 
-    cfg = CollectConfig(env=env, sounds=sounds, n=n, domain=domain, seed=seed, image_size=image_size)  # type: ignore[arg-type]
+    cfg = CollectConfig(
+        env=env, sounds=sounds, n=n, domain=domain, seed=seed, image_size=image_size
+    )  # type: ignore[arg-type]
     path = do_collect(cfg, out)
     data = load_pairs(path)
     counts = {str(i): int((data.intents == i).sum()) for i in range(data.n_intents + 1)}
-    console.print(f"[green]wrote[/] {len(data)} pairs to {path}; per intent (last = empty): {counts}")
+    console.print(
+        f"[green]wrote[/] {len(data)} pairs to {path}; per intent (last = empty): {counts}"
+    )
 
 
 @app.command("train-rep")
@@ -75,7 +69,9 @@ def train_rep(
     batch_size: int = 256,
     lr: float = 1e-3,
     temperature: float = 0.1,
-    sounds: Annotated[Optional[str], typer.Option(help="sound set for the unseen-speaker metric")] = None,
+    sounds: Annotated[
+        str | None, typer.Option(help="sound set for the unseen-speaker metric")
+    ] = None,
     seed: int = 0,
     device: str = "auto",
 ) -> None:
@@ -83,7 +79,14 @@ def train_rep(
     from difvar.config import RepTrainConfig
     from difvar.pipeline import train_rep as do_train
 
-    cfg = RepTrainConfig(epochs=epochs, batch_size=batch_size, lr=lr, temperature=temperature, seed=seed, device=device)
+    cfg = RepTrainConfig(
+        epochs=epochs,
+        batch_size=batch_size,
+        lr=lr,
+        temperature=temperature,
+        seed=seed,
+        device=device,
+    )
     metrics = do_train(pairs, out, cfg, sounds)
     table = Table("metric", "value", title=f"Dif-VAR ({out})")
     for k, v in metrics.items():
@@ -108,9 +111,20 @@ def train_rl(
     from difvar.config import RLConfig
     from difvar.methods import get_method
 
-    cfg = RLConfig(env=env, sounds=sounds, method=method, steps=steps, n_envs=n_envs, reward=reward, seed=seed, device=device)  # type: ignore[arg-type]
+    cfg = RLConfig(
+        env=env,
+        sounds=sounds,
+        method=method,
+        steps=steps,
+        n_envs=n_envs,
+        reward=reward,
+        seed=seed,
+        device=device,
+    )  # type: ignore[arg-type]
     info = get_method(method).train(cfg, out, rep=rep)
-    console.print(f"[green]trained[/] {info['steps']} steps in {info['wall_seconds']} s ({info.get('steps_per_second')} steps/s); run: {out}")
+    console.print(
+        f"[green]trained[/] {info['steps']} steps in {info['wall_seconds']} s ({info.get('steps_per_second')} steps/s); run: {out}"
+    )
 
 
 @app.command()
@@ -119,7 +133,7 @@ def evaluate(
     domain: str = "unseen",
     episodes_per_intent: int = 50,
     seeds: int = 3,
-    method: Annotated[Optional[str], typer.Option(help="default: the run's method")] = None,
+    method: Annotated[str | None, typer.Option(help="default: the run's method")] = None,
 ) -> None:
     """Success rate per intent; writes RUN/eval-<domain>.json."""
     from difvar.config import EvalConfig
@@ -129,8 +143,14 @@ def evaluate(
     if not (run / "config.yaml").is_file():
         _fail(f"{run}: not a run folder (no config.yaml); train one with `difvar train-rl`")
     name = method or run_config(run).method
-    res = get_method(name).evaluate(run, EvalConfig(domain=domain, episodes_per_intent=episodes_per_intent, seeds=seeds))  # type: ignore[arg-type]
-    table = Table("intent", "success rate", title=f"{name} on {res['env']} ({domain}), {res['episodes']} episodes")
+    res = get_method(name).evaluate(
+        run, EvalConfig(domain=domain, episodes_per_intent=episodes_per_intent, seeds=seeds)
+    )  # type: ignore[arg-type]
+    table = Table(
+        "intent",
+        "success rate",
+        title=f"{name} on {res['env']} ({domain}), {res['episodes']} episodes",
+    )
     for k, v in res["per_intent"].items():
         table.add_row(k, f"{v:.1%}")
     table.add_row("[bold]all", f"[bold]{res['success_rate']:.1%}")
@@ -151,6 +171,8 @@ def demo(
 
     run_demo(out, DemoBudget(pairs=pairs, rep_epochs=rep_epochs, rl_steps=rl_steps, n_envs=n_envs))
 
+
+_mount()
 
 if __name__ == "__main__":  # pragma: no cover
     app()

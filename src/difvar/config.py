@@ -36,7 +36,7 @@ class RepModelConfig(StrictModel):
     """Dif-VAR network sizes (Sec. 3.1): encoders f^I, f^S, heads g^I, g^S, b^I."""
 
     image_size: int = Field(64, description="input images are (3, image_size, image_size)")
-    image_channels: tuple[int, ...] = (32, 64, 64, 128)
+    image_channels: tuple[int, ...] = (16, 32, 64, 128)
     sound_channels: tuple[int, ...] = (32, 64, 128)
     hidden_dim: int = Field(256, description="d_I = d_S, size of h^I and h^S")
     proj_hidden: int = 128
@@ -98,8 +98,10 @@ class RLConfig(StrictModel):
     sounds: str = "wordset"
     method: str = "difvar-flat"
     steps: int = 200_000
-    n_envs: int = 4
-    vec_env: Literal["subproc", "dummy"] = "subproc"
+    n_envs: int = 8
+    vec_env: Literal["sharded", "subproc", "dummy"] = Field(
+        "sharded", description="sharded = few workers with several envs each (see difvar.rl.vec)"
+    )
     reward: Literal["i", "ic"] = Field(
         "ic", description="'i' = Eq. 4 (image only), 'ic' = Eq. 5 (adds the current sound)"
     )
@@ -108,7 +110,7 @@ class RLConfig(StrictModel):
     checkpoint_every: int = Field(50_000, description="env steps between policy checkpoints")
     seed: int = 0
     device: str = "auto"
-    torch_threads: int = 1
+    torch_threads: int = 2
     env_kwargs: dict[str, Any] = Field(default_factory=dict)
 
 

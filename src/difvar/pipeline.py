@@ -30,7 +30,13 @@ def collect(cfg: CollectConfig, out: PathLike, progress: bool = True) -> Path:
     return Path(out)
 
 
-def train_rep(pairs: PathLike, out: PathLike, cfg: RepTrainConfig, sounds: str | None = None, progress: bool = True) -> dict[str, Any]:
+def train_rep(
+    pairs: PathLike,
+    out: PathLike,
+    cfg: RepTrainConfig,
+    sounds: str | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
     """Train Dif-VAR on a pairs file; unseen-speaker accuracy from the sound set's unseen split."""
     data = load_pairs(pairs)
     name = sounds or str(data.attrs.get("sounds", ""))
@@ -53,7 +59,9 @@ class DemoBudget:
     seeds: int = 1
 
 
-def run_demo(out: PathLike = "runs/demo", budget: DemoBudget | None = None, progress: bool = True) -> dict[str, Any]:
+def run_demo(
+    out: PathLike = "runs/demo", budget: DemoBudget | None = None, progress: bool = True
+) -> dict[str, Any]:
     """Build sounds, collect pairs, train Dif-VAR and PPO on Row, evaluate on unseen speakers."""
     b = budget or DemoBudget()
     con = Console()
@@ -75,7 +83,9 @@ def run_demo(out: PathLike = "runs/demo", budget: DemoBudget | None = None, prog
 
     con.rule("[bold]3/5 training Dif-VAR (SupCon + BCE)")
     t = time.time()
-    rep_metrics = train_rep(pairs, out / "rep", RepTrainConfig(epochs=b.rep_epochs), "wordset", progress)
+    rep_metrics = train_rep(
+        pairs, out / "rep", RepTrainConfig(epochs=b.rep_epochs), "wordset", progress
+    )
     times["train_rep"] = time.time() - t
     con.print({k: round(v, 3) for k, v in rep_metrics.items() if isinstance(v, float)})
 
@@ -88,14 +98,19 @@ def run_demo(out: PathLike = "runs/demo", budget: DemoBudget | None = None, prog
 
     con.rule("[bold]5/5 evaluating on unseen speakers")
     t = time.time()
-    ev = method.evaluate(out / "policy", EvalConfig(domain="unseen", episodes_per_intent=b.episodes_per_intent, seeds=b.seeds), progress)
+    ev = method.evaluate(
+        out / "policy",
+        EvalConfig(domain="unseen", episodes_per_intent=b.episodes_per_intent, seeds=b.seeds),
+        progress,
+    )
     times["evaluate"] = time.time() - t
     summary = {
         "success_rate_unseen": ev["success_rate"],
         "per_intent": ev["per_intent"],
         "budget": vars(b),
         "rep_metrics": rep_metrics,
-        "seconds": {k: round(v, 1) for k, v in times.items()} | {"total": round(time.time() - t0, 1)},
+        "seconds": {k: round(v, 1) for k, v in times.items()}
+        | {"total": round(time.time() - t0, 1)},
         "run_dir": str(out / "policy"),
     }
     write_json(out / "demo.json", summary)

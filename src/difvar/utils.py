@@ -45,7 +45,9 @@ def write_text_atomic(path: PathLike, text: str) -> None:
 
 def write_json(path: PathLike, data: Any) -> None:
     """Write ``data`` as indented JSON, atomically."""
-    write_text_atomic(path, json.dumps(data, indent=2, sort_keys=False, default=_json_default) + "\n")
+    write_text_atomic(
+        path, json.dumps(data, indent=2, sort_keys=False, default=_json_default) + "\n"
+    )
 
 
 def read_json(path: PathLike) -> Any:

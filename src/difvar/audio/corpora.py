@@ -114,7 +114,9 @@ def _slug(s: str) -> str:
     return re.sub(r"[^a-zA-Z0-9]+", "-", s).strip("-").lower()
 
 
-def _voice_jobs(spec: SpeechCorpusSpec, voice: Voice, seed: int) -> list[tuple[str, str, str, int, Prosody]]:
+def _voice_jobs(
+    spec: SpeechCorpusSpec, voice: Voice, seed: int
+) -> list[tuple[str, str, str, int, Prosody]]:
     """(intent, text, file stem, take, prosody) for one voice."""
     rng = np.random.default_rng([seed, _stable_int(voice.id)])
     split = voice_split(voice)
@@ -125,7 +127,9 @@ def _voice_jobs(spec: SpeechCorpusSpec, voice: Voice, seed: int) -> list[tuple[s
             texts += list(spec.unseen_phrases.get(intent, ()))
         for take in range(spec.takes):
             text = texts[int(rng.integers(len(texts)))]
-            prosody = Prosody(rate=float(rng.uniform(0.8, 1.25)), pitch=float(rng.uniform(0.75, 1.3)))
+            prosody = Prosody(
+                rate=float(rng.uniform(0.8, 1.25)), pitch=float(rng.uniform(0.75, 1.3))
+            )
             jobs.append((intent, text, f"{_slug(intent)}_{take}", take, prosody))
     return jobs
 
@@ -147,7 +151,9 @@ def _build_voice(args: tuple[SpeechCorpusSpec, Voice, str, int, int]) -> list[Cl
         for i, ((intent, text, stem, take, prosody), raw) in enumerate(zip(jobs, raws)):
             rel = Path("clips") / split / speaker / f"{stem}.wav"
             augment = spec.augment and take > 0  # take 0 stays clean
-            _finish_clip(raw, out / rel, sr, augment, seed * 1_000_003 + _stable_int(voice.id) % 100_000 + i)
+            _finish_clip(
+                raw, out / rel, sr, augment, seed * 1_000_003 + _stable_int(voice.id) % 100_000 + i
+            )
             clips.append(
                 Clip(
                     path=rel.as_posix(),
@@ -209,7 +215,11 @@ def build_speech_corpus(
     target = corpus_dir(spec.name, out)
     t0 = time.time()
     voices = select_voices(spec.n_espeak, seed)
-    staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent if target.parent.exists() else None))
+    staging = Path(
+        tempfile.mkdtemp(
+            prefix=f".{target.name}.", dir=target.parent if target.parent.exists() else None
+        )
+    )
     target.parent.mkdir(parents=True, exist_ok=True)
     try:
         clips: list[Clip] = []
@@ -259,7 +269,9 @@ def corpus_summary(clips: list[Clip]) -> dict[str, object]:
         out[split] = {
             "clips": len(sel),
             "speakers": len({c.speaker for c in sel}),
-            "per_intent": {i: sum(c.intent == i for c in sel) for i in sorted({c.intent for c in sel})},
+            "per_intent": {
+                i: sum(c.intent == i for c in sel) for i in sorted({c.intent for c in sel})
+            },
         }
     return out
 

@@ -40,7 +40,9 @@ def write_manifest(path: PathLike, clips: list[Clip]) -> None:
     w = csv.writer(buf)
     w.writerow([*REQUIRED_COLUMNS, *extras])
     for c in clips:
-        w.writerow([c.path, c.intent, c.speaker, c.engine, c.split, *(c.extra.get(k, "") for k in extras)])
+        w.writerow(
+            [c.path, c.intent, c.speaker, c.engine, c.split, *(c.extra.get(k, "") for k in extras)]
+        )
     write_text_atomic(path, buf.getvalue())
 
 
@@ -48,7 +50,9 @@ def read_manifest(path: PathLike) -> list[Clip]:
     """Read a manifest CSV; errors name the file, line and column."""
     p = Path(path)
     if not p.is_file():
-        raise FileNotFoundError(f"{p}: manifest not found (build the set with `difvar sounds build`)")
+        raise FileNotFoundError(
+            f"{p}: manifest not found (build the set with `difvar sounds build`)"
+        )
     with p.open(newline="", encoding="utf-8") as f:
         reader = csv.DictReader(f)
         cols = reader.fieldnames or []
@@ -62,7 +66,9 @@ def read_manifest(path: PathLike) -> list[Clip]:
             if not row["path"] or not row["intent"]:
                 raise ValueError(f"{p}:{i}: empty path or intent")
             extra = {k: v for k, v in row.items() if k not in REQUIRED_COLUMNS and k is not None}
-            clips.append(Clip(row["path"], row["intent"], row["speaker"], row["engine"], row["split"], extra))
+            clips.append(
+                Clip(row["path"], row["intent"], row["speaker"], row["engine"], row["split"], extra)
+            )
     if not clips:
         raise ValueError(f"{p}: manifest has no clips")
     return clips

@@ -197,9 +197,7 @@ def synthesize(voice: Voice, text: str, out: Path, prosody: Prosody = Prosody())
         raise TTSError(f"{voice.id} failed on {text!r}: {res.stderr.strip()[:300]}")
 
 
-def synthesize_festival_batch(
-    voice: Voice, jobs: Sequence[tuple[str, Path, Prosody]]
-) -> None:
+def synthesize_festival_batch(voice: Voice, jobs: Sequence[tuple[str, Path, Prosody]]) -> None:
     """Render many utterances with one festival process (loading a voice costs ~0.5 s)."""
     if not jobs:
         return

@@ -43,7 +43,9 @@ def read_stl(path: str | Path) -> np.ndarray:
 
 
 def _cache_dir() -> Path:
-    d = Path(os.environ.get("DIFVAR_CACHE", Path(tempfile.gettempdir()) / f"difvar-assets-{os.getuid()}"))
+    d = Path(
+        os.environ.get("DIFVAR_CACHE", Path(tempfile.gettempdir()) / f"difvar-assets-{os.getuid()}")
+    )
     d.mkdir(parents=True, exist_ok=True)
     return d
 
@@ -92,7 +94,9 @@ def lowpoly_kuka_urdf(finger_gap: float = 0.03) -> str:
     last = root.findall("link")[-1].get("name")
     tool = ET.SubElement(root, "link", name="gripper")
     ET.SubElement(ET.SubElement(tool, "inertial"), "mass", value="0.1")
-    tool.find("inertial").append(ET.Element("inertia", ixx="1e-4", ixy="0", ixz="0", iyy="1e-4", iyz="0", izz="1e-4"))
+    tool.find("inertial").append(
+        ET.Element("inertia", ixx="1e-4", ixy="0", ixz="0", iyy="1e-4", iyz="0", izz="1e-4")
+    )
     tc = KUKA_COLORS["tool"]
     for name, xyz, size in (
         ("palm", "0 0 0.015", "0.09 0.03 0.03"),
@@ -110,7 +114,9 @@ def lowpoly_kuka_urdf(finger_gap: float = 0.03) -> str:
     ET.SubElement(j, "origin", xyz="0 0 0.045", rpy="0 0 0")
     tip = ET.SubElement(root, "link", name="tool_tip")
     ET.SubElement(ET.SubElement(tip, "inertial"), "mass", value="0.01")
-    tip.find("inertial").append(ET.Element("inertia", ixx="1e-6", ixy="0", ixz="0", iyy="1e-6", iyz="0", izz="1e-6"))
+    tip.find("inertial").append(
+        ET.Element("inertia", ixx="1e-6", ixy="0", ixz="0", iyy="1e-6", iyz="0", izz="1e-6")
+    )
     j2 = ET.SubElement(root, "joint", name="tool_tip_joint", type="fixed")
     ET.SubElement(j2, "parent", link="gripper")
     ET.SubElement(j2, "child", link="tool_tip")

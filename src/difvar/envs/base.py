@@ -205,23 +205,27 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
         self._reset_scene(self.np_random)
         return self._observe()
 
-    def step(
-        self, action: Any
-    ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+    def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         self._apply_action(action)
         self._t += 1
         obs, info = self._observe()
         truncated = self._t >= self.episode_length
         return obs, float(self._task_reward()), False, truncated, info
 
-    def exploration_step(self, rng: np.random.Generator) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    def exploration_step(
+        self, rng: np.random.Generator
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         """Move to an exploration state for pair collection (default: one random action)."""
         self._apply_action(self.action_space.sample())
         return self._observe()
 
     def _observe(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         intent = self._view_intent()
-        sound = self._silence if intent == self.empty_intent else self.bank.sample(intent, self.np_random)
+        sound = (
+            self._silence
+            if intent == self.empty_intent
+            else self.bank.sample(intent, self.np_random)
+        )
         sound = sound.copy()
         obs = {
             "image": self.camera_image(),

@@ -71,23 +71,35 @@ class RowEnv(CommandEnv):
         self._tip = np.zeros(2)
         self._blocks = np.zeros((4, 2))
         self._order = np.arange(4)
-        super().__init__(sounds=sounds, domain=domain, image_size=image_size, episode_length=episode_length, **kwargs)
+        super().__init__(
+            sounds=sounds,
+            domain=domain,
+            image_size=image_size,
+            episode_length=episode_length,
+            **kwargs,
+        )
 
     # ----------------------------------------------------------------- scene
     def _build_scene(self) -> None:
         c = self.client
-        table = c.createVisualShape(c.GEOM_BOX, halfExtents=[0.8, 0.9, 0.02], rgbaColor=[0.72, 0.62, 0.48, 1])
+        # One large table top fills the view: each covered pixel costs TinyRenderer time, so
+        # no floor is drawn behind it (a floor would double the fill cost).
+        table = c.createVisualShape(
+            c.GEOM_BOX, halfExtents=[2.0, 2.0, 0.02], rgbaColor=[0.72, 0.62, 0.48, 1]
+        )
         c.createMultiBody(baseMass=0, baseVisualShapeIndex=table, basePosition=[0.5, 0.0, -0.02])
-        floor = c.createVisualShape(c.GEOM_BOX, halfExtents=[3, 3, 0.01], rgbaColor=[0.35, 0.38, 0.42, 1])
-        c.createMultiBody(baseMass=0, baseVisualShapeIndex=floor, basePosition=[0.5, 0, -0.75])
         self.robot = c.loadURDF(lowpoly_kuka_urdf(), useFixedBase=True)
         self._tip_link = c.getNumJoints(self.robot) - 1
         self._arm_joints = list(range(7))
         for j, q in zip(self._arm_joints, REST_POSE):
             c.resetJointState(self.robot, j, q)
-        vis = c.createVisualShape(c.GEOM_BOX, halfExtents=[BLOCK_SIZE / 2] * 3, rgbaColor=[0.85, 0.15, 0.12, 1])
+        vis = c.createVisualShape(
+            c.GEOM_BOX, halfExtents=[BLOCK_SIZE / 2] * 3, rgbaColor=[0.85, 0.15, 0.12, 1]
+        )
         self._block_ids = [
-            c.createMultiBody(baseMass=0, baseVisualShapeIndex=vis, basePosition=[0.5, 0, BLOCK_SIZE / 2])
+            c.createMultiBody(
+                baseMass=0, baseVisualShapeIndex=vis, basePosition=[0.5, 0, BLOCK_SIZE / 2]
+            )
             for _ in range(4)
         ]
         self._down = quat_down(0.0)
@@ -97,10 +109,14 @@ class RowEnv(CommandEnv):
         offsets = (np.arange(4) - 1.5) * BLOCK_SPACING
         self._blocks = np.c_[np.full(4, center[0]), center[1] + offsets]
         for bid, xy in zip(self._block_ids, self._blocks):
-            self.client.resetBasePositionAndOrientation(bid, [xy[0], xy[1], BLOCK_SIZE / 2], [0, 0, 0, 1])
+            self.client.resetBasePositionAndOrientation(
+                bid, [xy[0], xy[1], BLOCK_SIZE / 2], [0, 0, 0, 1]
+            )
         # Ordinal order = left to right in the camera image.
         cam = self._current_camera()
-        uv = cam.project(np.c_[self._blocks, np.full(4, BLOCK_SIZE / 2)], self.image_size, self.image_size)
+        uv = cam.project(
+            np.c_[self._blocks, np.full(4, BLOCK_SIZE / 2)], self.image_size, self.image_size
+        )
         self._order = np.argsort(uv[:, 0])
         for j, q in zip(self._arm_joints, REST_POSE):
             self.client.resetJointState(self.robot, j, q)
@@ -112,7 +128,12 @@ class RowEnv(CommandEnv):
         goal = [float(target[0]), float(target[1]), TIP_HEIGHT]
         for _ in range(IK_MAX_PASSES):  # re-solve from the last solution until within tolerance
             q = self.client.calculateInverseKinematics(
-                self.robot, self._tip_link, goal, self._down, maxNumIterations=50, residualThreshold=1e-5
+                self.robot,
+                self._tip_link,
+                goal,
+                self._down,
+                maxNumIterations=50,
+                residualThreshold=1e-5,
             )
             for j in self._arm_joints:
                 self.client.resetJointState(self.robot, j, q[j])
@@ -128,7 +149,9 @@ class RowEnv(CommandEnv):
         if a:
             self._move_tip(self._tip + MOVES[a] * self.action_step)
 
-    def exploration_step(self, rng: np.random.Generator) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    def exploration_step(
+        self, rng: np.random.Generator
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         """Teleport the gripper: above a random block (60 %), else anywhere in the workspace."""
         if rng.random() < 0.6:
             k = int(rng.integers(4))
@@ -142,7 +165,9 @@ class RowEnv(CommandEnv):
     # ----------------------------------------------------------------- task
     def tip_position(self) -> np.ndarray:
         """Actual tool-tip position (forward kinematics), ``(3,)`` metres."""
-        return np.array(self.client.getLinkState(self.robot, self._tip_link, computeForwardKinematics=True)[4])
+        return np.array(
+            self.client.getLinkState(self.robot, self._tip_link, computeForwardKinematics=True)[4]
+        )
 
     def block_positions(self) -> np.ndarray:
         """Block centres in ordinal (image left-to-right) order, ``(4, 2)`` metres."""

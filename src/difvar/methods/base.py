@@ -16,7 +16,14 @@ class Method(abc.ABC):
     name: str = ""
 
     @abc.abstractmethod
-    def train(self, cfg: RLConfig, run_dir: PathLike, *, rep: PathLike | None = None, progress: bool = True) -> dict[str, Any]:
+    def train(
+        self,
+        cfg: RLConfig,
+        run_dir: PathLike,
+        *,
+        rep: PathLike | None = None,
+        progress: bool = True,
+    ) -> dict[str, Any]:
         """Train the policy into ``run_dir``; returns the run info (also in ``run.json``)."""
 
     @abc.abstractmethod

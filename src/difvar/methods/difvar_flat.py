@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import torch
 from rich.progress import Progress
 from stable_baselines3 import PPO
@@ -27,9 +26,18 @@ class DifVarFlat(Method):
 
     name = "difvar-flat"
 
-    def train(self, cfg: RLConfig, run_dir: PathLike, *, rep: PathLike | None = None, progress: bool = True) -> dict[str, Any]:
+    def train(
+        self,
+        cfg: RLConfig,
+        run_dir: PathLike,
+        *,
+        rep: PathLike | None = None,
+        progress: bool = True,
+    ) -> dict[str, Any]:
         if rep is None:
-            raise ValueError("difvar-flat needs a trained representation: pass --rep DIR (from `difvar train-rep`)")
+            raise ValueError(
+                "difvar-flat needs a trained representation: pass --rep DIR (from `difvar train-rep`)"
+            )
         rep_dir = Path(rep)
         metrics_file = (rep_dir if rep_dir.is_dir() else rep_dir.parent) / "rep-metrics.json"
         n_pairs = int(read_json(metrics_file)["pairs"]) if metrics_file.is_file() else 0
@@ -57,17 +65,30 @@ class DifVarFlat(Method):
                     n_intents,
                     seed=cfg.seed + 1000 * s,
                     kind="dummy",
-                    env_kwargs={"sounds": rl.sounds, "domain": cfg.domain, "image_size": rl.image_size, **rl.env_kwargs},
+                    env_kwargs={
+                        "sounds": rl.sounds,
+                        "domain": cfg.domain,
+                        "image_size": rl.image_size,
+                        **rl.env_kwargs,
+                    },
                     per_env_kwargs=[{"goal_intent": i} for i in range(n_intents)],
                 )
                 names = names or list(venv.get_attr("intent_names", [0])[0])
                 wrapped = IntrinsicRewardVecEnv(venv, rep, rl.reward, device)
                 with torch.inference_mode():
-                    res = run_episodes(wrapped, lambda o: policy.predict(o, deterministic=cfg.deterministic)[0], cfg.episodes_per_intent)
+                    res = run_episodes(
+                        wrapped,
+                        lambda o: policy.predict(o, deterministic=cfg.deterministic)[0],
+                        cfg.episodes_per_intent,
+                    )
                 wrapped.close()
                 for i, flags in enumerate(res):
                     per_intent.setdefault(names[i], []).extend(flags)
                 bar.advance(task)
-        return summarize(per_intent, cfg, rl.env, self.name, {"sounds": rl.sounds, "steps": int(read_json(run_dir / "run.json").get("steps", 0))})
-
-
+        return summarize(
+            per_intent,
+            cfg,
+            rl.env,
+            self.name,
+            {"sounds": rl.sounds, "steps": int(read_json(run_dir / "run.json").get("steps", 0))},
+        )

@@ -13,7 +13,9 @@ import torch.nn.functional as F
 def _logits_2n(z_image: torch.Tensor, z_sound: torch.Tensor, temperature: float) -> torch.Tensor:
     """Pairwise ``z_k . z_j / tau`` over the 2N views, self-similarity masked to -inf: ``(2N, 2N)``."""
     if z_image.shape != z_sound.shape or z_image.ndim != 2:
-        raise ValueError(f"expected two (N, d) tensors of one shape, got {tuple(z_image.shape)} and {tuple(z_sound.shape)}")
+        raise ValueError(
+            f"expected two (N, d) tensors of one shape, got {tuple(z_image.shape)} and {tuple(z_sound.shape)}"
+        )
     z = torch.cat([z_image, z_sound], dim=0)
     logits = z @ z.T / temperature
     eye = torch.eye(len(z), dtype=torch.bool, device=z.device)

@@ -73,7 +73,9 @@ class SoundEncoder(nn.Module):
 
 def _head(cfg: RepModelConfig) -> nn.Sequential:
     return nn.Sequential(
-        nn.Linear(cfg.hidden_dim, cfg.proj_hidden), nn.ReLU(inplace=True), nn.Linear(cfg.proj_hidden, cfg.embed_dim)
+        nn.Linear(cfg.hidden_dim, cfg.proj_hidden),
+        nn.ReLU(inplace=True),
+        nn.Linear(cfg.proj_hidden, cfg.embed_dim),
     )
 
 

@@ -42,13 +42,21 @@ class PairData:
 
     def subset(self, idx: np.ndarray) -> PairData:
         return PairData(
-            self.images[idx], self.sounds[idx], self.intents[idx], self.empty[idx], self.episode[idx], dict(self.attrs)
+            self.images[idx],
+            self.sounds[idx],
+            self.intents[idx],
+            self.empty[idx],
+            self.episode[idx],
+            dict(self.attrs),
         )
 
     @staticmethod
     def concat(parts: list[PairData]) -> PairData:
         return PairData(
-            *(np.concatenate([getattr(p, f) for p in parts]) for f in ("images", "sounds", "intents", "empty", "episode")),
+            *(
+                np.concatenate([getattr(p, f) for p in parts])
+                for f in ("images", "sounds", "intents", "empty", "episode")
+            ),
             attrs=dict(parts[0].attrs),
         )
 
@@ -58,8 +66,20 @@ def save_pairs(path: PathLike, data: PairData) -> None:
     n = len(data)
     with atomic_path(path, suffix=".h5") as tmp, h5py.File(tmp, "w") as f:
         chunk = max(1, min(n, 256))
-        f.create_dataset("images", data=data.images, chunks=(chunk, *data.images.shape[1:]), compression="gzip", compression_opts=4)
-        f.create_dataset("sounds", data=data.sounds, chunks=(chunk, *data.sounds.shape[1:]), compression="gzip", compression_opts=4)
+        f.create_dataset(
+            "images",
+            data=data.images,
+            chunks=(chunk, *data.images.shape[1:]),
+            compression="gzip",
+            compression_opts=4,
+        )
+        f.create_dataset(
+            "sounds",
+            data=data.sounds,
+            chunks=(chunk, *data.sounds.shape[1:]),
+            compression="gzip",
+            compression_opts=4,
+        )
         f.create_dataset("intents", data=data.intents.astype(np.int16))
         f.create_dataset("empty", data=data.empty.astype(bool))
         f.create_dataset("episode", data=data.episode.astype(np.int32))
@@ -80,18 +100,26 @@ def load_pairs(path: PathLike) -> PairData:
         episode = f["episode"][:] if "episode" in f else np.arange(n, dtype=np.int32)
         attrs = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in f.attrs.items()}
         data = PairData(
-            f["images"][:], f["sounds"][:].astype(np.float32), f["intents"][:].astype(np.int64),
-            f["empty"][:].astype(bool), episode.astype(np.int64), attrs,
+            f["images"][:],
+            f["sounds"][:].astype(np.float32),
+            f["intents"][:].astype(np.int64),
+            f["empty"][:].astype(bool),
+            episode.astype(np.int64),
+            attrs,
         )
     if "n_intents" not in data.attrs:
         data.attrs["n_intents"] = int(data.intents.max())
-    bad = (data.empty != ~data.sounds.reshape(n, -1).any(1))
+    bad = data.empty != ~data.sounds.reshape(n, -1).any(1)
     if bad.any():
-        raise ValueError(f"{p}: {int(bad.sum())} pairs have an 'empty' flag that disagrees with S = 0")
+        raise ValueError(
+            f"{p}: {int(bad.sum())} pairs have an 'empty' flag that disagrees with S = 0"
+        )
     return data
 
 
-def collect_pairs(env: object, n: int, seed: int = 0, steps_per_episode: int = 10, progress: bool = True) -> PairData:
+def collect_pairs(
+    env: object, n: int, seed: int = 0, steps_per_episode: int = 10, progress: bool = True
+) -> PairData:
     """Collect ``n`` pairs from ``env`` with its exploration policy.
 
     Each scene layout (``env.reset``) is visited at ``steps_per_episode`` exploration states;
@@ -115,7 +143,12 @@ def collect_pairs(env: object, n: int, seed: int = 0, steps_per_episode: int = 1
                 ep += 1
                 env.reset(seed=int(rng.integers(2**31)))  # type: ignore[attr-defined]
             o, info = env.exploration_step(rng)  # type: ignore[attr-defined]
-            images[i], sounds[i], intents[i], episode[i] = o["image"], info["sound"], info["intent"], ep
+            images[i], sounds[i], intents[i], episode[i] = (
+                o["image"],
+                info["sound"],
+                info["intent"],
+                ep,
+            )
             if i % 100 == 0:
                 bar.update(task, completed=i)
     empty = ~sounds.reshape(n, -1).any(1)

@@ -29,7 +29,9 @@ from difvar.utils import PathLike, atomic_path, resolve_device, seed_everything,
 CHECKPOINT = "rep.pt"
 
 
-def split_by_episode(data: PairData, val_fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+def split_by_episode(
+    data: PairData, val_fraction: float, seed: int
+) -> tuple[np.ndarray, np.ndarray]:
     """Train / held-out indices; whole scene layouts (episodes) go to one side."""
     eps = np.unique(data.episode)
     rng = np.random.default_rng(seed)
@@ -58,7 +60,9 @@ def _batches(n: int, batch_size: int, rng: np.random.Generator) -> list[np.ndarr
 
 
 @torch.no_grad()
-def embed_all(model: DifVAR, data: PairData, device: str, batch: int = 512) -> dict[str, np.ndarray]:
+def embed_all(
+    model: DifVAR, data: PairData, device: str, batch: int = 512
+) -> dict[str, np.ndarray]:
     """z^I, b^I logits and z^S for every pair: ``{"z_image", "empty_logit", "z_sound"}``."""
     model.eval()
     zi, el, zs = [], [], []
@@ -70,10 +74,16 @@ def embed_all(model: DifVAR, data: PairData, device: str, batch: int = 512) -> d
         zi.append(z.cpu().numpy())
         el.append(e.cpu().numpy())
         zs.append(z2.cpu().numpy())
-    return {"z_image": np.concatenate(zi), "empty_logit": np.concatenate(el), "z_sound": np.concatenate(zs)}
+    return {
+        "z_image": np.concatenate(zi),
+        "empty_logit": np.concatenate(el),
+        "z_sound": np.concatenate(zs),
+    }
 
 
-def compute_centroids(emb: dict[str, np.ndarray], intents: np.ndarray, n_intents: int) -> np.ndarray:
+def compute_centroids(
+    emb: dict[str, np.ndarray], intents: np.ndarray, n_intents: int
+) -> np.ndarray:
     """C_i: mean of the image and sound embeddings of intent i, ``(M, d)`` (non-empty intents)."""
     cents = []
     for i in range(n_intents):
@@ -94,7 +104,10 @@ def nearest_centroid(z: np.ndarray, centroids: np.ndarray) -> np.ndarray:
 def sound_accuracy(model: DifVAR, sounds: np.ndarray, labels: np.ndarray, device: str) -> float:
     """Nearest-centroid intent accuracy of sound embeddings."""
     model.eval()
-    zs = [model.encode_sound(torch.as_tensor(sounds[s : s + 512], device=device))[1].cpu().numpy() for s in range(0, len(sounds), 512)]
+    zs = [
+        model.encode_sound(torch.as_tensor(sounds[s : s + 512], device=device))[1].cpu().numpy()
+        for s in range(0, len(sounds), 512)
+    ]
     pred = nearest_centroid(np.concatenate(zs), model.centroids.cpu().numpy())
     return float((pred == labels).mean())
 
@@ -109,14 +122,20 @@ def image_metrics(model: DifVAR, data: PairData, device: str) -> dict[str, float
     ne = true_non_empty
     return {
         "image_empty_acc": float((pred_non_empty == true_non_empty).mean()),
-        "image_intent_acc": float((cls[ne] == data.intents[ne]).mean()) if ne.any() else float("nan"),
+        "image_intent_acc": float((cls[ne] == data.intents[ne]).mean())
+        if ne.any()
+        else float("nan"),
         "image_full_acc": float((full == data.intents).mean()),
     }
 
 
 def save_representation(model: DifVAR, path: PathLike, extra: dict[str, Any] | None = None) -> None:
     """Write a self-contained checkpoint (weights, centroids, model config, extras), atomically."""
-    payload = {"state_dict": model.state_dict(), "model_config": model.cfg.model_dump(), **(extra or {})}
+    payload = {
+        "state_dict": model.state_dict(),
+        "model_config": model.cfg.model_dump(),
+        **(extra or {}),
+    }
     with atomic_path(path, suffix=".pt") as tmp:
         torch.save(payload, tmp)
 
@@ -137,21 +156,33 @@ def load_representation(path: PathLike, device: str = "cpu") -> DifVAR:
     return model.to(device).eval()
 
 
-LossFn = Callable[[Any, torch.Tensor, torch.Tensor, RepTrainConfig], tuple[torch.Tensor, dict[str, float]]]
+LossFn = Callable[
+    [Any, torch.Tensor, torch.Tensor, RepTrainConfig], tuple[torch.Tensor, dict[str, float]]
+]
 
 
-def difvar_loss(out: Any, y: torch.Tensor, non_empty: torch.Tensor, cfg: RepTrainConfig) -> tuple[torch.Tensor, dict[str, float]]:
+def difvar_loss(
+    out: Any, y: torch.Tensor, non_empty: torch.Tensor, cfg: RepTrainConfig
+) -> tuple[torch.Tensor, dict[str, float]]:
     """Eq. 2: alpha_1 SupCon + alpha_2 BCE."""
     con = supcon_loss(out.z_image, out.z_sound, y, cfg.temperature)
     bce = empty_bce_loss(out.empty_logit, non_empty)
-    return cfg.alpha_contrastive * con + cfg.alpha_bce * bce, {"contrastive": con.item(), "bce": bce.item()}
+    return cfg.alpha_contrastive * con + cfg.alpha_bce * bce, {
+        "contrastive": con.item(),
+        "bce": bce.item(),
+    }
 
 
-def finetune_loss(out: Any, y: torch.Tensor, non_empty: torch.Tensor, cfg: RepTrainConfig) -> tuple[torch.Tensor, dict[str, float]]:
+def finetune_loss(
+    out: Any, y: torch.Tensor, non_empty: torch.Tensor, cfg: RepTrainConfig
+) -> tuple[torch.Tensor, dict[str, float]]:
     """Alg. 1 line 8: alpha_1 SSC + alpha_2 BCE (labels y are not used)."""
     con = ssc_loss(out.z_image, out.z_sound, cfg.temperature)
     bce = empty_bce_loss(out.empty_logit, non_empty)
-    return cfg.alpha_contrastive * con + cfg.alpha_bce * bce, {"contrastive": con.item(), "bce": bce.item()}
+    return cfg.alpha_contrastive * con + cfg.alpha_bce * bce, {
+        "contrastive": con.item(),
+        "bce": bce.item(),
+    }
 
 
 def train_representation(
@@ -200,7 +231,9 @@ def train_representation(
     model.to(device)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     n_batches = max(1, len(train) // cfg.batch_size)
-    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=cfg.lr, total_steps=cfg.epochs * n_batches, pct_start=0.15)
+    sched = torch.optim.lr_scheduler.OneCycleLR(
+        opt, max_lr=cfg.lr, total_steps=cfg.epochs * n_batches, pct_start=0.15
+    )
     start_epoch, history = 0, []
     last = out / "last.pt"
     if last.is_file():
@@ -214,14 +247,23 @@ def train_representation(
     gen = torch.Generator().manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed + start_epoch)
     t0 = time.time()
-    columns = [TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"), TimeRemainingColumn()]
+    columns = [
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total}"),
+        TimeRemainingColumn(),
+    ]
     with Progress(*columns, disable=not progress, transient=True) as bar:
-        task = bar.add_task("training Dif-VAR", total=cfg.epochs * n_batches, completed=start_epoch * n_batches)
+        task = bar.add_task(
+            "training Dif-VAR", total=cfg.epochs * n_batches, completed=start_epoch * n_batches
+        )
         for epoch in range(start_epoch, cfg.epochs):
             model.train()
             sums: dict[str, float] = {"loss": 0.0, "contrastive": 0.0, "bce": 0.0}
             for b in _batches(len(train), cfg.batch_size, rng):
-                img = random_shift(torch.as_tensor(train.images[b]), cfg.image_shift, gen).to(device)
+                img = random_shift(torch.as_tensor(train.images[b]), cfg.image_shift, gen).to(
+                    device
+                )
                 snd = torch.as_tensor(train.sounds[b], device=device)
                 y = torch.as_tensor(train.intents[b], device=device)
                 ne = torch.as_tensor(~train.empty[b], device=device)
@@ -234,7 +276,11 @@ def train_representation(
                 for k, v in parts.items():
                     sums[k] += v
                 bar.advance(task)
-            rec = {"epoch": epoch + 1, **{k: v / n_batches for k, v in sums.items()}, "seconds": time.time() - t0}
+            rec = {
+                "epoch": epoch + 1,
+                **{k: v / n_batches for k, v in sums.items()},
+                "seconds": time.time() - t0,
+            }
             _update_centroids(model, centroid_data or train, device)
             if len(val):
                 rec.update(image_metrics(model, val, device))
@@ -268,11 +314,19 @@ def train_representation(
     if len(val):
         metrics.update(image_metrics(model, val, device))
     snd_train = train.sounds[~train.empty]
-    metrics["sound_intent_acc_train"] = sound_accuracy(model, snd_train, train.intents[~train.empty], device)
+    metrics["sound_intent_acc_train"] = sound_accuracy(
+        model, snd_train, train.intents[~train.empty], device
+    )
     if unseen_sounds is not None:
-        metrics["sound_intent_acc_unseen"] = sound_accuracy(model, unseen_sounds[0], unseen_sounds[1], device)
+        metrics["sound_intent_acc_unseen"] = sound_accuracy(
+            model, unseen_sounds[0], unseen_sounds[1], device
+        )
         metrics["unseen_clips"] = int(len(unseen_sounds[1]))
-    save_representation(model, out / CHECKPOINT, {"intent_names": list(data.attrs.get("intent_names", [])), "metrics": metrics})
+    save_representation(
+        model,
+        out / CHECKPOINT,
+        {"intent_names": list(data.attrs.get("intent_names", [])), "metrics": metrics},
+    )
     write_json(out / "rep-metrics.json", metrics)
     write_json(out / "history.json", history)
     _plot_history(history, out / "loss.png")
@@ -312,7 +366,9 @@ def _plot_history(history: list[dict[str, float]], path: Path) -> None:
     plt.close(fig)
 
 
-def _plot_embeddings(model: DifVAR, data: PairData, device: str, path: Path, max_points: int = 1500) -> None:
+def _plot_embeddings(
+    model: DifVAR, data: PairData, device: str, path: Path, max_points: int = 1500
+) -> None:
     """PCA of image (circles) and sound (triangles) embeddings coloured by intent (App. G style)."""
     import matplotlib
 
@@ -331,7 +387,9 @@ def _plot_embeddings(model: DifVAR, data: PairData, device: str, path: Path, max
     fig, ax = plt.subplots(figsize=(4.5, 4.5))
     for k, marker in ((0, "o"), (1, "^")):
         m = kind == k
-        ax.scatter(xy[m, 0], xy[m, 1], c=y[m], cmap="tab10", vmin=0, vmax=9, s=8, marker=marker, alpha=0.6)
+        ax.scatter(
+            xy[m, 0], xy[m, 1], c=y[m], cmap="tab10", vmin=0, vmax=9, s=8, marker=marker, alpha=0.6
+        )
     ax.set_title("Dif-VAR embeddings (PCA): o image, ^ sound")
     fig.tight_layout()
     with atomic_path(path, suffix=".png") as tmp:

@@ -36,7 +36,11 @@ def run_episodes(
 
 
 def summarize(
-    per_intent: dict[str, list[bool]], cfg: EvalConfig, env: str, method: str, extra: dict[str, Any] | None = None
+    per_intent: dict[str, list[bool]],
+    cfg: EvalConfig,
+    env: str,
+    method: str,
+    extra: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The eval JSON: overall and per-intent success, episode counts, domain, env, method."""
     flat = [s for v in per_intent.values() for s in v]

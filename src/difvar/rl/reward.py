@@ -19,6 +19,7 @@ truncated episodes from the right state.
 
 from __future__ import annotations
 
+import hashlib
 from typing import Any
 
 import gymnasium as gym
@@ -29,6 +30,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from difvar.representation import RewardModel
 
 POLICY_KEYS = ("image", "robot")
+SOUND_CACHE_SIZE = 50_000  # cached sound embeddings (32 floats each)
 
 
 class IntrinsicRewardVecEnv(VecEnvWrapper):
@@ -42,12 +44,18 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         device: torch device for the forward passes.
     """
 
-    def __init__(self, venv: VecEnv, model: RewardModel, reward: str = "ic", device: str = "cpu") -> None:
+    def __init__(
+        self, venv: VecEnv, model: RewardModel, reward: str = "ic", device: str = "cpu"
+    ) -> None:
         if reward not in ("i", "ic"):
             raise ValueError(f"reward must be 'i' (Eq. 4) or 'ic' (Eq. 5), got {reward!r}")
         space = venv.observation_space
-        if not isinstance(space, gym.spaces.Dict) or not {"image", "robot", "sound"} <= set(space.spaces):
-            raise ValueError("IntrinsicRewardVecEnv needs Dict observations with image, robot and sound")
+        if not isinstance(space, gym.spaces.Dict) or not {"image", "robot", "sound"} <= set(
+            space.spaces
+        ):
+            raise ValueError(
+                "IntrinsicRewardVecEnv needs Dict observations with image, robot and sound"
+            )
         d = int(model.embed_dim)
         obs_space = gym.spaces.Dict(
             {
@@ -63,18 +71,55 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         self.device = device
         self._goal_v = np.zeros((self.num_envs, d), np.float32)
         self._sound_shape = space["sound"].shape
+        self._sound_cache: dict[bytes, np.ndarray] = {}
 
     # ------------------------------------------------------------------ model calls
     def _embed_images(self, images: np.ndarray) -> np.ndarray:
         with torch.inference_mode():
-            return self.model.embed_images(torch.as_tensor(images, device=self.device)).cpu().numpy()
+            return (
+                self.model.embed_images(torch.as_tensor(images, device=self.device)).cpu().numpy()
+            )
 
     def _embed_sounds(self, sounds: np.ndarray) -> np.ndarray:
-        with torch.inference_mode():
-            return self.model.embed_sounds(torch.as_tensor(sounds, device=self.device)).cpu().numpy()
+        """v^S for ``(K, l, m)`` MFCC; silence maps to 0 without a forward pass.
 
-    def _policy_obs(self, obs: dict[str, np.ndarray], v_image: np.ndarray, v_goal: np.ndarray) -> dict[str, np.ndarray]:
-        return {"image": obs["image"], "robot": obs["robot"], "v_image": v_image, "v_goal": v_goal.copy()}
+        Envs draw their sounds from a finite bank, so embeddings are cached by the MFCC's bytes
+        (bounded cache); only unseen clips go through the network, in one batch.
+        """
+        out = np.zeros((len(sounds), self._goal_v.shape[1]), np.float32)
+        todo, keys = [], []
+        for i, s in enumerate(sounds):
+            if not s.any():
+                continue
+            key = hashlib.blake2b(s.tobytes(), digest_size=16).digest()
+            hit = self._sound_cache.get(key)
+            if hit is None:
+                todo.append(i)
+                keys.append(key)
+            else:
+                out[i] = hit
+        if todo:
+            with torch.inference_mode():
+                v = (
+                    self.model.embed_sounds(torch.as_tensor(sounds[todo], device=self.device))
+                    .cpu()
+                    .numpy()
+                )
+            out[todo] = v
+            if len(self._sound_cache) + len(todo) > SOUND_CACHE_SIZE:
+                self._sound_cache.clear()
+            self._sound_cache.update(zip(keys, v))
+        return out
+
+    def _policy_obs(
+        self, obs: dict[str, np.ndarray], v_image: np.ndarray, v_goal: np.ndarray
+    ) -> dict[str, np.ndarray]:
+        return {
+            "image": obs["image"],
+            "robot": obs["robot"],
+            "v_image": v_image,
+            "v_goal": v_goal.copy(),
+        }
 
     # ------------------------------------------------------------------ VecEnv API
     def reset(self) -> dict[str, np.ndarray]:  # type: ignore[override]
@@ -83,7 +128,9 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         self._goal_v = self._embed_sounds(obs["sound"])
         return self._policy_obs(obs, self._embed_images(obs["image"]), self._goal_v)
 
-    def step_wait(self) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, list[dict[str, Any]]]:  # type: ignore[override]
+    def step_wait(
+        self,
+    ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, list[dict[str, Any]]]:  # type: ignore[override]
         obs, task_reward, dones, infos = self.venv.step_wait()
         assert isinstance(obs, dict)
         done_idx = np.flatnonzero(dones)
@@ -97,7 +144,7 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         sounds = [obs["sound"][done_idx]]
         if self.reward_kind == "ic":
             sounds.insert(0, np.stack([info["sound"] for info in infos]))
-        v_sounds = self._embed_sounds(np.concatenate(sounds)) if sum(len(s) for s in sounds) else np.zeros((0, self._goal_v.shape[1]), np.float32)
+        v_sounds = self._embed_sounds(np.concatenate(sounds))
         reward = np.sum(v_step * self._goal_v, axis=1)
         if self.reward_kind == "ic":
             reward = reward + np.sum(v_sounds[: self.num_envs] * self._goal_v, axis=1)

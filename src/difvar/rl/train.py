@@ -25,7 +25,14 @@ from difvar.config import RLConfig, save_config
 from difvar.representation import load_representation
 from difvar.rl.reward import IntrinsicRewardVecEnv
 from difvar.rl.vec import make_vec_env
-from difvar.utils import PathLike, atomic_path, read_json, resolve_device, seed_everything, write_json
+from difvar.utils import (
+    PathLike,
+    atomic_path,
+    read_json,
+    resolve_device,
+    seed_everything,
+    write_json,
+)
 
 POLICY_FILE = "policy.zip"
 REP_FILE = "rep.pt"
@@ -46,20 +53,34 @@ class CurveCallback(BaseCallback):
         rew = [e["r"] for e in self.model.ep_info_buffer]
         if succ:
             self.points.append(
-                {"steps": int(self.num_timesteps), "success_rate": float(np.mean(succ)), "ep_return": float(np.mean(rew)) if rew else float("nan")}
+                {
+                    "steps": int(self.num_timesteps),
+                    "success_rate": float(np.mean(succ)),
+                    "ep_return": float(np.mean(rew)) if rew else float("nan"),
+                }
             )
 
 
-def build_policy_env(cfg: RLConfig, rep_path: PathLike, domain: str = "original", device: str = "cpu") -> VecEnv:
+def build_policy_env(
+    cfg: RLConfig, rep_path: PathLike, domain: str = "original", device: str = "cpu"
+) -> VecEnv:
     """The training VecEnv: ``cfg.n_envs`` envs + batched intrinsic reward + episode monitor."""
     model = load_representation(rep_path, device)
-    venv = make_vec_env(cfg.env, cfg.n_envs, cfg.seed, cfg.vec_env, {"sounds": cfg.sounds, "domain": domain, "image_size": cfg.image_size, **cfg.env_kwargs})
+    venv = make_vec_env(
+        cfg.env,
+        cfg.n_envs,
+        cfg.seed,
+        cfg.vec_env,
+        {"sounds": cfg.sounds, "domain": domain, "image_size": cfg.image_size, **cfg.env_kwargs},
+    )
     return VecMonitor(IntrinsicRewardVecEnv(venv, model, cfg.reward, device))
 
 
 def latest_checkpoint(run_dir: Path) -> Path | None:
     """The newest ``checkpoints/ppo_<steps>_steps.zip`` of a run, if any."""
-    ck = sorted((run_dir / "checkpoints").glob("ppo_*_steps.zip"), key=lambda p: int(p.stem.split("_")[1]))
+    ck = sorted(
+        (run_dir / "checkpoints").glob("ppo_*_steps.zip"), key=lambda p: int(p.stem.split("_")[1])
+    )
     return ck[-1] if ck else None
 
 
@@ -79,7 +100,10 @@ def make_ppo(cfg: RLConfig, venv: VecEnv, run_dir: Path, device: str) -> PPO:
         ent_coef=ppo.ent_coef,
         vf_coef=ppo.vf_coef,
         max_grad_norm=ppo.max_grad_norm,
-        policy_kwargs={"features_extractor_kwargs": {"cnn_output_dim": ppo.features_dim}, "net_arch": {"pi": [128], "vf": [128]}},
+        policy_kwargs={
+            "features_extractor_kwargs": {"cnn_output_dim": ppo.features_dim},
+            "net_arch": {"pi": [128], "vf": [128]},
+        },
         tensorboard_log=str(run_dir / "tb"),
         seed=cfg.seed,
         device=device,
@@ -126,7 +150,9 @@ def train_rl(
     done_steps = int(model.num_timesteps) if resume is not None else 0
     remaining = max(0, cfg.steps - done_steps)
     curve = CurveCallback()
-    ckpt = CheckpointCallback(max(1, cfg.checkpoint_every // cfg.n_envs), str(run / "checkpoints"), name_prefix="ppo")
+    ckpt = CheckpointCallback(
+        max(1, cfg.checkpoint_every // cfg.n_envs), str(run / "checkpoints"), name_prefix="ppo"
+    )
     t0 = time.time()
     if remaining:
         model.learn(
@@ -139,6 +165,10 @@ def train_rl(
     wall = time.time() - t0
     with atomic_path(run / POLICY_FILE, suffix=".zip") as tmp:
         model.save(tmp)
+    final_ck = run / "checkpoints" / f"ppo_{model.num_timesteps}_steps.zip"
+    if not final_ck.is_file():  # so a later call with a larger budget resumes from here
+        with atomic_path(final_ck, suffix=".zip") as tmp:
+            model.save(tmp)
     venv.close()
     prev = read_json(run / "run.json") if (run / "run.json").is_file() else {}
     points = prev.get("curve", []) + curve.points
@@ -149,7 +179,9 @@ def train_rl(
         "reward": cfg.reward,
         "steps": int(model.num_timesteps),
         "wall_seconds": round(prev.get("wall_seconds", 0.0) + wall, 1),
-        "steps_per_second": round(remaining / wall, 1) if remaining and wall > 0 else prev.get("steps_per_second"),
+        "steps_per_second": round(remaining / wall, 1)
+        if remaining and wall > 0
+        else prev.get("steps_per_second"),
         "final_train_success_rate": points[-1]["success_rate"] if points else None,
         "curve": points,
         **prev.get("extra", {}),
@@ -169,11 +201,21 @@ def _plot_curve(points: list[dict[str, float]], path: Path) -> None:
     if not points:
         return
     fig, ax = plt.subplots(figsize=(5, 3.2))
-    ax.plot([p["steps"] for p in points], [p["success_rate"] for p in points], label="train success rate")
+    ax.plot(
+        [p["steps"] for p in points],
+        [p["success_rate"] for p in points],
+        label="train success rate",
+    )
     ax.set_xlabel("env steps")
     ax.set_ylim(0, 1.02)
     ax2 = ax.twinx()
-    ax2.plot([p["steps"] for p in points], [p["ep_return"] for p in points], color="tab:orange", alpha=0.6, label="intrinsic return")
+    ax2.plot(
+        [p["steps"] for p in points],
+        [p["ep_return"] for p in points],
+        color="tab:orange",
+        alpha=0.6,
+        label="intrinsic return",
+    )
     ax.legend(loc="lower right")
     fig.tight_layout()
     with atomic_path(path, suffix=".png") as tmp:
