@@ -114,6 +114,28 @@ class RLConfig(StrictModel):
     env_kwargs: dict[str, Any] = Field(default_factory=dict)
 
 
+class FinetuneConfig(StrictModel):
+    """Fine-tuning by a non-expert (Alg. 1): user pairs D, old pairs D_old, then self-supervised RL."""
+
+    old_pairs: int = Field(
+        2000, description="|D_old|: original training pairs mixed with the user's"
+    )
+    rep_epochs: int = Field(15, description="epochs over D_new = D_old + D")
+    rep_lr: float = 3e-4
+    batch_size: int = 128
+    temperature: float = 0.1
+    alpha_contrastive: float = 1.0
+    alpha_bce: float = 1.0
+    rl_steps: int = Field(100_000, description="self-supervised PPO steps in the deployment domain")
+    reward: Literal["i", "ic"] = Field(
+        "i", description="Alg. 1 uses r^i (plus r^ic if the env gives S_t)"
+    )
+    domain: Literal["original", "unseen"] = Field("unseen", description="the deployment domain")
+    n_envs: int = 8
+    seed: int = 0
+    device: str = "auto"
+
+
 class EvalConfig(StrictModel):
     """Evaluation: success rate per intent and per domain."""
 

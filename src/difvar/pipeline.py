@@ -44,7 +44,10 @@ def train_rep(
     if name:
         bank = SoundBank(ensure_corpus(name), "unseen")
         unseen = (bank.features, bank.labels)
-    return train_representation(data, cfg, out, unseen, progress=progress)
+    metrics = train_representation(data, cfg, out, unseen, progress=progress)
+    metrics["pairs_file"] = str(Path(pairs).resolve())
+    write_json(Path(out) / "rep-metrics.json", metrics)
+    return metrics
 
 
 @dataclass

@@ -65,6 +65,33 @@ class SoundBank:
         if empty:
             raise ValueError(f"{self.root}: split {split!r} has no clips for intent(s) {empty}")
 
+    @classmethod
+    def from_arrays(
+        cls, features: np.ndarray, labels: np.ndarray, intents: list[str], split: str = "user"
+    ) -> SoundBank:
+        """A bank from MFCC ``(N, l, m)`` and intent ids ``(N,)`` (e.g. a user's recordings)."""
+        if len(features) != len(labels) or features.ndim != 3:
+            raise ValueError(
+                f"need (N, l, m) features and (N,) labels, got {features.shape} and {labels.shape}"
+            )
+        bank = cls.__new__(cls)
+        bank.root = None  # type: ignore[assignment]
+        bank.split = split
+        bank.intents = list(intents)
+        bank.ignored_intents = []
+        keep = (labels >= 0) & (labels < len(intents)) & features.reshape(len(features), -1).any(1)
+        bank.features = np.ascontiguousarray(features[keep], dtype=np.float32)
+        bank.labels = labels[keep].astype(np.int64)
+        bank.speakers = np.array([split] * int(keep.sum()))
+        bank.paths = []
+        bank._by_intent = [np.flatnonzero(bank.labels == i) for i in range(len(intents))]
+        missing = [intents[i] for i, ix in enumerate(bank._by_intent) if len(ix) == 0]
+        if missing:
+            raise ValueError(
+                f"no sounds for intent(s) {missing}: every intent needs at least one goal sound"
+            )
+        return bank
+
     @property
     def n_intents(self) -> int:
         return len(self.intents)

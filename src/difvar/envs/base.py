@@ -96,6 +96,9 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
         goal_intent: fix the goal intent of every episode (evaluation per intent); ``None`` = random.
         sounds_dir: corpus folder, if not the default ``data/sounds/<sounds>``.
         sound_intents: corpus intent names in env intent order (default: corpus order).
+        goal_sounds: ``(mfcc (K, l, m), intent ids (K,))`` to draw goal commands from instead of
+            the corpus (Alg. 1: RL fine-tuning with the user's own recordings). Current sounds
+            S_t still come from the corpus.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -113,6 +116,7 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
         sound_intents: list[str] | None = None,
         render_mode: str | None = "rgb_array",
         render_size: int = 256,
+        goal_sounds: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> None:
         super().__init__()
         if domain not in DOMAINS:
@@ -132,6 +136,13 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
         if goal_intent is not None and not 0 <= goal_intent < self.n_intents:
             raise ValueError(f"goal_intent must be in [0, {self.n_intents}), got {goal_intent}")
         self.goal_intent = goal_intent
+        self.goal_bank = (
+            self.bank
+            if goal_sounds is None
+            else SoundBank.from_arrays(
+                goal_sounds[0], goal_sounds[1], self.bank.intents[: self.n_intents]
+            )
+        )
         l, m = self.bank.shape
         self.observation_space = gym.spaces.Dict(
             {
@@ -200,7 +211,7 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
         options = options or {}
         goal = options.get("intent", self.goal_intent)
         self._goal = int(self.np_random.integers(self.n_intents)) if goal is None else int(goal)
-        self._goal_sound = self.bank.sample(self._goal, self.np_random)
+        self._goal_sound = self.goal_bank.sample(self._goal, self.np_random)
         self._t = 0
         self._reset_scene(self.np_random)
         return self._observe()

@@ -6,7 +6,10 @@ import abc
 from pathlib import Path
 from typing import Any
 
-from difvar.config import EvalConfig, RLConfig, load_config
+import numpy as np
+
+from difvar.config import EvalConfig, FinetuneConfig, RLConfig, load_config
+from difvar.representation.user_pairs import UserPairs
 from difvar.utils import PathLike, read_json, write_json
 
 
@@ -25,6 +28,30 @@ class Method(abc.ABC):
         progress: bool = True,
     ) -> dict[str, Any]:
         """Train the policy into ``run_dir``; returns the run info (also in ``run.json``)."""
+
+    @abc.abstractmethod
+    def finetune(
+        self,
+        run_dir: PathLike,
+        pairs: UserPairs,
+        out_dir: PathLike,
+        cfg: FinetuneConfig,
+        *,
+        goal_sounds: tuple[np.ndarray, np.ndarray] | None = None,
+        progress: bool = True,
+    ) -> dict[str, Any]:
+        """Adapt a trained run to ``cfg.domain`` with a user's pairs; write a new run to ``out_dir``.
+
+        Args:
+            run_dir: the trained run.
+            pairs: the user's (I, S) pairs (no intent labels; the label budget is ``len(pairs)``).
+            goal_sounds: ``(mfcc (K, l, m), intent ids (K,))`` — the simulator's knowledge of what
+                the simulated user said, used only to pose RL goals from the user's own sounds
+                (Alg. 1 line 12); never shown to the learner. ``None``: goals from the domain's
+                speakers.
+
+        Returns the new run's info; ``label_usage`` counts the labels this fine-tuning used.
+        """
 
     @abc.abstractmethod
     def evaluate_run(self, run_dir: Path, cfg: EvalConfig, progress: bool = True) -> dict[str, Any]:

@@ -9,11 +9,15 @@ import torch
 from rich.progress import Progress
 from stable_baselines3 import PPO
 
-from difvar.config import EvalConfig, RLConfig
+import numpy as np
+
+from difvar.config import EvalConfig, FinetuneConfig, RLConfig
 from difvar.envs import make_env
 from difvar.methods.base import Method, run_config
+from difvar.methods.finetune import finetune_difvar
 from difvar.methods.labels import difvar_training_labels
 from difvar.representation import load_representation
+from difvar.representation.user_pairs import UserPairs
 from difvar.rl.evaluate import run_episodes, summarize
 from difvar.rl.reward import IntrinsicRewardVecEnv
 from difvar.rl.train import POLICY_FILE, REP_FILE, train_rl
@@ -40,13 +44,32 @@ class DifVarFlat(Method):
             )
         rep_dir = Path(rep)
         metrics_file = (rep_dir if rep_dir.is_dir() else rep_dir.parent) / "rep-metrics.json"
-        n_pairs = int(read_json(metrics_file)["pairs"]) if metrics_file.is_file() else 0
+        rep_metrics = read_json(metrics_file) if metrics_file.is_file() else {}
+        n_pairs = int(rep_metrics.get("pairs", 0))
         return train_rl(
             cfg.model_copy(update={"method": self.name}),
             rep,
             run_dir,
             progress=progress,
-            extra_run_info={"label_usage": difvar_training_labels(n_pairs, cfg.steps, cfg.reward)},
+            extra_run_info={
+                "label_usage": difvar_training_labels(n_pairs, cfg.steps, cfg.reward),
+                "pairs_file": rep_metrics.get("pairs_file"),
+            },
+        )
+
+    def finetune(
+        self,
+        run_dir: PathLike,
+        pairs: UserPairs,
+        out_dir: PathLike,
+        cfg: FinetuneConfig,
+        *,
+        goal_sounds: tuple[np.ndarray, np.ndarray] | None = None,
+        progress: bool = True,
+    ) -> dict[str, Any]:
+        """Alg. 1: SSC + BCE on D_old + D, then self-supervised PPO (see methods.finetune)."""
+        return finetune_difvar(
+            run_dir, pairs, out_dir, cfg, goal_sounds=goal_sounds, progress=progress
         )
 
     def evaluate_run(self, run_dir: Path, cfg: EvalConfig, progress: bool = True) -> dict[str, Any]:

@@ -26,3 +26,13 @@ def difvar_training_labels(n_pairs: int, rl_steps: int, reward: str) -> dict[str
         "rl_steps": int(rl_steps),
         "sound_trigger_steps": int(rl_steps) if reward == "ic" else 0,
     }
+
+
+def difvar_finetune_labels(n_user_pairs: int, rl_steps: int, reward: str) -> dict[str, Any]:
+    """LU of Alg. 1: one label per user pair; self-supervised RL with r^i uses none."""
+    return {
+        "total": int(n_user_pairs),
+        "pairs": int(n_user_pairs),
+        "rl_steps": int(rl_steps),
+        "sound_trigger_steps": int(rl_steps) if reward == "ic" else 0,
+    }

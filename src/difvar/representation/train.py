@@ -227,6 +227,8 @@ def train_representation(
             cfg.model.image_size = int(data.images.shape[-1])
         model = DifVAR(cfg.model)
         snd = train.sounds[~train.empty]
+        if not len(snd):
+            raise ValueError("no pair has a sound: cannot train the sound encoder (all S = 0)")
         model.f_sound.set_stats(snd.mean(axis=(0, 1)), snd.std(axis=(0, 1)))
     model.to(device)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)

@@ -117,6 +117,8 @@ def train_rl(
     run_dir: PathLike,
     *,
     init_policy: PathLike | None = None,
+    domain: str = "original",
+    env_overrides: dict[str, Any] | None = None,
     progress: bool = True,
     extra_run_info: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
@@ -126,6 +128,8 @@ def train_rl(
         cfg: the RL config (``steps`` = total env steps).
         rep_path: a Dif-VAR checkpoint (copied into the run directory).
         init_policy: continue from this policy (fine-tuning); otherwise a fresh one.
+        domain: where the robot practises (``unseen`` when fine-tuning after deployment).
+        env_overrides: env kwargs not stored in the YAML config (e.g. ``goal_sounds`` arrays).
     """
     run = Path(run_dir)
     run.mkdir(parents=True, exist_ok=True)
@@ -138,7 +142,7 @@ def train_rl(
     seed_everything(cfg.seed)
     torch.set_num_threads(cfg.torch_threads)
     device = resolve_device(cfg.device)
-    venv = build_policy_env(cfg, run / REP_FILE, "original", device)
+    venv = build_policy_env(cfg, run / REP_FILE, domain, device, env_overrides)
     resume = latest_checkpoint(run)
     if resume is not None:
         model = PPO.load(resume, env=venv, device=device, tensorboard_log=str(run / "tb"))
@@ -177,6 +181,7 @@ def train_rl(
         "env": cfg.env,
         "sounds": cfg.sounds,
         "reward": cfg.reward,
+        "domain": domain,
         "steps": int(model.num_timesteps),
         "wall_seconds": round(prev.get("wall_seconds", 0.0) + wall, 1),
         "steps_per_second": round(remaining / wall, 1)

@@ -1,0 +1,147 @@
+"""Fine-tuning by a non-expert (Alg. 1): Dif-VAR with SSC + BCE, then self-supervised PPO.
+
+1. D = the user's pairs (no labels); D_old = a subset of the original training pairs.
+2. Dif-VAR' = Dif-VAR trained on D_new = D_old + D with alpha_1 SSC + alpha_2 BCE, the empty
+   label e from S = 0 (lines 4-9). Centroids are recomputed from D_old's embeddings.
+3. PPO continues from the trained policy in the deployment domain with the reward r^i of
+   Dif-VAR' (plus the current-sound term if configured); goals come from D's sounds when the
+   simulator knows what the user said (lines 11-24). No simulator reward, no labels.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from difvar.config import CollectConfig, FinetuneConfig, RepTrainConfig, RLConfig
+from difvar.envs import make_env
+from difvar.representation import PairData, collect_pairs, load_pairs, load_representation
+from difvar.representation.train import finetune_loss, train_representation
+from difvar.representation.user_pairs import UserPairs
+from difvar.utils import PathLike, read_json, write_json
+
+FINETUNE_REP_DIR = "rep-finetune"
+
+
+def user_pair_data(pairs: UserPairs, n_intents: int) -> PairData:
+    """The user's pairs as :class:`PairData` with unknown intents (-1); episodes -1."""
+    k = len(pairs)
+    return PairData(
+        images=pairs.images,
+        sounds=pairs.sounds,
+        intents=np.full(k, -1, np.int64),
+        empty=pairs.empty,
+        episode=np.full(k, -1, np.int64),
+        attrs={"n_intents": n_intents, "source": "user"},
+    )
+
+
+def old_training_pairs(run_dir: Path, rl: RLConfig, n: int, seed: int) -> tuple[PairData, str]:
+    """``n`` pairs of the original training data (D_old) and where they came from.
+
+    Uses the training pairs file recorded with the run when it is present; otherwise collects
+    ``n`` fresh pairs in the original domain with the same exploration policy (the same
+    distribution as the training data).
+    """
+    info = read_json(run_dir / "run.json") if (run_dir / "run.json").is_file() else {}
+    path = info.get("pairs_file")
+    rng = np.random.default_rng(seed)
+    if path and Path(path).is_file():
+        data = load_pairs(path)
+        idx = np.sort(rng.choice(len(data), size=min(n, len(data)), replace=False))
+        return data.subset(idx), str(path)
+    cfg = CollectConfig(
+        env=rl.env, sounds=rl.sounds, n=n, seed=seed + 7919, image_size=rl.image_size
+    )
+    env = make_env(
+        cfg.env, sounds=cfg.sounds, domain="original", image_size=cfg.image_size, **rl.env_kwargs
+    )
+    try:
+        return collect_pairs(
+            env, cfg.n, cfg.seed, cfg.steps_per_episode, progress=False
+        ), "collected (original domain)"
+    finally:
+        env.close()
+
+
+def finetune_difvar(
+    run_dir: PathLike,
+    pairs: UserPairs,
+    out_dir: PathLike,
+    cfg: FinetuneConfig,
+    *,
+    goal_sounds: tuple[np.ndarray, np.ndarray] | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Alg. 1 on a Dif-VAR run; ``out_dir`` becomes a run folder that ``evaluate`` reads."""
+    from difvar.methods.base import run_config
+    from difvar.methods.labels import difvar_finetune_labels
+    from difvar.rl.train import POLICY_FILE, REP_FILE, train_rl
+
+    run, out = Path(run_dir), Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    rl = run_config(run)
+    model = load_representation(run / REP_FILE)
+    n_intents = int(model.centroids.shape[0])
+    old, old_source = old_training_pairs(run, rl, cfg.old_pairs, cfg.seed)
+    new = PairData.concat([old, user_pair_data(pairs, n_intents)])
+    rep_cfg = RepTrainConfig(
+        model=model.cfg,
+        epochs=cfg.rep_epochs,
+        batch_size=cfg.batch_size,
+        lr=cfg.rep_lr,
+        temperature=cfg.temperature,
+        alpha_contrastive=cfg.alpha_contrastive,
+        alpha_bce=cfg.alpha_bce,
+        val_fraction=0.0,
+        seed=cfg.seed,
+        device=cfg.device,
+    )
+    rep_metrics = train_representation(
+        new,
+        rep_cfg,
+        out / FINETUNE_REP_DIR,
+        init=model,
+        loss_fn=finetune_loss,
+        centroid_data=old,
+        progress=progress,
+    )
+    write_json(
+        out / "finetune.json",
+        {
+            "config": cfg.model_dump(),
+            "user_pairs": len(pairs),
+            "user_empty": int(pairs.empty.sum()),
+            "old_pairs": len(old),
+            "old_source": old_source,
+            "rep_metrics": rep_metrics,
+        },
+    )
+    overrides: dict[str, Any] = {}
+    if goal_sounds is not None:
+        overrides["goal_sounds"] = goal_sounds
+        np.savez(out / "goal_sounds.npz", features=goal_sounds[0], labels=goal_sounds[1])
+    rl_cfg = rl.model_copy(
+        update={
+            "steps": cfg.rl_steps,
+            "reward": cfg.reward,
+            "n_envs": cfg.n_envs,
+            "seed": cfg.seed,
+            "device": cfg.device,
+        }
+    )
+    return train_rl(
+        rl_cfg,
+        out / FINETUNE_REP_DIR / REP_FILE,
+        out,
+        init_policy=run / POLICY_FILE,
+        domain=cfg.domain,
+        env_overrides=overrides,
+        progress=progress,
+        extra_run_info={
+            "finetuned_from": str(run),
+            "label_usage": difvar_finetune_labels(len(pairs), cfg.rl_steps, cfg.reward),
+        },
+    )

@@ -1,0 +1,194 @@
+"""Pairs given by a person: a folder of ``NAME.png``/``NAME.jpg`` next to ``NAME.wav``, or a CSV.
+
+What a non-expert can make and inspect: a photo of what the robot sees and a recording of
+what they say about it. No intent labels. A recording that is silence (peak below 1e-4)
+means "nothing of interest here" (the empty intent, S = 0).
+
+* Folder: every image needs a sound of the same stem and vice versa.
+* CSV manifest: columns ``image,sound`` (paths relative to the CSV's folder or absolute),
+  optionally ``negative``.
+* ``NAME.neg.wav`` (optional): a sound of a different intent, for VAR's triplet fine-tuning.
+
+Images of other sizes are resized (bilinear) to ``image_size``; sounds of any rate, mono or
+stereo, are converted. Unmatched and unreadable files are all listed, by name, in one
+:class:`UserPairsError` — or, with ``skip_bad=True``, kept in ``UserPairs.problems`` and
+left out, so a caller can report them.
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from difvar.audio.features import DEFAULT_MFCC, AudioError, load_audio, mfcc
+from difvar.config import MFCCConfig
+from difvar.utils import PathLike
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
+SOUND_SUFFIXES = (".wav", ".flac", ".ogg")
+NEGATIVE_TAG = ".neg"  # NAME.neg.wav: a sound of another intent (VAR's triplets)
+
+
+class UserPairsError(ValueError):
+    """Some user files could not be used; ``problems`` lists ``(file, reason)``."""
+
+    def __init__(self, root: PathLike, problems: list[tuple[str, str]]) -> None:
+        lines = "\n".join(f"  {f}: {r}" for f, r in problems)
+        super().__init__(f"{root}: {len(problems)} problem(s) with the user pairs:\n{lines}")
+        self.problems = problems
+
+
+@dataclass
+class UserPairs:
+    """User pairs in memory.
+
+    Attributes:
+        images: ``(K, 3, n, n)`` uint8.
+        sounds: ``(K, l, m)`` float32 MFCC (zeros for a silent recording).
+        names: ``K`` pair names (file stems).
+        problems: ``(file, reason)`` of files left out (only with ``skip_bad=True``).
+        negative_sounds: ``(K, l, m)`` MFCC of a sound of a *different* intent per image, when
+            the user gave one (``NAME.neg.wav``; only VAR's triplet fine-tuning needs them).
+    """
+
+    images: np.ndarray
+    sounds: np.ndarray
+    names: list[str]
+    problems: list[tuple[str, str]] = field(default_factory=list)
+    negative_sounds: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    @property
+    def empty(self) -> np.ndarray:
+        """``(K,)`` bool: the pairs whose sound is silence (S = 0)."""
+        return ~self.sounds.reshape(len(self), -1).any(1)
+
+
+def load_image(path: PathLike, size: int) -> np.ndarray:
+    """An RGB image file as ``(3, size, size)`` uint8 (resized if needed)."""
+    from PIL import Image
+
+    with Image.open(path) as im:
+        im = im.convert("RGB")
+        if im.size != (size, size):
+            im = im.resize((size, size), Image.BILINEAR)
+        return np.asarray(im, dtype=np.uint8).transpose(2, 0, 1).copy()
+
+
+def sound_features(path: PathLike, cfg: MFCCConfig = DEFAULT_MFCC) -> np.ndarray:
+    """MFCC of a user recording; silence gives the "no sound" zeros (the empty intent)."""
+    try:
+        return mfcc(load_audio(path, cfg.sample_rate), cfg)
+    except AudioError as exc:
+        if exc.reason.startswith("silent"):
+            return np.zeros((cfg.n_frames, cfg.n_mfcc), np.float32)
+        raise
+
+
+def _folder_entries(root: Path) -> tuple[list[tuple[str, Path, Path]], list[tuple[str, str]]]:
+    images: dict[str, Path] = {}
+    sounds: dict[str, Path] = {}
+    negatives: dict[str, Path] = {}
+    problems: list[tuple[str, str]] = []
+    for p in sorted(root.iterdir()):
+        if p.name.startswith(".") or p.is_dir():
+            continue
+        suffix = p.suffix.lower()
+        if suffix in IMAGE_SUFFIXES:
+            if p.stem in images:
+                problems.append(
+                    (p.name, f"second image for pair {p.stem!r} (also {images[p.stem].name})")
+                )
+            else:
+                images[p.stem] = p
+        elif suffix in SOUND_SUFFIXES and p.stem.endswith(NEGATIVE_TAG):
+            negatives[p.stem[: -len(NEGATIVE_TAG)]] = p
+        elif suffix in SOUND_SUFFIXES:
+            if p.stem in sounds:
+                problems.append(
+                    (p.name, f"second sound for pair {p.stem!r} (also {sounds[p.stem].name})")
+                )
+            else:
+                sounds[p.stem] = p
+        else:
+            problems.append((p.name, "neither an image (.png/.jpg) nor a sound (.wav/.flac/.ogg)"))
+    for stem in sorted(set(images) - set(sounds)):
+        problems.append((images[stem].name, f"no sound {stem}.wav next to it"))
+    for stem in sorted(set(sounds) - set(images)):
+        problems.append((sounds[stem].name, f"no image {stem}.png or {stem}.jpg next to it"))
+    for stem in sorted(set(negatives) - set(images)):
+        problems.append((negatives[stem].name, f"negative sound without an image {stem}.png"))
+    both = sorted(set(images) & set(sounds))
+    return [(s, images[s], sounds[s], negatives.get(s)) for s in both], problems
+
+
+def _csv_entries(path: Path) -> tuple[list[tuple[str, Path, Path]], list[tuple[str, str]]]:
+    entries, problems = [], []
+    with path.open(newline="", encoding="utf-8") as f:
+        reader = csv.DictReader(f)
+        if not reader.fieldnames or not {"image", "sound"} <= set(reader.fieldnames):
+            raise UserPairsError(
+                path, [(path.name, f"needs columns image,sound (has {reader.fieldnames})")]
+            )
+        for i, row in enumerate(reader, start=2):
+            img, snd = (Path(row[k]) for k in ("image", "sound"))
+            img = img if img.is_absolute() else path.parent / img
+            snd = snd if snd.is_absolute() else path.parent / snd
+            missing = [str(p) for p in (img, snd) if not p.is_file()]
+            if missing:
+                problems.append((f"{path.name}:{i}", f"file(s) not found: {', '.join(missing)}"))
+            else:
+                neg = Path(row["negative"]) if row.get("negative") else None
+                if neg is not None and not neg.is_absolute():
+                    neg = path.parent / neg
+                entries.append((f"{i - 1:05d}-{img.stem}", img, snd, neg))
+    return entries, problems
+
+
+def load_user_pairs(
+    path: PathLike, image_size: int = 64, cfg: MFCCConfig = DEFAULT_MFCC, *, skip_bad: bool = False
+) -> UserPairs:
+    """Read user pairs from a folder or a CSV manifest (see the module docstring)."""
+    root = Path(path)
+    if root.is_dir():
+        entries, problems = _folder_entries(root)
+    elif root.is_file() and root.suffix.lower() == ".csv":
+        entries, problems = _csv_entries(root)
+    else:
+        raise FileNotFoundError(f"{root}: not a folder of pairs nor a CSV manifest (image,sound)")
+    images, sounds, names, negs = [], [], [], []
+    for name, img, snd, neg in entries:
+        try:
+            im = load_image(img, image_size)
+        except Exception as exc:  # PIL raises several types for broken files
+            problems.append((img.name, f"unreadable image ({exc})"))
+            continue
+        try:
+            s = sound_features(snd, cfg)
+        except AudioError as exc:
+            problems.append((snd.name, exc.reason))
+            continue
+        n = None
+        if neg is not None:
+            try:
+                n = sound_features(neg, cfg)
+            except AudioError as exc:
+                problems.append((neg.name, exc.reason))
+                continue
+        images.append(im)
+        sounds.append(s)
+        names.append(name)
+        negs.append(n)
+    if problems and not skip_bad:
+        raise UserPairsError(root, problems)
+    if not names:
+        raise UserPairsError(root, problems or [(root.name, "no image-sound pairs found")])
+    negatives = np.stack(negs).astype(np.float32) if all(n is not None for n in negs) else None
+    return UserPairs(
+        np.stack(images), np.stack(sounds).astype(np.float32), names, problems, negatives
+    )
