@@ -59,3 +59,15 @@ def tiny_rep(row_pairs, wordset: Path, tmp_path_factory: pytest.TempPathFactory)
         progress=False,
     )
     return out
+
+
+@pytest.fixture(scope="session")
+def tiny_run(tiny_rep: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A Dif-VAR (F) run trained for a few hundred PPO steps."""
+    from difvar.config import PPOConfig, RLConfig
+    from difvar.methods import get_method
+
+    run = tmp_path_factory.mktemp("run")
+    cfg = RLConfig(steps=128, n_envs=2, vec_env="dummy", ppo=PPOConfig(n_steps=32, batch_size=32, n_epochs=1))
+    get_method("difvar-flat").train(cfg, run, rep=tiny_rep, progress=False)
+    return run

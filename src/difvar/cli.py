@@ -159,6 +159,79 @@ def evaluate(
 
 
 @app.command()
+def finetune(
+    run: Annotated[Path, typer.Option(help="trained run folder")],
+    pairs: Annotated[
+        Path, typer.Option(help="folder of NAME.png + NAME.wav, or a CSV image,sound")
+    ],
+    out: Annotated[Path, typer.Option(help="new run folder")],
+    old_pairs: Annotated[
+        int, typer.Option(help="|D_old|: original training pairs mixed in")
+    ] = 2000,
+    rl_steps: Annotated[int, typer.Option(help="self-supervised PPO steps")] = 100_000,
+    rep_epochs: int = 15,
+    domain: Annotated[str, typer.Option(help="where the robot practises")] = "unseen",
+    reward: Annotated[str, typer.Option(help="'i' (Eq. 4, Alg. 1) or 'ic'")] = "i",
+    skip_bad: Annotated[
+        bool, typer.Option(help="leave out unusable files (listed) instead of stopping")
+    ] = False,
+    seed: int = 0,
+) -> None:
+    """Fine-tune a trained run with a person's image-sound pairs (Alg. 1)."""
+    from difvar.config import FinetuneConfig
+    from difvar.experiments.user import goal_sounds_from_key
+    from difvar.methods import get_method
+    from difvar.methods.base import run_config
+    from difvar.representation.user_pairs import UserPairsError, load_user_pairs
+
+    rl = run_config(run)
+    try:
+        user = load_user_pairs(pairs, rl.image_size, skip_bad=skip_bad)
+    except UserPairsError as exc:
+        console.print(
+            f"[bold red]{len(exc.problems)} problem(s)[/] in {pairs} (use --skip-bad to leave them out):"
+        )
+        for f, why in exc.problems:
+            console.print(f"  {f}: {why}")
+        raise typer.Exit(2) from exc
+    for f, why in user.problems:
+        console.print(f"[yellow]left out[/] {f}: {why}")
+    console.print(f"{len(user)} user pairs ({int(user.empty.sum())} of nothing) from {pairs}")
+    cfg = FinetuneConfig(
+        old_pairs=old_pairs,
+        rl_steps=rl_steps,
+        rep_epochs=rep_epochs,
+        domain=domain,
+        reward=reward,
+        seed=seed,
+    )  # type: ignore[arg-type]
+    goals = goal_sounds_from_key(pairs, user.names, user.sounds) if pairs.is_dir() else None
+    info = get_method(rl.method).finetune(run, user, out, cfg, goal_sounds=goals)
+    console.print(
+        f"[green]fine-tuned[/] into {out}: {info['steps']} RL steps, labels used {info['label_usage']['total']}"
+    )
+
+
+@app.command("collect-user-pairs")
+def collect_user_pairs_cmd(
+    env: Annotated[str, typer.Option(help="row, desk, home, row-real")],
+    out: Annotated[Path, typer.Option(help="folder to write pair_NNNN.png + .wav into")],
+    labels: Annotated[int, typer.Option(help="number of pairs K")],
+    domain: str = "unseen",
+    sounds: Annotated[str | None, typer.Option(help="default: the env's own")] = None,
+    negatives: Annotated[bool, typer.Option(help="also NAME.neg.wav (VAR's triplets)")] = False,
+    seed: int = 0,
+) -> None:
+    """Simulate a non-expert: K image-sound pairs from the unseen domain, no labels."""
+    from difvar.experiments.user import collect_user_pairs, key_path
+
+    folder = collect_user_pairs(
+        env, out, labels, domain=domain, sounds=sounds, seed=seed, negatives=negatives
+    )
+    console.print(f"[green]wrote[/] {labels} pairs to {folder} (simulator key: {key_path(folder)})")
+
+
+@app.command()
 def demo(
     out: Path = Path("runs/demo"),
     pairs: int = 12_000,

@@ -101,6 +101,11 @@ class SoundBank:
         """``(l, m)`` of one MFCC."""
         return self.features.shape[1], self.features.shape[2]
 
+    def sample_index(self, intent: int, rng: np.random.Generator) -> int:
+        """Index (into ``features`` / ``paths``) of a random clip of ``intent``."""
+        ix = self._by_intent[intent]
+        return int(ix[int(rng.integers(len(ix)))])
+
     def sample(self, intent: int, rng: np.random.Generator) -> np.ndarray:
         """A random clip's MFCC for ``intent``: ``(l, m)`` float32 (a view; do not modify)."""
         ix = self._by_intent[intent]

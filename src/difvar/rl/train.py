@@ -62,17 +62,19 @@ class CurveCallback(BaseCallback):
 
 
 def build_policy_env(
-    cfg: RLConfig, rep_path: PathLike, domain: str = "original", device: str = "cpu"
+    cfg: RLConfig,
+    rep_path: PathLike,
+    domain: str = "original",
+    device: str = "cpu",
+    env_overrides: dict[str, Any] | None = None,
 ) -> VecEnv:
-    """The training VecEnv: ``cfg.n_envs`` envs + batched intrinsic reward + episode monitor."""
+    """The training VecEnv: ``cfg.n_envs`` envs + batched intrinsic reward + episode monitor.
+
+    ``env_overrides`` are env kwargs kept out of the saved config (e.g. ``goal_sounds`` arrays).
+    """
     model = load_representation(rep_path, device)
-    venv = make_vec_env(
-        cfg.env,
-        cfg.n_envs,
-        cfg.seed,
-        cfg.vec_env,
-        {"sounds": cfg.sounds, "domain": domain, "image_size": cfg.image_size, **cfg.env_kwargs},
-    )
+    kwargs = {"sounds": cfg.sounds, "domain": domain, "image_size": cfg.image_size, **cfg.env_kwargs}
+    venv = make_vec_env(cfg.env, cfg.n_envs, cfg.seed, cfg.vec_env, {**kwargs, **(env_overrides or {})})
     return VecMonitor(IntrinsicRewardVecEnv(venv, model, cfg.reward, device))
 
 

@@ -1,0 +1,164 @@
+"""The fine-tuning experiment (Sec. 4.3, Table 4, Fig. 13-14): success vs. label budget.
+
+For each seed and label budget K: K = 0 evaluates the trained run in the unseen domain; K > 0
+has the simulated user give K pairs there, fine-tunes (Alg. 1) and evaluates again. Writes
+``results.json``, ``table.md`` and ``success_vs_labels.png`` into the experiment folder;
+finished cells are kept, so the command resumes.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from difvar.config import EvalConfig, FinetuneConfig
+from difvar.experiments.user import collect_user_pairs, goal_sounds_from_key
+from difvar.methods import get_method
+from difvar.methods.base import run_config
+from difvar.representation.user_pairs import load_user_pairs
+from difvar.utils import PathLike, atomic_path, read_json, write_json
+
+PAPER_TABLE4 = {
+    "home": "iTHOR: 20.8 % -> 85.8 % with 253 labels (Ours F)",
+    "desk": "Desk: 69.0 % -> 84.5 % with 150 labels (Ours F)",
+    "row-real": "Row-real: 18.8 % -> 78.8 % with 300 labels (Ours F)",
+}
+
+
+def finetune_experiment(
+    base_run: PathLike,
+    out: PathLike,
+    labels: list[int],
+    *,
+    seeds: int = 1,
+    rl_steps: int = 100_000,
+    episodes_per_intent: int = 50,
+    finetune: FinetuneConfig | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Run the experiment for a trained run; returns (and writes) the results."""
+    base, out = Path(base_run), Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    rl = run_config(base)
+    method = get_method(rl.method)
+    ft = (finetune or FinetuneConfig()).model_copy(update={"rl_steps": rl_steps})
+    res_path = out / "results.json"
+    results: dict[str, Any] = read_json(res_path) if res_path.is_file() else {"cells": {}}
+    results.update(
+        {
+            "env": rl.env,
+            "sounds": rl.sounds,
+            "method": rl.method,
+            "base_run": str(base),
+            "rl_steps": rl_steps,
+            "labels": labels,
+            "seeds": seeds,
+            "finetune": ft.model_dump(),
+        }
+    )
+    ev_cfg = EvalConfig(domain="unseen", episodes_per_intent=episodes_per_intent, seeds=1)
+    for seed in range(seeds):
+        for k in labels:
+            cell = f"{k}/{seed}"
+            if cell in results["cells"]:
+                continue
+            t0 = time.time()
+            if k == 0:
+                ev = method.evaluate(
+                    base, ev_cfg.model_copy(update={"seed": ev_cfg.seed + seed}), progress
+                )
+                lu = 0
+            else:
+                folder = out / f"user-{k}-seed{seed}"
+                collect_user_pairs(
+                    rl.env,
+                    folder,
+                    k,
+                    seed=1000 + seed,
+                    sounds=rl.sounds,
+                    negatives=rl.method == "var",
+                    env_kwargs=rl.env_kwargs,
+                )
+                pairs = load_user_pairs(folder, rl.image_size)
+                goals = goal_sounds_from_key(folder, pairs.names, pairs.sounds)
+                run = out / f"finetuned-{k}-seed{seed}"
+                method.finetune(
+                    base,
+                    pairs,
+                    run,
+                    ft.model_copy(update={"seed": seed}),
+                    goal_sounds=goals,
+                    progress=progress,
+                )
+                ev = method.evaluate(
+                    run, ev_cfg.model_copy(update={"seed": ev_cfg.seed + seed}), progress
+                )
+                lu = ev.get("label_usage", {}).get("total", k)
+            results["cells"][cell] = {
+                "labels": k,
+                "seed": seed,
+                "success_rate": ev["success_rate"],
+                "per_intent": ev["per_intent"],
+                "episodes": ev["episodes"],
+                "label_usage": lu,
+                "wall_seconds": round(time.time() - t0, 1),
+            }
+            write_json(res_path, results)
+    write_table(results, out / "table.md")
+    plot(results, out / "success_vs_labels.png")
+    return results
+
+
+def _by_labels(results: dict[str, Any]) -> dict[int, list[dict[str, Any]]]:
+    by: dict[int, list[dict[str, Any]]] = {}
+    for c in results["cells"].values():
+        by.setdefault(int(c["labels"]), []).append(c)
+    return dict(sorted(by.items()))
+
+
+def write_table(results: dict[str, Any], path: Path) -> None:
+    """Markdown: success in the unseen domain per label budget (mean and spread over seeds)."""
+    lines = [
+        f"# Fine-tuning in the unseen domain: {results['env']} + {results['sounds']} ({results['method']})",
+        "",
+        f"RL fine-tuning: {results['rl_steps']} steps per budget, reward r^{results['finetune']['reward']}; seeds: {results['seeds']}.",
+        "",
+        "| LU (user pairs) | success rate (%) | seeds | episodes | wall (s) |",
+        "| ---: | ---: | ---: | ---: | ---: |",
+    ]
+    for k, cells in _by_labels(results).items():
+        sr = np.array([c["success_rate"] for c in cells]) * 100
+        spread = f" ± {sr.std():.1f}" if len(sr) > 1 else ""
+        lines.append(
+            f"| {k} | {sr.mean():.1f}{spread} | {len(cells)} | {sum(c['episodes'] for c in cells)} | {sum(c['wall_seconds'] for c in cells):.0f} |"
+        )
+    if results["env"] in PAPER_TABLE4:
+        lines += ["", f"Paper (Table 4): {PAPER_TABLE4[results['env']]}."]
+    with atomic_path(path, suffix=".md") as tmp:
+        tmp.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def plot(results: dict[str, Any], path: Path) -> None:
+    """Success vs. number of labels (the shape of Fig. 13-14)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    by = _by_labels(results)
+    ks = list(by)
+    mean = [100 * np.mean([c["success_rate"] for c in by[k]]) for k in ks]
+    fig, ax = plt.subplots(figsize=(5, 3.4))
+    ax.plot(ks, mean, "o-", label=results["method"])
+    ax.set_xlabel("labels (user pairs)")
+    ax.set_ylabel("success rate, unseen domain (%)")
+    ax.set_ylim(0, 102)
+    ax.set_title(f"{results['env']} + {results['sounds']}")
+    ax.legend(loc="lower right")
+    fig.tight_layout()
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,107 @@
+import json
+from pathlib import Path
+
+import imageio.v2 as imageio
+import numpy as np
+import pytest
+import soundfile as sf
+
+from difvar.config import EvalConfig, FinetuneConfig
+from difvar.experiments.finetune import finetune_experiment
+from difvar.experiments.user import collect_user_pairs, goal_sounds_from_key, key_path
+from difvar.methods import get_method
+from difvar.representation.user_pairs import UserPairsError, load_user_pairs
+
+
+def _tone(sr: int, seconds: float = 0.4) -> np.ndarray:
+    t = np.arange(int(sr * seconds)) / sr
+    return (0.3 * np.sin(2 * np.pi * 330 * t)).astype(np.float32)
+
+
+def _image(path: Path, size: int) -> None:
+    rng = np.random.default_rng(len(str(path)))
+    imageio.imwrite(path, rng.integers(0, 255, (size, size, 3), dtype=np.uint8))
+
+
+def test_folder_of_pairs_any_format(tmp_path: Path) -> None:
+    _image(tmp_path / "lamp.png", 64)
+    sf.write(tmp_path / "lamp.wav", _tone(16000), 16000)
+    _image(tmp_path / "tv.jpg", 200)  # resized
+    sf.write(tmp_path / "tv.wav", np.c_[_tone(44100), _tone(44100)], 44100)  # stereo 44.1 kHz
+    _image(tmp_path / "nothing.png", 64)
+    sf.write(tmp_path / "nothing.wav", np.zeros(8000, np.float32), 16000)  # silence = empty
+    pairs = load_user_pairs(tmp_path)
+    assert pairs.names == ["lamp", "nothing", "tv"]
+    assert pairs.images.shape == (3, 3, 64, 64) and pairs.images.dtype == np.uint8
+    assert pairs.sounds.shape == (3, 100, 40)
+    assert pairs.empty.tolist() == [False, True, False]
+
+
+def test_problems_are_listed_by_name(tmp_path: Path) -> None:
+    _image(tmp_path / "a.png", 64)
+    sf.write(tmp_path / "a.wav", _tone(16000), 16000)
+    _image(tmp_path / "orphan.png", 64)
+    sf.write(tmp_path / "lonely.wav", _tone(16000), 16000)
+    (tmp_path / "broken.png").write_bytes(b"not a png")
+    sf.write(tmp_path / "broken.wav", _tone(16000), 16000)
+    (tmp_path / "notes.txt").write_text("hi")
+    with pytest.raises(UserPairsError) as e:
+        load_user_pairs(tmp_path)
+    named = {f for f, _ in e.value.problems}
+    assert named == {"orphan.png", "lonely.wav", "broken.png", "notes.txt"}
+    kept = load_user_pairs(tmp_path, skip_bad=True)
+    assert kept.names == ["a"] and len(kept.problems) == 4
+
+
+def test_csv_manifest(tmp_path: Path) -> None:
+    _image(tmp_path / "x.png", 32)
+    sf.write(tmp_path / "x.wav", _tone(22050), 22050)
+    (tmp_path / "pairs.csv").write_text("image,sound\nx.png,x.wav\nmissing.png,x.wav\n")
+    with pytest.raises(UserPairsError, match="missing.png"):
+        load_user_pairs(tmp_path / "pairs.csv")
+    (tmp_path / "ok.csv").write_text("image,sound\nx.png,x.wav\n")
+    assert len(load_user_pairs(tmp_path / "ok.csv")) == 1
+
+
+def test_simulated_user_gives_unlabelled_pairs(wordset: Path, tmp_path: Path) -> None:
+    folder = collect_user_pairs("row", tmp_path / "user", 10, seed=3, negatives=True)
+    files = sorted(p.name for p in folder.iterdir())
+    assert len([f for f in files if f.endswith(".png")]) == 10
+    assert all(f.startswith("pair_") for f in files), "no intent in the file names"
+    assert key_path(folder).is_file() and not (folder / key_path(folder).name).exists()
+    pairs = load_user_pairs(folder)
+    assert pairs.negative_sounds is not None and pairs.negative_sounds.shape == pairs.sounds.shape
+    feats, labels = goal_sounds_from_key(folder, pairs.names, pairs.sounds)
+    assert np.array_equal(labels == 4, pairs.empty)
+    # the user's voices are unseen speakers
+    key = json.loads(key_path(folder).read_text())
+    assert all(p["clip"] is None or "/unseen/" in p["clip"] for p in key["pairs"])
+
+
+def test_finetune_run_and_label_usage(tiny_run: Path, wordset: Path, tmp_path: Path) -> None:
+    folder = collect_user_pairs("row", tmp_path / "user", 12, seed=1)
+    pairs = load_user_pairs(folder)
+    goals = goal_sounds_from_key(folder, pairs.names, pairs.sounds)
+    cfg = FinetuneConfig(old_pairs=64, rep_epochs=1, batch_size=32, rl_steps=64, n_envs=2)
+    out = tmp_path / "ft"
+    method = get_method("difvar-flat")
+    info = method.finetune(tiny_run, pairs, out, cfg, goal_sounds=goals, progress=False)
+    assert info["label_usage"]["total"] == 12 and info["domain"] == "unseen"
+    for f in ("rep.pt", "policy.zip", "config.yaml", "run.json", "finetune.json", "goal_sounds.npz"):
+        assert (out / f).is_file(), f
+    ft = json.loads((out / "finetune.json").read_text())
+    assert ft["user_pairs"] == 12 and ft["old_pairs"] == 64
+    ev = method.evaluate(out, EvalConfig(domain="unseen", episodes_per_intent=1, seeds=1), progress=False)
+    assert ev["label_usage"]["total"] == 12
+
+
+def test_finetune_experiment_table(tiny_run: Path, wordset: Path, tmp_path: Path) -> None:
+    res = finetune_experiment(
+        tiny_run, tmp_path / "exp", [0, 8], rl_steps=64, episodes_per_intent=1,
+        finetune=FinetuneConfig(old_pairs=32, rep_epochs=1, batch_size=16, n_envs=2), progress=False,
+    )
+    assert set(res["cells"]) == {"0/0", "8/0"}
+    assert res["cells"]["0/0"]["label_usage"] == 0 and res["cells"]["8/0"]["label_usage"] == 8
+    table = (tmp_path / "exp" / "table.md").read_text()
+    assert "| 0 |" in table and "| 8 |" in table
+    assert (tmp_path / "exp" / "success_vs_labels.png").is_file()
