@@ -164,3 +164,92 @@ def load_config(cls: type[M], path: PathLike) -> M:
         return cls.model_validate(data)
     except Exception as exc:  # pydantic.ValidationError carries the field names
         raise ValueError(f"{p}: invalid {cls.__name__}: {exc}") from exc
+
+
+# ---------------------------------------------------------------------- baselines (issue 6)
+
+
+class TaskRLConfig(StrictModel):
+    """PPO on the simulator's hand-tuned task reward (E2E, ANR, Oracle), with auxiliary losses.
+
+    The auxiliary heads classify the intent of the current view (image, ``M + 1`` classes with
+    the empty intent) and the goal command's intent (sound, ``M`` classes, E2E only); their
+    cross-entropy is minimised on each PPO rollout after the PPO update, with the same optimizer.
+    """
+
+    image_features: int = Field(128, description="NatureCNN output size for the image")
+    sound_features: int = Field(64, description="MFCC CNN output size for the goal sound (E2E)")
+    sound_channels: tuple[int, ...] = Field((16, 32, 64), description="MFCC CNN conv widths")
+    hidden: int = Field(128, description="width of the pi and vf hidden layers")
+    aux_image_coef: float = Field(1.0, description="weight of the view-intent loss; 0 = none")
+    aux_sound_coef: float = Field(1.0, description="weight of the goal-intent loss (E2E only)")
+    aux_epochs: int = Field(1, description="passes over each rollout for the auxiliary losses")
+
+
+class HierConfig(StrictModel):
+    """Dif-VAR (H): one PPO policy per group of intents, chosen by Eq. 7 (Sec. 3.2).
+
+    ``groups`` is the lookup table L as a partition of the intent ids: ``groups[j]`` are the
+    intents policy j fulfils. ``None``: the env's default (``HIER_GROUPS``) or ``n_policies``
+    contiguous groups. ``features_dim`` / ``hidden`` of each sub-policy: ``None`` chooses them so
+    that all sub-policies together have the flat policy's number of trainable parameters.
+    """
+
+    groups: list[list[int]] | None = None
+    n_policies: int = Field(2, description="number of groups when groups is None")
+    features_dim: int | None = None
+    hidden: int | None = None
+    param_tolerance: float = Field(
+        0.03, description="max relative gap to the flat policy's parameter count"
+    )
+
+
+class VARConfig(StrictModel):
+    """VAR (Chang et al. 2021): Dif-VAR's network trained with a triplet loss on (I, S+, S-)."""
+
+    margin: float = Field(0.5, description="triplet margin on squared distances of unit vectors")
+    alpha_triplet: float = 1.0
+    alpha_bce: float = Field(1.0, description="weight of the empty-intent BCE (gating, Eq. 3)")
+    equal_label_budget: bool = Field(
+        True,
+        description="fine-tuning: use len(pairs) // 2 triplets so VAR gets as many labels "
+        "as Dif-VAR's len(pairs) pairs",
+    )
+
+
+class ANRConfig(StrictModel):
+    """ASR + NLU + RL: pocketsphinx transcribes, a text classifier predicts, RL acts."""
+
+    asr_cache: str | None = Field(
+        None, description="JSON file of cached transcripts (default: <run>/asr-transcripts.json)"
+    )
+    ngram_min: int = Field(1, description="char n-gram range of the TF-IDF features")
+    ngram_max: int = 4
+    nlu_c: float = Field(10.0, description="inverse L2 strength of the logistic regression")
+    nlu_clean_text: bool = Field(
+        True, description="also train the NLU on the manifest's transcripts (not only ASR output)"
+    )
+    train_on_predicted: bool = Field(
+        True, description="RL training uses the NLU's intents (False: ground truth)"
+    )
+
+
+class Table1Config(StrictModel):
+    """``difvar experiment table1``: all methods on one (env, sound set), Table 1's SR."""
+
+    env: str = "row"
+    sounds: str = "wordset"
+    methods: list[str] = Field(
+        default_factory=lambda: ["anr", "e2e", "var", "difvar-flat", "difvar-hier", "oracle"]
+    )
+    steps: int = Field(200_000, description="PPO env steps per method and seed")
+    seeds: int = 1
+    pairs: int = Field(20_000, description="training pairs for Dif-VAR and VAR")
+    rep_epochs: int = 10
+    n_envs: int = 4
+    episodes_per_intent: int = Field(50, description="test episodes per intent (paper: 50)")
+    eval_seeds: int = 1
+    eval_domain: Literal["original", "unseen"] = Field(
+        "unseen", description="unseen = held-out speakers (Table 1's unheard commands)"
+    )
+    seed: int = 0

@@ -1,0 +1,525 @@
+"""Dif-VAR (H): a hierarchy of PPO policies, one per group of intents (Sec. 3.2, Eq. 7).
+
+Given the goal command S_g, Dif-VAR picks the policy
+
+    j = L(y_hat),   y_hat = argmax_i  v^S_g . C_i / |C_i|_2
+
+with C_i the intent centroids saved with the representation and L a lookup table from intent
+to policy (``HierConfig.groups``; per env defaults in :data:`HIER_GROUPS`). Each policy has the
+flat policy's inputs ``[I_t, v^I_t, v^S_g, M_t]`` and Dif-VAR's intrinsic reward.
+
+Same size as the flat policy: the sub-policies' CNN output and hidden widths are chosen so that
+all of them together have the flat policy's number of trainable parameters (within
+``param_tolerance``); both counts are saved in ``hier.json`` and ``run.json``.
+
+Training: policy j practises on envs whose goals are the intents of group j (each env has a
+fixed goal intent, the group's intents alternating over the envs); the budget ``cfg.steps`` is
+split evenly, so the hierarchy uses as many env steps as the flat policy. At test time the
+policy is chosen by Eq. 7 alone.
+
+Run folder: ``config.yaml``, ``rep.pt``, ``hier.json``, ``policies/pi<j>/`` (each a PPO run
+with checkpoints, resumable), ``run.json``.
+"""
+
+from __future__ import annotations
+
+import shutil
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from rich.progress import Progress
+from stable_baselines3 import PPO
+from stable_baselines3.common.policies import MultiInputActorCriticPolicy
+from stable_baselines3.common.vec_env import VecEnv
+
+from difvar.config import (
+    EvalConfig,
+    FinetuneConfig,
+    HierConfig,
+    RepTrainConfig,
+    RLConfig,
+    load_config,
+    save_config,
+)
+from difvar.envs import make_env
+from difvar.methods.base import Method, run_config
+from difvar.methods.finetune import FINETUNE_REP_DIR, old_training_pairs, user_pair_data
+from difvar.methods.labels import difvar_finetune_labels, difvar_training_labels
+from difvar.methods.task_rl import count_parameters, run_ppo
+from difvar.representation import PairData, load_representation
+from difvar.representation.model import DifVAR
+from difvar.representation.train import finetune_loss, train_representation
+from difvar.representation.user_pairs import UserPairs
+from difvar.rl.evaluate import run_episodes, summarize
+from difvar.rl.reward import IntrinsicRewardVecEnv
+from difvar.rl.train import POLICY_FILE, REP_FILE, make_ppo
+from difvar.rl.vec import make_vec_env
+from difvar.utils import PathLike, atomic_path, read_json, resolve_device, write_json
+
+HIER_GROUPS: dict[str, list[list[int]]] = {
+    "row": [[0, 1], [2, 3]],  # the two left blocks, the two right blocks
+}
+HIER_FILE = "hier.json"
+HIER_CONFIG_FILE = "hier.yaml"
+POLICIES_DIR = "policies"
+HIDDEN_CHOICES = (32, 48, 64, 80, 96, 112, 128)
+MIN_FEATURES = 8
+
+
+def resolve_groups(cfg: HierConfig, env: str, n_intents: int) -> list[list[int]]:
+    """The lookup table L as groups of intent ids; checks that they partition ``0..M-1``."""
+    groups = cfg.groups
+    if groups is None:
+        default = HIER_GROUPS.get(env)
+        if default is not None and sorted(i for g in default for i in g) == list(range(n_intents)):
+            groups = default
+        else:
+            k = max(1, min(cfg.n_policies, n_intents))
+            groups = [g.tolist() for g in np.array_split(np.arange(n_intents), k)]
+    flat = sorted(i for g in groups for i in g)
+    if any(not g for g in groups) or flat != list(range(n_intents)):
+        raise ValueError(
+            f"hierarchy groups {groups} must split the intents 0..{n_intents - 1} into "
+            "non-empty groups, each intent in exactly one"
+        )
+    return [list(map(int, g)) for g in groups]
+
+
+def lookup_table(groups: list[list[int]]) -> np.ndarray:
+    """L: ``(M,)`` policy index of each intent."""
+    table = np.empty(sum(len(g) for g in groups), np.int64)
+    for j, g in enumerate(groups):
+        table[g] = j
+    return table
+
+
+def policy_parameters(venv: VecEnv, features_dim: int, hidden: int) -> int:
+    """Trainable parameters of one sub-policy (CombinedExtractor + pi/vf MLPs of ``hidden``)."""
+    policy = MultiInputActorCriticPolicy(
+        venv.observation_space,
+        venv.action_space,
+        lambda _: 0.0,
+        net_arch={"pi": [hidden], "vf": [hidden]},
+        features_extractor_kwargs={"cnn_output_dim": features_dim},
+    )
+    return count_parameters(policy)
+
+
+def match_widths(
+    venv: VecEnv, target: int, n_policies: int, cfg: HierConfig
+) -> tuple[int, int, int]:
+    """``(features_dim, hidden, params per policy)`` so ``n_policies`` policies total ``target``.
+
+    The count is affine in ``features_dim`` for a fixed hidden width, so two builds per width
+    give the exact solution; the width with the smallest gap wins. Explicit widths in ``cfg``
+    are kept. Raises ``ValueError`` if the gap exceeds ``cfg.param_tolerance``.
+    """
+    per = target / n_policies
+    hiddens = (cfg.hidden,) if cfg.hidden else HIDDEN_CHOICES
+    best: tuple[float, int, int, int] | None = None
+    for h in hiddens:
+        if cfg.features_dim:
+            f = cfg.features_dim
+        else:
+            a = policy_parameters(venv, MIN_FEATURES, h)
+            slope = policy_parameters(venv, MIN_FEATURES + 1, h) - a
+            f = max(MIN_FEATURES, round(MIN_FEATURES + (per - a) / slope))
+        c = policy_parameters(venv, f, h)
+        gap = abs(n_policies * c - target) / target
+        if best is None or gap < best[0] - 1e-9:
+            best = (gap, f, h, c)
+    assert best is not None
+    gap, f, h, c = best
+    if gap > cfg.param_tolerance:
+        raise ValueError(
+            f"sub-policies of widths (features {f}, hidden {h}) have {n_policies} x {c} "
+            f"parameters, {gap:.1%} off the flat policy's {target}; set HierConfig widths or "
+            "param_tolerance"
+        )
+    return f, h, c
+
+
+def hier_ppo(
+    cfg: RLConfig, venv: VecEnv, run: Path, device: str, features: int, hidden: int
+) -> PPO:
+    """A sub-policy: the flat policy's PPO with the given CNN output and hidden widths."""
+    ppo = cfg.ppo
+    return PPO(
+        "MultiInputPolicy",
+        venv,
+        learning_rate=ppo.learning_rate,
+        n_steps=ppo.n_steps,
+        batch_size=ppo.batch_size,
+        n_epochs=ppo.n_epochs,
+        gamma=ppo.gamma,
+        gae_lambda=ppo.gae_lambda,
+        clip_range=ppo.clip_range,
+        ent_coef=ppo.ent_coef,
+        vf_coef=ppo.vf_coef,
+        max_grad_norm=ppo.max_grad_norm,
+        policy_kwargs={
+            "features_extractor_kwargs": {"cnn_output_dim": features},
+            "net_arch": {"pi": [hidden], "vf": [hidden]},
+        },
+        tensorboard_log=str(run / "tb"),
+        seed=cfg.seed,
+        device=device,
+        verbose=0,
+    )
+
+
+def finetune_representation(
+    run: Path, pairs: UserPairs, out: Path, cfg: FinetuneConfig, progress: bool = True
+) -> tuple[Path, dict[str, Any]]:
+    """Alg. 1 lines 4-9 on a Dif-VAR run: SSC + BCE on D_old + D; centroids from D_old.
+
+    Returns the new ``rep.pt`` and a summary (also written to ``out/finetune.json``).
+    """
+    model = load_representation(run / REP_FILE)
+    rl = run_config(run)
+    old, old_source = old_training_pairs(run, rl, cfg.old_pairs, cfg.seed)
+    new = PairData.concat([old, user_pair_data(pairs, int(model.centroids.shape[0]))])
+    rep_cfg = RepTrainConfig(
+        model=model.cfg,
+        epochs=cfg.rep_epochs,
+        batch_size=cfg.batch_size,
+        lr=cfg.rep_lr,
+        temperature=cfg.temperature,
+        alpha_contrastive=cfg.alpha_contrastive,
+        alpha_bce=cfg.alpha_bce,
+        val_fraction=0.0,
+        seed=cfg.seed,
+        device=cfg.device,
+    )
+    metrics = train_representation(
+        new,
+        rep_cfg,
+        out / FINETUNE_REP_DIR,
+        init=model,
+        loss_fn=finetune_loss,
+        centroid_data=old,
+        progress=progress,
+    )
+    summary = {
+        "config": cfg.model_dump(),
+        "user_pairs": len(pairs),
+        "user_empty": int(pairs.empty.sum()),
+        "old_pairs": len(old),
+        "old_source": old_source,
+        "rep_metrics": metrics,
+    }
+    write_json(out / "finetune.json", summary)
+    return out / FINETUNE_REP_DIR / REP_FILE, summary
+
+
+class DifVarHier(Method):
+    """Dif-VAR with one policy per group of intents, selected by Eq. 7 ("Ours (H)")."""
+
+    name = "difvar-hier"
+
+    def __init__(self, hier: HierConfig | None = None) -> None:
+        self.hier = hier or HierConfig()
+
+    # ----------------------------------------------------------------- pieces
+    @staticmethod
+    def _env_kwargs(
+        rl: RLConfig, domain: str, overrides: dict[str, Any] | None = None
+    ) -> dict[str, Any]:
+        return {
+            "sounds": rl.sounds,
+            "domain": domain,
+            "image_size": rl.image_size,
+            **rl.env_kwargs,
+            **(overrides or {}),
+        }
+
+    @staticmethod
+    def _group_venv(
+        rl: RLConfig,
+        rep: DifVAR,
+        group: list[int],
+        domain: str,
+        device: str,
+        overrides: dict[str, Any] | None = None,
+    ) -> VecEnv:
+        if rl.n_envs < len(group):
+            raise ValueError(
+                f"a sub-policy for intents {group} needs at least {len(group)} envs "
+                f"(one per goal intent); n_envs is {rl.n_envs}"
+            )
+        venv = make_vec_env(
+            rl.env,
+            rl.n_envs,
+            rl.seed,
+            rl.vec_env,
+            DifVarHier._env_kwargs(rl, domain, overrides),
+            [{"goal_intent": group[i % len(group)]} for i in range(rl.n_envs)],
+        )
+        return IntrinsicRewardVecEnv(venv, rep, rl.reward, device)
+
+    def _train_policies(
+        self,
+        rl: RLConfig,
+        run: Path,
+        groups: list[list[int]],
+        widths: tuple[int, int],
+        steps: int,
+        domain: str,
+        *,
+        init_from: Path | None = None,
+        overrides: dict[str, Any] | None = None,
+        progress: bool = True,
+    ) -> list[dict[str, Any]]:
+        device = resolve_device(rl.device)
+        rep = load_representation(run / REP_FILE, device)
+        per_policy = max(rl.n_envs, steps // len(groups))
+        infos = []
+        for j, group in enumerate(groups):
+            sub = rl.model_copy(update={"steps": per_policy, "seed": rl.seed + j})
+            sub_dir = run / POLICIES_DIR / f"pi{j}"
+            venv = self._group_venv(sub, rep, group, domain, device, overrides)
+            info = run_ppo(
+                sub,
+                sub_dir,
+                venv,
+                lambda env, sub=sub, sub_dir=sub_dir: hier_ppo(sub, env, sub_dir, device, *widths),
+                PPO,
+                init_policy=init_from / POLICIES_DIR / f"pi{j}" / POLICY_FILE
+                if init_from is not None
+                else None,
+                domain=domain,
+                progress=progress,
+                extra_run_info={"intents": group},
+            )
+            infos.append({k: v for k, v in info.items() if k != "curve"})
+        return infos
+
+    # ----------------------------------------------------------------- Method API
+    def train(
+        self,
+        cfg: RLConfig,
+        run_dir: PathLike,
+        *,
+        rep: PathLike | None = None,
+        progress: bool = True,
+    ) -> dict[str, Any]:
+        if rep is None:
+            raise ValueError(
+                "difvar-hier needs a trained representation: pass --rep DIR "
+                "(from `difvar train-rep`)"
+            )
+        run = Path(run_dir)
+        run.mkdir(parents=True, exist_ok=True)
+        cfg = cfg.model_copy(update={"method": self.name})
+        save_config(cfg, run / "config.yaml")
+        save_config(self.hier, run / HIER_CONFIG_FILE)
+        src = Path(rep)
+        rep_file = src / REP_FILE if src.is_dir() else src
+        if rep_file.resolve() != (run / REP_FILE).resolve():
+            with atomic_path(run / REP_FILE, suffix=".pt") as tmp:
+                shutil.copyfile(rep_file, tmp)
+        metrics_file = rep_file.parent / "rep-metrics.json"
+        rep_metrics = read_json(metrics_file) if metrics_file.is_file() else {}
+        probe = make_env(cfg.env, **self._env_kwargs(cfg, "original"))
+        n_intents = probe.n_intents
+        probe.close()
+        groups = resolve_groups(self.hier, cfg.env, n_intents)
+        sizes = self._sizes(cfg, run, groups)
+        write_json(run / HIER_FILE, sizes)
+        t0 = time.time()
+        subs = self._train_policies(
+            cfg,
+            run,
+            groups,
+            (sizes["features_dim"], sizes["hidden"]),
+            cfg.steps,
+            "original",
+            progress=progress,
+        )
+        info = self._run_info(cfg, "original", subs, sizes, time.time() - t0)
+        info["label_usage"] = difvar_training_labels(
+            int(rep_metrics.get("pairs", 0)), info["steps"], cfg.reward
+        )
+        info["label_usage"]["note"] = (
+            "each sub-policy practises on goals of its own intents, posed by the simulator"
+        )
+        info["pairs_file"] = rep_metrics.get("pairs_file")
+        write_json(run / "run.json", info)
+        return info
+
+    def _sizes(self, cfg: RLConfig, run: Path, groups: list[list[int]]) -> dict[str, Any]:
+        """Widths of the sub-policies and the parameter counts (flat vs hierarchy)."""
+        if (run / HIER_FILE).is_file():  # resume: keep the widths the policies were built with
+            saved = read_json(run / HIER_FILE)
+            if saved.get("groups") == groups:
+                return saved
+        device = resolve_device(cfg.device)
+        rep = load_representation(run / REP_FILE, device)
+        tiny = cfg.model_copy(update={"n_envs": len(groups[0]), "vec_env": "dummy"})
+        venv = self._group_venv(tiny, rep, groups[0], "original", device)
+        try:
+            flat = count_parameters(make_ppo(cfg, venv, run, device).policy)
+            f, h, per = match_widths(venv, flat, len(groups), self.hier)
+        finally:
+            venv.close()
+        return {
+            "groups": groups,
+            "lookup": lookup_table(groups).tolist(),
+            "features_dim": f,
+            "hidden": h,
+            "parameters_flat": flat,
+            "parameters_per_policy": per,
+            "parameters_hier": per * len(groups),
+            "parameters_gap": round((per * len(groups) - flat) / flat, 4),
+        }
+
+    def _run_info(
+        self,
+        rl: RLConfig,
+        domain: str,
+        subs: list[dict[str, Any]],
+        sizes: dict[str, Any],
+        wall: float,
+    ) -> dict[str, Any]:
+        return {
+            "method": self.name,
+            "env": rl.env,
+            "sounds": rl.sounds,
+            "reward": rl.reward,
+            "domain": domain,
+            "steps": int(sum(s["steps"] for s in subs)),
+            "wall_seconds": round(sum(s["wall_seconds"] for s in subs), 1),
+            "session_seconds": round(wall, 1),
+            "groups": sizes["groups"],
+            "parameters": {
+                "flat": sizes["parameters_flat"],
+                "hier": sizes["parameters_hier"],
+                "per_policy": sizes["parameters_per_policy"],
+                "features_dim": sizes["features_dim"],
+                "hidden": sizes["hidden"],
+            },
+            "policies": subs,
+        }
+
+    def finetune(
+        self,
+        run_dir: PathLike,
+        pairs: UserPairs,
+        out_dir: PathLike,
+        cfg: FinetuneConfig,
+        *,
+        goal_sounds: tuple[np.ndarray, np.ndarray] | None = None,
+        progress: bool = True,
+    ) -> dict[str, Any]:
+        """Alg. 1 for the hierarchy: SSC + BCE fine-tuning of Dif-VAR (new centroids for Eq. 7),
+        then self-supervised PPO of every sub-policy in ``cfg.domain`` with r^i (no labels)."""
+        run, out = Path(run_dir), Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        rl = run_config(run)
+        sizes = read_json(run / HIER_FILE)
+        new_rep, _ = finetune_representation(run, pairs, out, cfg, progress)
+        with atomic_path(out / REP_FILE, suffix=".pt") as tmp:
+            shutil.copyfile(new_rep, tmp)
+        write_json(out / HIER_FILE, sizes)
+        for name in (HIER_CONFIG_FILE,):
+            if (run / name).is_file():
+                shutil.copyfile(run / name, out / name)
+        rl_ft = rl.model_copy(
+            update={
+                "steps": cfg.rl_steps,
+                "reward": cfg.reward,
+                "n_envs": cfg.n_envs,
+                "seed": cfg.seed,
+                "device": cfg.device,
+            }
+        )
+        save_config(rl_ft, out / "config.yaml")
+        overrides = {"goal_sounds": goal_sounds} if goal_sounds is not None else None
+        if goal_sounds is not None:
+            np.savez(out / "goal_sounds.npz", features=goal_sounds[0], labels=goal_sounds[1])
+        t0 = time.time()
+        subs = self._train_policies(
+            rl_ft,
+            out,
+            sizes["groups"],
+            (sizes["features_dim"], sizes["hidden"]),
+            cfg.rl_steps,
+            cfg.domain,
+            init_from=run,
+            overrides=overrides,
+            progress=progress,
+        )
+        info = self._run_info(rl_ft, cfg.domain, subs, sizes, time.time() - t0)
+        info["finetuned_from"] = str(run)
+        info["label_usage"] = difvar_finetune_labels(len(pairs), info["steps"], cfg.reward)
+        write_json(out / "run.json", info)
+        return info
+
+    def evaluate_run(self, run_dir: Path, cfg: EvalConfig, progress: bool = True) -> dict[str, Any]:
+        rl = run_config(run_dir)
+        if (run_dir / HIER_CONFIG_FILE).is_file():
+            self.hier = load_config(HierConfig, run_dir / HIER_CONFIG_FILE)
+        device = resolve_device("auto")
+        rep = load_representation(run_dir / REP_FILE, device)
+        sizes = read_json(run_dir / HIER_FILE)
+        table = np.asarray(sizes["lookup"], np.int64)
+        policies = [
+            PPO.load(run_dir / POLICIES_DIR / f"pi{j}" / POLICY_FILE, device=device)
+            for j in range(len(sizes["groups"]))
+        ]
+        n_intents = len(table)
+        goals = np.arange(n_intents)
+        per_intent: dict[str, list[bool]] = {}
+        routed = {"steps": 0, "intent_ok": 0, "policy_ok": 0}
+
+        def act(obs: dict[str, np.ndarray]) -> np.ndarray:
+            with torch.inference_mode():
+                y_hat = rep.classify(torch.as_tensor(obs["v_goal"], device=device)).cpu().numpy()
+            j = np.where(y_hat >= 0, table[np.maximum(y_hat, 0)], 0)  # Eq. 7
+            routed["steps"] += len(j)
+            routed["intent_ok"] += int((y_hat == goals).sum())
+            routed["policy_ok"] += int((j == table[goals]).sum())
+            actions = np.zeros(len(j), np.int64)
+            for k, pi in enumerate(policies):
+                idx = np.flatnonzero(j == k)
+                if len(idx):
+                    sub = {key: v[idx] for key, v in obs.items()}
+                    actions[idx] = pi.predict(sub, deterministic=cfg.deterministic)[0]
+            return actions
+
+        with Progress(disable=not progress, transient=True) as bar:
+            task = bar.add_task(f"evaluating {self.name} ({cfg.domain})", total=cfg.seeds)
+            for s in range(cfg.seeds):
+                venv = make_vec_env(
+                    rl.env,
+                    n_intents,
+                    seed=cfg.seed + 1000 * s,
+                    kind="dummy",
+                    env_kwargs=self._env_kwargs(rl, cfg.domain),
+                    per_env_kwargs=[{"goal_intent": i} for i in range(n_intents)],
+                )
+                names = list(venv.get_attr("intent_names", [0])[0])
+                wrapped = IntrinsicRewardVecEnv(venv, rep, rl.reward, device)
+                res = run_episodes(wrapped, act, cfg.episodes_per_intent)
+                wrapped.close()
+                for i, flags in enumerate(res):
+                    per_intent.setdefault(names[i], []).extend(flags)
+                bar.advance(task)
+        info = read_json(run_dir / "run.json") if (run_dir / "run.json").is_file() else {}
+        n = max(1, routed["steps"])
+        return summarize(
+            per_intent,
+            cfg,
+            rl.env,
+            self.name,
+            {
+                "sounds": rl.sounds,
+                "steps": int(info.get("steps", 0)),
+                "goal_intent_accuracy": routed["intent_ok"] / n,
+                "policy_choice_accuracy": routed["policy_ok"] / n,
+                "parameters": info.get("parameters"),
+            },
+        )
