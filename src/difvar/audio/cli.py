@@ -1,4 +1,4 @@
-"""``difvar sounds ...``: build, import, check and show sound sets."""
+"""``difvar sounds ...``: list, build, import, check and show sound sets."""
 
 from __future__ import annotations
 
@@ -7,9 +7,11 @@ from typing import Annotated
 
 import typer
 from rich.console import Console
+from rich.table import Table
 
 app = typer.Typer(no_args_is_help=True, help="Sound corpora: build, import, check, show.")
 console = Console()
+MAX_LISTED_PROBLEMS = 50
 
 
 def _fail(msg: str) -> None:
@@ -17,31 +19,199 @@ def _fail(msg: str) -> None:
     raise typer.Exit(2)
 
 
+def _print_counts(path: Path, what: str) -> None:
+    from difvar.utils import read_json
+
+    info = read_json(path / "corpus.json")
+    console.print(
+        f"[green]{what}[/] {info['name']} in {path}: {info['clips']} clips, "
+        f"{info['build_seconds']} s"
+    )
+    for split in ("train", "unseen"):
+        s = info[split]
+        real = f", {s['real_clips']} real" if s.get("real_clips") else ""
+        console.print(f"  {split}: {s['clips']} clips, {s['speakers']} speakers{real}")
+    for w in info.get("warnings", []):
+        console.print(f"  [yellow]warning:[/] {w}")
+    for key in ("soundfonts_missing", "real_sources_missing"):
+        for m in info.get(key, []):
+            console.print(f"  [yellow]not used:[/] {m['path']} (install: {m['install']})")
+    if info.get("rejected_notes"):
+        console.print(
+            f"  [yellow]{info['rejected_notes']} notes rejected by the pitch check[/] "
+            "(listed in corpus.json: 'rejected')"
+        )
+
+
+@app.command("list")
+def sounds_list() -> None:
+    """The built-in sound sets, their intents (environment order) and whether they are built."""
+    from difvar.audio import CORPORA, corpus_dir
+
+    table = Table("set", "kind", "intents", "built")
+    for name, spec in CORPORA.items():
+        built = (corpus_dir(name) / "manifest.csv").is_file()
+        table.add_row(name, spec.kind, ", ".join(spec.intents), "yes" if built else "-")
+    console.print(table)
+
+
 @app.command("build")
 def sounds_build(
-    name: Annotated[str, typer.Argument(help="sound set: wordset, ...")],
+    name: Annotated[str, typer.Argument(help="sound set (see `difvar sounds list`)")],
     out: Annotated[
         Path | None, typer.Option(help="target folder (default data/sounds/NAME)")
     ] = None,
     n_espeak: Annotated[
-        int | None, typer.Option(help="espeak-ng persons (default: the set's)")
+        int | None, typer.Option(help="speech: espeak-ng persons (default: the set's)")
     ] = None,
-    takes: Annotated[int | None, typer.Option(help="utterances per voice and intent")] = None,
+    takes: Annotated[
+        int | None, typer.Option(help="speech / notes: takes per speaker and intent")
+    ] = None,
+    n_programs: Annotated[
+        int | None, typer.Option(help="notes: GM programs per soundfont (max 112)")
+    ] = None,
+    n_families: Annotated[
+        int | None, typer.Option(help="ambient: generator families per intent")
+    ] = None,
+    clips_per_family: Annotated[int | None, typer.Option(help="ambient: clips per family")] = None,
+    real_takes: Annotated[
+        int | None, typer.Option(help="ambient: clips per real recording")
+    ] = None,
     seed: int = 0,
-    jobs: int = 2,
+    jobs: Annotated[int, typer.Option(help="worker processes")] = 2,
 ) -> None:
-    """Generate a sound set offline and write its clips and manifest.csv."""
+    """Generate a sound set offline: clips, manifest.csv, features and corpus.json.
+
+    Size options apply to the kinds named in their help; a mix passes them on to the sets it
+    is made from (built next to it when missing).
+    """
     from difvar.audio import CORPORA, build_corpus
-    from difvar.utils import read_json
 
     if name not in CORPORA:
-        _fail(f"unknown sound set {name!r}; known: {', '.join(sorted(CORPORA))}")
-    path = build_corpus(name, out, n_espeak=n_espeak, takes=takes, seed=seed, jobs=jobs)
-    info = read_json(path / "corpus.json")
-    console.print(
-        f"[green]built[/] {name} in {path}: {info['clips']} clips, {info['build_seconds']} s"
-    )
-    for split in ("train", "unseen"):
-        console.print(
-            f"  {split}: {info[split]['clips']} clips, {info[split]['speakers']} speakers"
+        _fail(f"unknown sound set {name!r}; known: {', '.join(CORPORA)}")
+    size = {
+        "n_espeak": n_espeak,
+        "takes": takes,
+        "n_programs": n_programs,
+        "n_families": n_families,
+        "clips_per_family": clips_per_family,
+        "real_takes": real_takes,
+    }
+    try:
+        path = build_corpus(name, out, seed=seed, jobs=jobs, **size)
+    except (TypeError, FileNotFoundError, RuntimeError) as exc:
+        _fail(str(exc))
+    _print_counts(path, "built")
+
+
+@app.command("import")
+def sounds_import(
+    dataset: Annotated[str, typer.Argument(help="fsc | gsc | nsynth | us8k | esc50")],
+    path: Annotated[Path, typer.Argument(help="the downloaded dataset's folder")],
+    out: Annotated[
+        Path | None, typer.Option(help="target folder (default data/sounds/DATASET-real)")
+    ] = None,
+    copy: Annotated[
+        bool,
+        typer.Option(
+            help="convert clips into the set folder (16 kHz mono, fitted to the window); "
+            "--no-copy writes absolute paths into PATH instead"
+        ),
+    ] = True,
+    intents: Annotated[
+        str | None,
+        typer.Option(help="comma-separated intents to keep, in env order (default: the paper's)"),
+    ] = None,
+    all_intents: Annotated[bool, typer.Option(help="keep every class of the dataset")] = False,
+    unseen_folds: Annotated[
+        str | None, typer.Option(help="us8k / esc50: comma-separated folds -> unseen (10 / 5)")
+    ] = None,
+    fit: Annotated[
+        str | None, typer.Option(help="long clips: fit | crop-start | crop-loudest | keep")
+    ] = None,
+    jobs: int = 2,
+) -> None:
+    """Read a public dataset from disk into a set, keeping its own train / held-out split."""
+    from difvar.audio.convert import FIT_POLICIES
+    from difvar.audio.readers import DATASETS, DatasetLayoutError, import_dataset
+    from difvar.utils import read_json
+
+    if dataset not in DATASETS:
+        _fail(f"unknown dataset {dataset!r}; known: {', '.join(DATASETS)}")
+    if fit is not None and fit not in FIT_POLICIES:
+        _fail(f"--fit must be one of {', '.join(FIT_POLICIES)}, got {fit!r}")
+    try:
+        folds = tuple(int(f) for f in unseen_folds.split(",")) if unseen_folds else None
+    except ValueError:
+        _fail(f"--unseen-folds must be comma-separated numbers, got {unseen_folds!r}")
+    keep = tuple(i.strip() for i in intents.split(",") if i.strip()) if intents else None
+    try:
+        target = import_dataset(
+            dataset,
+            path,
+            out,
+            copy=copy,
+            intents=keep,
+            all_intents=all_intents,
+            unseen_folds=folds,
+            policy=fit,  # type: ignore[arg-type]
+            jobs=jobs,
         )
+    except DatasetLayoutError as exc:
+        _fail(str(exc))
+    _print_counts(target, "imported")
+    info = read_json(target / "corpus.json")
+    if info["other_intent_clips_not_imported"]:
+        console.print(
+            f"  {info['other_intent_clips_not_imported']} clips of other intents not imported "
+            "(use --intents or --all-intents)"
+        )
+    if info["problems"]:
+        console.print(
+            f"  [yellow]{info['problems']} files with problems[/] "
+            f"(listed in {target / 'problems.csv'}):"
+        )
+        for p in info["problem_list"][:MAX_LISTED_PROBLEMS]:
+            console.print(f"    {p['severity']}: {p['path']}: {p['reason']}")
+
+
+@app.command("check")
+def sounds_check(
+    path: Annotated[Path, typer.Argument(help="a set folder, or any folder of sound files")],
+    verbose: Annotated[bool, typer.Option(help="also list automatic conversions")] = False,
+    jobs: int = 1,
+) -> None:
+    """List every problem by file; exit 1 if there is any (conversions are not problems)."""
+    from difvar.audio.check import check_dir
+
+    report = check_dir(path, jobs=jobs)
+    for p in report.problems:
+        colour = "red" if p.severity == "error" else "yellow"
+        console.print(f"[{colour}]{p.severity}[/]: {p.path}: {p.reason}")
+    if verbose:
+        for f, conv in report.conversions:
+            console.print(f"converted: {f}: {conv}")
+    console.print(
+        f"{report.clips} clips checked: {len(report.errors)} errors, "
+        f"{len(report.warnings)} warnings, {len(report.conversions)} converted automatically"
+    )
+    if not report.ok:
+        raise typer.Exit(1)
+
+
+@app.command("show")
+def sounds_show(
+    name: Annotated[str, typer.Argument(help="a built set's name, or a set folder")],
+    out: Annotated[Path, typer.Option(help="PNG file to write")] = Path("sounds.png"),
+    per_cell: Annotated[int, typer.Option(help="clips per intent and split")] = 3,
+    seed: int = 0,
+) -> None:
+    """Draw log-mel spectrograms: a few clips per intent (rows) for train and unseen."""
+    from difvar.audio import corpus_dir
+    from difvar.audio.show import show_set
+
+    root = Path(name) if Path(name).is_dir() else corpus_dir(name)
+    if not (root / "manifest.csv").is_file():
+        _fail(f"{root}: no manifest.csv; build it first (`difvar sounds build {name}`)")
+    png = show_set(root, out, per_cell=per_cell, seed=seed)
+    console.print(f"[green]wrote[/] {png}")

@@ -36,6 +36,8 @@ FESTIVAL_VOICES = {"kal_diphone": "kal", "ked_diphone": "ked", "cmu_us_slt_arcti
 # Recorded persons held out for unseen speakers.
 UNSEEN_PERSONS = frozenset({"rms", "ked"})
 UNSEEN_VARIANT_FRACTION = 0.2
+FLITE_MALE_F0_HZ = 110.0
+FLITE_FEMALE_F0_HZ = 170.0
 
 
 @dataclass(frozen=True)
@@ -157,6 +159,11 @@ class Prosody:
     pitch: float = 1.0
 
 
+def _flite_f0(voice: Voice) -> float:
+    """Mean f0 in Hz flite aims at for a voice (slt is a female voice)."""
+    return FLITE_FEMALE_F0_HZ if voice.person == "slt" else FLITE_MALE_F0_HZ
+
+
 def synthesize(voice: Voice, text: str, out: Path, prosody: Prosody = Prosody()) -> None:
     """Speak ``text`` with ``voice`` into the WAV file ``out`` (engine's native rate)."""
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -181,7 +188,7 @@ def synthesize(voice: Voice, text: str, out: Path, prosody: Prosody = Prosody())
             "--setf",
             f"duration_stretch={1.0 / prosody.rate:.3f}",
             "--setf",
-            f"int_f0_target_mean={110 * prosody.pitch if voice.person != 'slt' else 170 * prosody.pitch:.1f}",
+            f"int_f0_target_mean={_flite_f0(voice) * prosody.pitch:.1f}",
             "-t",
             text,
             "-o",
