@@ -68,6 +68,8 @@ def tiny_run(tiny_rep: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     from difvar.methods import get_method
 
     run = tmp_path_factory.mktemp("run")
-    cfg = RLConfig(steps=128, n_envs=2, vec_env="dummy", ppo=PPOConfig(n_steps=32, batch_size=32, n_epochs=1))
+    cfg = RLConfig(
+        steps=128, n_envs=2, vec_env="dummy", ppo=PPOConfig(n_steps=32, batch_size=32, n_epochs=1)
+    )
     get_method("difvar-flat").train(cfg, run, rep=tiny_rep, progress=False)
     return run

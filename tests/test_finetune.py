@@ -87,18 +87,32 @@ def test_finetune_run_and_label_usage(tiny_run: Path, wordset: Path, tmp_path: P
     method = get_method("difvar-flat")
     info = method.finetune(tiny_run, pairs, out, cfg, goal_sounds=goals, progress=False)
     assert info["label_usage"]["total"] == 12 and info["domain"] == "unseen"
-    for f in ("rep.pt", "policy.zip", "config.yaml", "run.json", "finetune.json", "goal_sounds.npz"):
+    for f in (
+        "rep.pt",
+        "policy.zip",
+        "config.yaml",
+        "run.json",
+        "finetune.json",
+        "goal_sounds.npz",
+    ):
         assert (out / f).is_file(), f
     ft = json.loads((out / "finetune.json").read_text())
     assert ft["user_pairs"] == 12 and ft["old_pairs"] == 64
-    ev = method.evaluate(out, EvalConfig(domain="unseen", episodes_per_intent=1, seeds=1), progress=False)
+    ev = method.evaluate(
+        out, EvalConfig(domain="unseen", episodes_per_intent=1, seeds=1), progress=False
+    )
     assert ev["label_usage"]["total"] == 12
 
 
 def test_finetune_experiment_table(tiny_run: Path, wordset: Path, tmp_path: Path) -> None:
     res = finetune_experiment(
-        tiny_run, tmp_path / "exp", [0, 8], rl_steps=64, episodes_per_intent=1,
-        finetune=FinetuneConfig(old_pairs=32, rep_epochs=1, batch_size=16, n_envs=2), progress=False,
+        tiny_run,
+        tmp_path / "exp",
+        [0, 8],
+        rl_steps=64,
+        episodes_per_intent=1,
+        finetune=FinetuneConfig(old_pairs=32, rep_epochs=1, batch_size=16, n_envs=2),
+        progress=False,
     )
     assert set(res["cells"]) == {"0/0", "8/0"}
     assert res["cells"]["0/0"]["label_usage"] == 0 and res["cells"]["8/0"]["label_usage"] == 8

@@ -10,7 +10,11 @@ from difvar.pipeline import DemoBudget, run_demo
 def test_demo_end_to_end_tiny(wordset: Path, tmp_path: Path) -> None:
     """The main job on a tiny budget: every stage runs and the summary is written."""
     out = tmp_path / "demo"
-    summary = run_demo(out, DemoBudget(pairs=300, rep_epochs=1, rl_steps=512, n_envs=2, episodes_per_intent=1), progress=False)
+    summary = run_demo(
+        out,
+        DemoBudget(pairs=300, rep_epochs=1, rl_steps=512, n_envs=2, episodes_per_intent=1),
+        progress=False,
+    )
     assert 0.0 <= summary["success_rate_unseen"] <= 1.0
     saved = json.loads((out / "demo.json").read_text())
     assert saved["budget"]["rl_steps"] == 512 and saved["run_dir"].endswith("policy")
@@ -22,7 +26,9 @@ def test_cli_collect_train_evaluate(wordset: Path, tiny_run: Path, tmp_path: Pat
     res = runner.invoke(app, ["collect", "--out", str(tmp_path / "p.h5"), "--n", "60"])
     assert res.exit_code == 0, res.output
     assert "wrote 60 pairs" in res.output
-    res = runner.invoke(app, ["evaluate", "--run", str(tiny_run), "--episodes-per-intent", "1", "--seeds", "1"])
+    res = runner.invoke(
+        app, ["evaluate", "--run", str(tiny_run), "--episodes-per-intent", "1", "--seeds", "1"]
+    )
     assert res.exit_code == 0, res.output
     assert (tiny_run / "eval-unseen.json").is_file()
     res = runner.invoke(app, ["evaluate", "--run", str(tmp_path)])
@@ -33,6 +39,9 @@ def test_cli_finetune_reports_bad_files(tiny_run: Path, tmp_path: Path) -> None:
     folder = tmp_path / "user"
     folder.mkdir()
     (folder / "a.png").write_bytes(b"junk")
-    res = CliRunner().invoke(app, ["finetune", "--run", str(tiny_run), "--pairs", str(folder), "--out", str(tmp_path / "o")])
+    res = CliRunner().invoke(
+        app,
+        ["finetune", "--run", str(tiny_run), "--pairs", str(folder), "--out", str(tmp_path / "o")],
+    )
     assert res.exit_code == 2
     assert "a.png" in res.output

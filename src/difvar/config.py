@@ -110,7 +110,7 @@ class RLConfig(StrictModel):
     checkpoint_every: int = Field(50_000, description="env steps between policy checkpoints")
     seed: int = 0
     device: str = "auto"
-    torch_threads: int = 2
+    torch_threads: int = 1
     env_kwargs: dict[str, Any] = Field(default_factory=dict)
 
 

@@ -13,6 +13,7 @@ Every env follows one convention (Gymnasium 1.x):
 from __future__ import annotations
 
 import abc
+import contextlib
 import functools
 import math
 from dataclasses import dataclass
@@ -143,12 +144,12 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
                 goal_sounds[0], goal_sounds[1], self.bank.intents[: self.n_intents]
             )
         )
-        l, m = self.bank.shape
+        n_frames, n_mfcc = self.bank.shape
         self.observation_space = gym.spaces.Dict(
             {
                 "image": gym.spaces.Box(0, 255, (3, self.image_size, self.image_size), np.uint8),
                 "robot": gym.spaces.Box(-1.0, 1.0, (self.robot_dim,), np.float32),
-                "sound": gym.spaces.Box(-MFCC_BOUND, MFCC_BOUND, (l, m), np.float32),
+                "sound": gym.spaces.Box(-MFCC_BOUND, MFCC_BOUND, (n_frames, n_mfcc), np.float32),
             }
         )
         self._silence = self.bank.silence()
@@ -275,10 +276,8 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
 
     def close(self) -> None:
         if getattr(self, "client", None) is not None:
-            try:
+            with contextlib.suppress(p.error):
                 self.client.disconnect()
-            except p.error:
-                pass
             self.client = None  # type: ignore[assignment]
 
 

@@ -91,7 +91,7 @@ class RowEnv(CommandEnv):
         self.robot = c.loadURDF(lowpoly_kuka_urdf(), useFixedBase=True)
         self._tip_link = c.getNumJoints(self.robot) - 1
         self._arm_joints = list(range(7))
-        for j, q in zip(self._arm_joints, REST_POSE):
+        for j, q in zip(self._arm_joints, REST_POSE, strict=False):
             c.resetJointState(self.robot, j, q)
         vis = c.createVisualShape(
             c.GEOM_BOX, halfExtents=[BLOCK_SIZE / 2] * 3, rgbaColor=[0.85, 0.15, 0.12, 1]
@@ -108,7 +108,7 @@ class RowEnv(CommandEnv):
         center = rng.uniform(ROW_CENTER_LO, ROW_CENTER_HI)
         offsets = (np.arange(4) - 1.5) * BLOCK_SPACING
         self._blocks = np.c_[np.full(4, center[0]), center[1] + offsets]
-        for bid, xy in zip(self._block_ids, self._blocks):
+        for bid, xy in zip(self._block_ids, self._blocks, strict=False):
             self.client.resetBasePositionAndOrientation(
                 bid, [xy[0], xy[1], BLOCK_SIZE / 2], [0, 0, 0, 1]
             )
@@ -118,7 +118,7 @@ class RowEnv(CommandEnv):
             np.c_[self._blocks, np.full(4, BLOCK_SIZE / 2)], self.image_size, self.image_size
         )
         self._order = np.argsort(uv[:, 0])
-        for j, q in zip(self._arm_joints, REST_POSE):
+        for j, q in zip(self._arm_joints, REST_POSE, strict=False):
             self.client.resetJointState(self.robot, j, q)
         self._move_tip(rng.uniform(WORKSPACE_LO, WORKSPACE_HI))
 

@@ -5,11 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 from rich.progress import Progress
 from stable_baselines3 import PPO
-
-import numpy as np
 
 from difvar.config import EvalConfig, FinetuneConfig, RLConfig
 from difvar.envs import make_env

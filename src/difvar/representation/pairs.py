@@ -131,8 +131,7 @@ def collect_pairs(
     rng = np.random.default_rng(seed)
     obs, _ = env.reset(seed=seed)  # type: ignore[attr-defined]
     images = np.empty((n, *obs["image"].shape), np.uint8)
-    l, m = obs["sound"].shape
-    sounds = np.empty((n, l, m), np.float32)
+    sounds = np.empty((n, *obs["sound"].shape), np.float32)
     intents = np.empty(n, np.int64)
     episode = np.empty(n, np.int64)
     ep = 0

@@ -108,7 +108,7 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
             out[todo] = v
             if len(self._sound_cache) + len(todo) > SOUND_CACHE_SIZE:
                 self._sound_cache.clear()
-            self._sound_cache.update(zip(keys, v))
+            self._sound_cache.update(zip(keys, v, strict=False))
         return out
 
     def _policy_obs(

@@ -73,8 +73,15 @@ def build_policy_env(
     ``env_overrides`` are env kwargs kept out of the saved config (e.g. ``goal_sounds`` arrays).
     """
     model = load_representation(rep_path, device)
-    kwargs = {"sounds": cfg.sounds, "domain": domain, "image_size": cfg.image_size, **cfg.env_kwargs}
-    venv = make_vec_env(cfg.env, cfg.n_envs, cfg.seed, cfg.vec_env, {**kwargs, **(env_overrides or {})})
+    kwargs = {
+        "sounds": cfg.sounds,
+        "domain": domain,
+        "image_size": cfg.image_size,
+        **cfg.env_kwargs,
+    }
+    venv = make_vec_env(
+        cfg.env, cfg.n_envs, cfg.seed, cfg.vec_env, {**kwargs, **(env_overrides or {})}
+    )
     return VecMonitor(IntrinsicRewardVecEnv(venv, model, cfg.reward, device))
 
 

@@ -76,7 +76,9 @@ class ShardedVecEnv(VecEnv):
         n = len(env_fns)
         n_workers = max(1, min(n, n_workers or os.cpu_count() or 1))
         bounds = np.linspace(0, n, n_workers + 1).astype(int)
-        self._slices = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+        self._slices = [
+            slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=False)
+        ]
         ctx = mp.get_context(start_method)
         self.remotes, self.processes = [], []
         for sl in self._slices:
@@ -113,14 +115,14 @@ class ShardedVecEnv(VecEnv):
         return np.concatenate(parts)
 
     def step_async(self, actions: np.ndarray) -> None:
-        for remote, sl in zip(self.remotes, self._slices):
+        for remote, sl in zip(self.remotes, self._slices, strict=False):
             remote.send(("step", actions[sl]))
         self.waiting = True
 
     def step_wait(self) -> tuple[Any, np.ndarray, np.ndarray, list[dict[str, Any]]]:
         results = [remote.recv() for remote in self.remotes]
         self.waiting = False
-        obs, rews, dones, infos = zip(*results)
+        obs, rews, dones, infos = zip(*results, strict=False)
         return (
             self._cat_obs(obs),
             np.concatenate(rews),
@@ -129,10 +131,10 @@ class ShardedVecEnv(VecEnv):
         )
 
     def reset(self) -> Any:
-        for remote, sl in zip(self.remotes, self._slices):
+        for remote, sl in zip(self.remotes, self._slices, strict=False):
             remote.send(("reset", (self._seeds[sl], self._options[sl])))
         results = [remote.recv() for remote in self.remotes]
-        obs, infos = zip(*results)
+        obs, infos = zip(*results, strict=False)
         self.reset_infos = [i for part in infos for i in part]
         self._reset_seeds()
         self._reset_options()
