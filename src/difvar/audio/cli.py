@@ -10,7 +10,7 @@ from rich.console import Console
 from rich.table import Table
 
 app = typer.Typer(no_args_is_help=True, help="Sound corpora: build, import, check, show.")
-console = Console()
+console = Console(soft_wrap=True)  # long paths stay on one line (grep-able)
 MAX_LISTED_PROBLEMS = 50
 
 

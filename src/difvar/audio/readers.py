@@ -140,9 +140,9 @@ def fsc_records(root: Path, all_intents: bool) -> list[Record]:
         csv_path = _need(data / f"{name}_data.csv", "data/{train,valid,test}_data.csv", "FSC")
         cols = ("path", "speakerId", "transcription", "action", "object", "location")
         for row in _read_csv(csv_path, cols):
-            intent = fsc_intent(row["action"], row["object"], row["location"], all_intents)
-            if intent is None:
-                continue
+            full = fsc_intent(row["action"], row["object"], row["location"], True)
+            paper = fsc_intent(row["action"], row["object"], row["location"], False)
+            intent = full if all_intents or paper is None else paper
             out.append(
                 Record(
                     str(root / row["path"]),
