@@ -104,6 +104,7 @@ def policy_parameters(venv: VecEnv, features_dim: int, hidden: int) -> int:
         lambda _: 0.0,
         net_arch={"pi": [hidden], "vf": [hidden]},
         features_extractor_kwargs={"cnn_output_dim": features_dim},
+        ortho_init=False,  # only counted: skip the costly initialisation
     )
     return count_parameters(policy)
 
@@ -113,26 +114,36 @@ def match_widths(
 ) -> tuple[int, int, int]:
     """``(features_dim, hidden, params per policy)`` so ``n_policies`` policies total ``target``.
 
-    The count is affine in ``features_dim`` for a fixed hidden width, so two builds per width
-    give the exact solution; the width with the smallest gap wins. Explicit widths in ``cfg``
+    The count is bilinear in (features_dim f, hidden h) — the CNN head is ``1025 f``, each MLP
+    ``(f + inputs) h`` — so four builds give it exactly; for each candidate h the best f is
+    solved for, and the smallest gap wins (checked by a real build). Explicit widths in ``cfg``
     are kept. Raises ``ValueError`` if the gap exceeds ``cfg.param_tolerance``.
     """
+    f0, h0 = MIN_FEATURES, HIDDEN_CHOICES[0]
+    c00 = policy_parameters(venv, f0, h0)
+    c10 = policy_parameters(venv, f0 + 1, h0) - c00  # d/df at h0
+    c01 = policy_parameters(venv, f0, h0 + 1) - c00  # d/dh at f0
+    c11 = policy_parameters(venv, f0 + 1, h0 + 1) - c00 - c10 - c01  # d2/dfdh
+
+    def count(f: int, h: int) -> int:
+        return c00 + c10 * (f - f0) + c01 * (h - h0) + c11 * (f - f0) * (h - h0)
+
     per = target / n_policies
-    hiddens = (cfg.hidden,) if cfg.hidden else HIDDEN_CHOICES
-    best: tuple[float, int, int, int] | None = None
-    for h in hiddens:
+    best: tuple[float, int, int] | None = None
+    for h in (cfg.hidden,) if cfg.hidden else HIDDEN_CHOICES:
         if cfg.features_dim:
             f = cfg.features_dim
         else:
-            a = policy_parameters(venv, MIN_FEATURES, h)
-            slope = policy_parameters(venv, MIN_FEATURES + 1, h) - a
-            f = max(MIN_FEATURES, round(MIN_FEATURES + (per - a) / slope))
-        c = policy_parameters(venv, f, h)
-        gap = abs(n_policies * c - target) / target
+            slope = c10 + c11 * (h - h0)
+            f = max(MIN_FEATURES, round(f0 + (per - count(f0, h)) / slope))
+        gap = abs(n_policies * count(f, h) - target) / target
         if best is None or gap < best[0] - 1e-9:
-            best = (gap, f, h, c)
+            best = (gap, f, h)
     assert best is not None
-    gap, f, h, c = best
+    gap, f, h = best
+    c = policy_parameters(venv, f, h)
+    if c != count(f, h):  # pragma: no cover - the architecture changed shape
+        raise RuntimeError(f"parameter count model is off: {c} != {count(f, h)}")
     if gap > cfg.param_tolerance:
         raise ValueError(
             f"sub-policies of widths (features {f}, hidden {h}) have {n_policies} x {c} "

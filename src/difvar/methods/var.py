@@ -77,7 +77,7 @@ def in_batch_negatives(
     valid = ne[:, None] & ne[None, :] & (labels[:, None] != labels[None, :])
     scores = torch.rand(valid.shape, device=labels.device).masked_fill(~valid, -1.0)
     best, neg = scores.max(1)
-    anchors = torch.flatnonzero(best >= 0)
+    anchors = torch.nonzero(best >= 0).flatten()
     return anchors, neg[anchors]
 
 
@@ -117,16 +117,19 @@ class VAR(DifVarFlat):
 
     name = "var"
 
-    def __init__(self, var: VARConfig | None = None) -> None:
+    def __init__(
+        self, var: VARConfig | None = None, rep_train: RepTrainConfig | None = None
+    ) -> None:
         self.var = var or VARConfig()
+        self.rep_train = rep_train  # training settings when given bare pairs (default: defaults)
 
     def representation(self, rep: PathLike, run: Path, progress: bool = True) -> Path:
         """The VAR checkpoint to use, training it when ``rep`` is not one.
 
         ``rep`` may be a VAR folder (its ``rep-metrics.json`` says ``objective: triplet``), a
-        pairs file (``.h5``), or a Dif-VAR folder: then VAR is trained on the same pairs
-        (``pairs_file`` in its metrics) with the same training settings (its ``config.yaml``),
-        into ``run/rep-var``.
+        pairs file (``.h5``; trained with ``rep_train`` or the default settings), or a Dif-VAR
+        folder: then VAR is trained on the same pairs (``pairs_file`` in its metrics) with the
+        same training settings (its ``config.yaml``), into ``run/rep-var``.
         """
         src = Path(rep)
         out = run / VAR_REP_DIR
@@ -137,7 +140,7 @@ class VAR(DifVarFlat):
             and read_json(done).get("objective") == OBJECTIVE
         ):
             return out
-        rep_cfg = RepTrainConfig()
+        rep_cfg = self.rep_train or RepTrainConfig()
         if src.is_dir():
             metrics = (
                 read_json(src / "rep-metrics.json") if (src / "rep-metrics.json").is_file() else {}
@@ -273,7 +276,7 @@ class VAR(DifVarFlat):
                     anchors = [out.z_image[a]]
                     pos = [out.z_sound[a]]
                     negs = [out.z_sound[neg]]
-                    user = torch.flatnonzero(~is_old & ne)
+                    user = torch.nonzero(~is_old & ne).flatten()
                     if len(user):
                         _, z_neg = model.encode_sound(
                             torch.as_tensor(negatives[sel][user.cpu().numpy()], device=device)
