@@ -22,8 +22,12 @@ def _mount() -> None:
     """Sub-command groups live beside the code they drive."""
     from difvar.audio.cli import app as sounds_app
     from difvar.envs.cli import render
+    from difvar.experiments.cli import app as experiment_app
 
     app.add_typer(sounds_app, name="sounds", help="Sound corpora: build, import, check, show.")
+    app.add_typer(
+        experiment_app, name="experiment", help="The paper's experiments (tables, figures)."
+    )
     app.command()(render)
 
 
@@ -39,7 +43,7 @@ def _fail(msg: str) -> None:
 def collect(
     out: Annotated[Path, typer.Option(help="pairs file (.h5)")],
     env: str = "row",
-    sounds: str = "wordset",
+    sounds: Annotated[str, typer.Option(help="sound set (default: the env's own)")] = "",
     n: Annotated[int, typer.Option(help="number of pairs")] = 20000,
     domain: str = "original",
     seed: int = 0,
@@ -48,8 +52,10 @@ def collect(
     """Collect (image, sound, intent) pairs with the env's exploration policy."""
     from difvar.config import CollectConfig
     from difvar.pipeline import collect as do_collect
+    from difvar.pipeline import default_sounds
     from difvar.representation import load_pairs
 
+    sounds = sounds or default_sounds(env)
     cfg = CollectConfig(
         env=env, sounds=sounds, n=n, domain=domain, seed=seed, image_size=image_size
     )  # type: ignore[arg-type]
@@ -96,13 +102,15 @@ def train_rep(
 
 @app.command("train-rl")
 def train_rl(
-    rep: Annotated[Path, typer.Option(help="Dif-VAR folder from `difvar train-rep`")],
     out: Annotated[Path, typer.Option(help="run folder")],
+    rep: Annotated[
+        Path | None, typer.Option(help="representation folder (`difvar train-rep`)")
+    ] = None,
     env: str = "row",
-    sounds: str = "wordset",
+    sounds: Annotated[str, typer.Option(help="sound set (default: the env's own)")] = "",
     method: str = "difvar-flat",
     steps: int = 200_000,
-    n_envs: int = 4,
+    n_envs: int = 8,
     reward: Annotated[str, typer.Option(help="'ic' (Eq. 5) or 'i' (Eq. 4)")] = "ic",
     seed: int = 0,
     device: str = "auto",
@@ -110,6 +118,9 @@ def train_rl(
     """Train PPO with the intrinsic reward; resumes from OUT/checkpoints."""
     from difvar.config import RLConfig
     from difvar.methods import get_method
+    from difvar.pipeline import default_sounds
+
+    sounds = sounds or default_sounds(env)
 
     cfg = RLConfig(
         env=env,

@@ -17,6 +17,20 @@ from difvar.representation import collect_pairs, load_pairs, save_pairs, train_r
 from difvar.utils import PathLike, write_json
 
 
+def default_sounds(env: str) -> str:
+    """The sound set an env uses by default (its constructor's ``sounds`` default)."""
+    import importlib
+    import inspect
+
+    from difvar.envs import ENVS
+
+    if env not in ENVS:
+        raise KeyError(f"unknown env {env!r}; known: {sorted(ENVS)}")
+    module, cls = ENVS[env].split(":")
+    init = getattr(importlib.import_module(module), cls).__init__
+    return str(inspect.signature(init).parameters["sounds"].default)
+
+
 def collect(cfg: CollectConfig, out: PathLike, progress: bool = True) -> Path:
     """Collect ``cfg.n`` pairs into an HDF5 file (builds the sound set if needed)."""
     ensure_corpus(cfg.sounds)
