@@ -247,6 +247,7 @@ class Table1Config(StrictModel):
     pairs: int = Field(20_000, description="training pairs for Dif-VAR and VAR")
     rep_epochs: int = 10
     n_envs: int = 4
+    vec_env: Literal["sharded", "subproc", "dummy"] = "sharded"
     episodes_per_intent: int = Field(50, description="test episodes per intent (paper: 50)")
     eval_seeds: int = 1
     eval_domain: Literal["original", "unseen"] = Field(

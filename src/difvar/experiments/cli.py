@@ -12,59 +12,44 @@ app = typer.Typer(no_args_is_help=True, help="The paper's experiments (tables an
 console = Console()
 
 
-@app.command("finetune")
-def finetune_cmd(
-    env: Annotated[str, typer.Option(help="row, desk, home, row-real")] = "row",
-    run: Annotated[
-        Path | None, typer.Option(help="trained run to adapt (default: train one)")
-    ] = None,
-    labels: Annotated[
-        str, typer.Option(help="label budgets, comma separated")
-    ] = "0,50,100,150,300",
-    rl_steps: Annotated[int, typer.Option(help="self-supervised PPO steps per budget")] = 100_000,
+@app.command("table1")
+def table1_cmd(
+    env: Annotated[str, typer.Option(help="row, desk, home")] = "row",
+    sounds: Annotated[str, typer.Option(help="sound set, e.g. wordset")] = "wordset",
+    steps: Annotated[int, typer.Option(help="PPO env steps per method and seed")] = 200_000,
     seeds: int = 1,
+    methods: Annotated[
+        str,
+        typer.Option(help="comma separated: anr,e2e,var,difvar-flat,difvar-hier,oracle"),
+    ] = "anr,e2e,var,difvar-flat,difvar-hier,oracle",
+    pairs: Annotated[int, typer.Option(help="training pairs for Dif-VAR and VAR")] = 20_000,
+    rep_epochs: int = 10,
+    n_envs: int = 4,
     episodes_per_intent: int = 50,
-    old_pairs: int = 2000,
-    train_steps: Annotated[int, typer.Option(help="PPO steps when --run is not given")] = 300_000,
+    eval_seeds: int = 1,
     out: Annotated[Path | None, typer.Option(help="experiment folder")] = None,
 ) -> None:
-    """Success in the unseen domain before and after fine-tuning with each label budget."""
-    from difvar.config import FinetuneConfig
-    from difvar.experiments.finetune import finetune_experiment
+    """Table 1: every method's success rate on one (env, sound set), beside the paper's."""
+    from difvar.config import Table1Config
+    from difvar.experiments.table1 import run_table1
 
-    budgets = sorted({int(x) for x in labels.split(",") if x.strip()})
-    out = out or Path("runs") / f"experiment-finetune-{env}"
-    base = run
-    if base is None:
-        base = _train_base(env, out / "base", train_steps)
-    res = finetune_experiment(
-        base,
-        out,
-        budgets,
+    cfg = Table1Config(
+        env=env,
+        sounds=sounds,
+        steps=steps,
         seeds=seeds,
-        rl_steps=rl_steps,
+        methods=[m.strip() for m in methods.split(",") if m.strip()],
+        pairs=pairs,
+        rep_epochs=rep_epochs,
+        n_envs=n_envs,
         episodes_per_intent=episodes_per_intent,
-        finetune=FinetuneConfig(old_pairs=old_pairs),
+        eval_seeds=eval_seeds,
     )
-    console.print((out / "table.md").read_text())
-    console.print(
-        f"results: {out / 'results.json'}; plot: {out / 'success_vs_labels.png'} ({len(res['cells'])} cells)"
-    )
-
-
-def _train_base(env: str, folder: Path, steps: int) -> Path:
-    """Collect pairs, train Dif-VAR and a flat policy in the original domain of ``env``."""
-    from difvar.config import CollectConfig, RepTrainConfig, RLConfig
-    from difvar.methods import get_method
-    from difvar.pipeline import collect, default_sounds, train_rep
-
-    sounds = default_sounds(env)
-    folder.mkdir(parents=True, exist_ok=True)
-    if not (folder / "pairs.h5").is_file():
-        collect(CollectConfig(env=env, sounds=sounds, n=20_000), folder / "pairs.h5")
-    if not (folder / "rep" / "rep.pt").is_file():
-        train_rep(folder / "pairs.h5", folder / "rep", RepTrainConfig(), sounds)
-    get_method("difvar-flat").train(
-        RLConfig(env=env, sounds=sounds, steps=steps), folder / "policy", rep=folder / "rep"
-    )
-    return folder / "policy"
+    folder = out or Path("runs") / f"table1-{env}-{sounds}"
+    try:
+        run_table1(cfg, folder)
+    except ValueError as exc:
+        console.print(f"[bold red]error:[/] {exc}")
+        raise typer.Exit(2) from exc
+    console.print((folder / "table1.md").read_text())
+    console.print(f"wrote {folder / 'table1.md'} and {folder / 'table1.json'}")

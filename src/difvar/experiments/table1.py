@@ -1,0 +1,338 @@
+"""Table 1: success rate of every method on one (env, sound set), beside the paper's numbers.
+
+``run_table1`` collects the training pairs and trains Dif-VAR once per seed (shared by
+Dif-VAR (F), (H) and VAR, which trains its triplet representation on the same pairs), then for
+each method trains PPO for ``steps`` env steps and tests it on ``episodes_per_intent``
+episodes per intent with commands of unseen speakers. The experiment folder holds:
+
+* ``shared/`` (pairs, Dif-VAR, the ASR transcript cache), ``<method>/seed<k>/`` (each a run
+  folder with its ``eval-<domain>.json``);
+* ``table1.json`` (all numbers) and ``table1.md`` (the table, with the budget stated).
+
+Resumable: a method whose evaluation exists for this budget is not run again; an interrupted
+one resumes from its checkpoints. A method that does not apply (ANR on a non-speech set)
+is reported as "-", with the reason, as in the paper.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rich.console import Console
+
+from difvar.audio import ensure_corpus
+from difvar.config import (
+    ANRConfig,
+    CollectConfig,
+    EvalConfig,
+    RepTrainConfig,
+    RLConfig,
+    Table1Config,
+    save_config,
+)
+from difvar.methods import METHODS, Method, get_method
+from difvar.methods.anr import ANR
+from difvar.utils import PathLike, read_json, write_json, write_text_atomic
+
+METHOD_TITLES = {
+    "clip": "CLIP",
+    "anr": "ANR",
+    "e2e": "E2E",
+    "var": "VAR",
+    "difvar-flat": "Ours (F)",
+    "difvar-hier": "Ours (H)",
+    "oracle": "Oracle",
+}
+COLUMNS = tuple(METHOD_TITLES)
+
+# Paper Table 1: env, sound set -> (PPO steps in millions, SR % per method; None = "-").
+PAPER_TABLE1: dict[tuple[str, str], tuple[float, dict[str, float | None]]] = {
+    ("row", "wordset"): (
+        3.0,
+        {
+            "clip": 1.5,
+            "anr": 85.5,
+            "e2e": 95.5,
+            "var": 97.0,
+            "difvar-flat": 98.0,
+            "difvar-hier": 96.0,
+            "oracle": 98.0,
+        },
+    ),
+    ("row", "nsynth"): (
+        3.0,
+        {
+            "clip": None,
+            "anr": None,
+            "e2e": 92.5,
+            "var": 98.0,
+            "difvar-flat": 98.0,
+            "difvar-hier": 97.0,
+            "oracle": 98.0,
+        },
+    ),
+    ("row", "mix"): (
+        3.0,
+        {
+            "clip": None,
+            "anr": None,
+            "e2e": 94.0,
+            "var": 95.5,
+            "difvar-flat": 97.0,
+            "difvar-hier": 95.0,
+            "oracle": 98.0,
+        },
+    ),
+    ("desk", "mix"): (
+        9.0,
+        {
+            "clip": None,
+            "anr": None,
+            "e2e": 77.0,
+            "var": 58.5,
+            "difvar-flat": 84.5,
+            "difvar-hier": 89.5,
+            "oracle": 90.0,
+        },
+    ),
+    ("home", "fsc"): (
+        9.0,
+        {
+            "clip": 10.8,
+            "anr": 66.0,
+            "e2e": 68.0,
+            "var": 65.6,
+            "difvar-flat": 72.4,
+            "difvar-hier": 76.8,
+            "oracle": 79.2,
+        },
+    ),
+}
+PAPER_ANR_ACCURACY = {"wordset": 87.0, "fsc": 86.0}  # App. F, ASR + NLU intent accuracy (%)
+NOT_BUILT = {
+    "clip": "not built: CLIP needs pre-trained weights, which cannot be obtained offline",
+}
+NEEDS_REP = ("difvar-flat", "difvar-hier", "var")
+SHARED = "shared"
+
+
+def _method(name: str, cfg: Table1Config, out: Path) -> Method:
+    if name == "anr":  # one transcript cache for all seeds
+        return ANR(anr=ANRConfig(asr_cache=str(out / SHARED / f"asr-{cfg.sounds}.json")))
+    return get_method(name)
+
+
+def _shared_rep(cfg: Table1Config, out: Path, seed: int, progress: bool) -> Path:
+    """Pairs + Dif-VAR of one seed (built once, reused by every method and rerun)."""
+    from difvar.pipeline import collect, train_rep
+
+    shared = out / SHARED
+    pairs = shared / f"pairs-s{seed}.h5"
+    rep = shared / f"rep-s{seed}"
+    if not pairs.is_file():
+        collect(
+            CollectConfig(env=cfg.env, sounds=cfg.sounds, n=cfg.pairs, seed=seed), pairs, progress
+        )
+    if not ((rep / "rep.pt").is_file() and (rep / "rep-metrics.json").is_file()):
+        train_rep(
+            pairs, rep, RepTrainConfig(epochs=cfg.rep_epochs, seed=seed), cfg.sounds, progress
+        )
+    return rep
+
+
+def _finished(run: Path, cfg: Table1Config) -> dict[str, Any] | None:
+    f = run / f"eval-{cfg.eval_domain}.json"
+    if not f.is_file():
+        return None
+    res = read_json(f)
+    same = (
+        int(res.get("steps", 0)) >= cfg.steps
+        and res.get("episodes_per_intent") == cfg.episodes_per_intent
+        and res.get("seeds") == cfg.eval_seeds
+    )
+    return res if same else None
+
+
+def run_table1(cfg: Table1Config, out: PathLike, progress: bool = True) -> dict[str, Any]:
+    """Train and test ``cfg.methods`` on ``(cfg.env, cfg.sounds)``; write table1.md/json."""
+    unknown = [m for m in cfg.methods if m not in METHODS and m not in NOT_BUILT]
+    if unknown:
+        raise ValueError(f"unknown method(s) {unknown}; known: {sorted(METHODS)}")
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    save_config(cfg, folder / "table1.yaml")
+    con = Console(quiet=not progress)
+    ensure_corpus(cfg.sounds)
+    cells: dict[str, list[dict[str, Any]]] = {m: [] for m in cfg.methods}
+    t_start = time.time()
+    for k in range(cfg.seeds):
+        seed = cfg.seed + k
+        rep: Path | None = None
+        for name in cfg.methods:
+            if name in NOT_BUILT:
+                continue
+            run = folder / name / f"seed{seed}"
+            done = _finished(run, cfg)
+            if done is not None:
+                con.print(f"[dim]{name} seed {seed}: done ({done['success_rate']:.1%})")
+                cells[name].append(_cell(run, done, cfg))
+                continue
+            con.rule(f"[bold]{METHOD_TITLES.get(name, name)} — seed {seed}, {cfg.steps} steps")
+            if name in NEEDS_REP and rep is None:
+                rep = _shared_rep(cfg, folder, seed, progress)
+            method = _method(name, cfg, folder)
+            rl = RLConfig(
+                env=cfg.env,
+                sounds=cfg.sounds,
+                method=name,
+                steps=cfg.steps,
+                n_envs=cfg.n_envs,
+                vec_env=cfg.vec_env,
+                seed=seed,
+                checkpoint_every=max(cfg.n_envs, cfg.steps // 4),
+            )
+            t0 = time.time()
+            try:
+                method.train(rl, run, rep=rep, progress=progress)
+                res = method.evaluate(
+                    run,
+                    EvalConfig(
+                        domain=cfg.eval_domain,
+                        episodes_per_intent=cfg.episodes_per_intent,
+                        seeds=cfg.eval_seeds,
+                        seed=10_000 + 100 * seed,
+                    ),
+                    progress,
+                )
+            except ValueError as exc:  # does not apply (e.g. ANR on non-speech): the paper's "-"
+                cells[name].append({"seed": seed, "error": str(exc)})
+                con.print(f"[yellow]{name}: not applicable: {exc}")
+                continue
+            write_json(run / "table1-cell.json", {"seconds": round(time.time() - t0, 1)})
+            con.print(f"{name} seed {seed}: success {res['success_rate']:.1%}")
+            cells[name].append(_cell(run, res, cfg))
+            _write(cfg, folder, cells, time.time() - t_start)
+    return _write(cfg, folder, cells, time.time() - t_start)
+
+
+def _cell(run: Path, res: dict[str, Any], cfg: Table1Config) -> dict[str, Any]:
+    info = read_json(run / "run.json") if (run / "run.json").is_file() else {}
+    timing = read_json(run / "table1-cell.json") if (run / "table1-cell.json").is_file() else {}
+    cell = {
+        "seed": int(run.name.removeprefix("seed")),
+        "success_rate": res["success_rate"],
+        "per_intent": res["per_intent"],
+        "episodes": res["episodes"],
+        "steps": int(info.get("steps", res.get("steps", 0))),
+        "label_usage": (res.get("label_usage") or {}).get("total"),
+        "train_seconds": info.get("wall_seconds"),
+        "seconds": timing.get("seconds"),
+        "run": str(run),
+    }
+    for key in ("asr_nlu_accuracy_unseen", "parameters", "policy_choice_accuracy"):
+        if key in res and res[key] is not None:
+            cell[key] = res[key]
+    return cell
+
+
+def _fmt(x: float | None, digits: int = 1) -> str:
+    return "-" if x is None else f"{x:.{digits}f}"
+
+
+def _write(
+    cfg: Table1Config, folder: Path, cells: dict[str, list[dict[str, Any]]], seconds: float
+) -> dict[str, Any]:
+    paper_steps, paper = PAPER_TABLE1.get((cfg.env, cfg.sounds), (None, {}))
+    rows = []
+    for name in sorted(
+        set(cfg.methods) | {"clip"}, key=lambda m: COLUMNS.index(m) if m in COLUMNS else 99
+    ):
+        runs = [c for c in cells.get(name, []) if "success_rate" in c]
+        errors = [c["error"] for c in cells.get(name, []) if "error" in c]
+        sr = [100 * c["success_rate"] for c in runs]
+        rows.append(
+            {
+                "method": name,
+                "title": METHOD_TITLES.get(name, name),
+                "paper_sr": paper.get(name),
+                "sr_mean": float(np.mean(sr)) if sr else None,
+                "sr_std": float(np.std(sr)) if len(sr) > 1 else None,
+                "sr_per_seed": sr,
+                "label_usage": runs[0]["label_usage"] if runs else None,
+                "steps": runs[0]["steps"] if runs else None,
+                "train_seconds": [c["train_seconds"] for c in runs],
+                "note": NOT_BUILT.get(name) or ("; ".join(sorted(set(errors))) or None),
+                "cells": cells.get(name, []),
+            }
+        )
+    result = {
+        "config": cfg.model_dump(),
+        "paper_steps_millions": paper_steps,
+        "rows": rows,
+        "seconds": round(seconds, 1),
+    }
+    write_json(folder / "table1.json", result)
+    write_text_atomic(folder / "table1.md", table_markdown(cfg, result))
+    return result
+
+
+def table_markdown(cfg: Table1Config, result: dict[str, Any]) -> str:
+    """The Markdown table: ours beside the paper's, budget and test protocol stated."""
+    paper_steps = result["paper_steps_millions"]
+    lines = [
+        f"# Table 1 — {cfg.env} + {cfg.sounds}",
+        "",
+        f"Budget: **{cfg.steps:,} PPO env steps** per method and seed "
+        f"({cfg.steps / 1e6:.3g} M; paper: {paper_steps if paper_steps else '?'} M), "
+        f"{cfg.seeds} seed(s), {cfg.pairs:,} training pairs and {cfg.rep_epochs} epochs for the "
+        f"representations, {cfg.n_envs} envs. Test: {cfg.episodes_per_intent} episodes per "
+        f"intent x {cfg.eval_seeds} env seed(s), commands of {cfg.eval_domain} speakers "
+        "(original visual domain). SR in %.",
+        "",
+        "| Method | SR paper | SR ours | per seed | LU (labels) | PPO steps | train time (s) |",
+        "| --- | ---: | ---: | --- | ---: | ---: | ---: |",
+    ]
+    notes = []
+    for r in result["rows"]:
+        ours = (
+            "-"
+            if r["sr_mean"] is None
+            else _fmt(r["sr_mean"]) + (f" ± {_fmt(r['sr_std'])}" if r["sr_std"] is not None else "")
+        )
+        lines.append(
+            f"| {r['title']} | {_fmt(r['paper_sr'])} | {ours} | "
+            f"{', '.join(_fmt(x) for x in r['sr_per_seed']) or '-'} | "
+            f"{r['label_usage'] if r['label_usage'] is not None else '-'} | "
+            f"{r['steps'] if r['steps'] is not None else '-'} | "
+            f"{', '.join(_fmt(t, 0) for t in r['train_seconds'] if t is not None) or '-'} |"
+        )
+        if r["note"]:
+            notes.append(f"- {r['title']}: {r['note']}")
+        for c in r["cells"]:
+            if "asr_nlu_accuracy_unseen" in c:
+                ref = PAPER_ANR_ACCURACY.get(cfg.sounds)
+                notes.append(
+                    f"- ANR, seed {c['seed']}: ASR + NLU intent accuracy on unseen speakers "
+                    f"{100 * c['asr_nlu_accuracy_unseen']:.1f} %"
+                    + (f" (paper: {ref:.0f} %)" if ref else "")
+                )
+            if "parameters" in c and c["parameters"]:
+                p = c["parameters"]
+                notes.append(
+                    f"- Ours (H), seed {c['seed']}: {p['hier'] // p['per_policy']} policies x "
+                    f"{p['per_policy']:,} = {p['hier']:,} trainable parameters vs {p['flat']:,} "
+                    f"for the flat policy (sub-policy CNN output {p['features_dim']}, hidden "
+                    f"{p['hidden']}); Eq. 7 chose the right policy in "
+                    f"{100 * c.get('policy_choice_accuracy', float('nan')):.1f} % of test steps"
+                )
+    lines += [
+        "",
+        *notes,
+        "",
+        f"Total wall time of this command: {result['seconds'] / 60:.1f} min.",
+        "",
+    ]
+    return "\n".join(lines)

@@ -1,0 +1,43 @@
+"""``difvar experiment table1`` on a tiny budget: shared pairs/Dif-VAR, table, resume."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from typer.testing import CliRunner
+
+from difvar.config import Table1Config
+from difvar.experiments.cli import app
+from difvar.experiments.table1 import run_table1
+
+
+def test_table1_tiny(wordset: Path, tmp_path: Path) -> None:
+    cfg = Table1Config(
+        methods=["oracle", "difvar-flat"],
+        steps=64,
+        pairs=120,
+        rep_epochs=1,
+        n_envs=2,
+        vec_env="dummy",
+        episodes_per_intent=1,
+    )
+    out = tmp_path / "t1"
+    res = run_table1(cfg, out, progress=False)
+    rows = {r["method"]: r for r in res["rows"]}
+    assert rows["oracle"]["paper_sr"] == 98.0 and rows["difvar-flat"]["paper_sr"] == 98.0
+    assert 0.0 <= rows["oracle"]["sr_mean"] <= 100.0
+    assert rows["clip"]["sr_mean"] is None and "offline" in rows["clip"]["note"]
+    md = (out / "table1.md").read_text()
+    assert "| Ours (F) | 98.0 |" in md and "64 PPO env steps" in md
+    assert (out / "oracle" / "seed0" / "eval-unseen.json").is_file()
+    # rerun: finished methods are skipped, the numbers stay
+    stamp = (out / "oracle" / "seed0" / "eval-unseen.json").stat().st_mtime_ns
+    again = run_table1(cfg, out, progress=False)
+    assert (out / "oracle" / "seed0" / "eval-unseen.json").stat().st_mtime_ns == stamp
+    assert json.dumps(again["rows"]) == json.dumps(res["rows"])
+
+
+def test_cli_rejects_unknown_methods(tmp_path: Path) -> None:
+    r = CliRunner().invoke(app, ["table1", "--methods", "nope", "--out", str(tmp_path)])
+    assert r.exit_code == 2 and "unknown method" in r.output
