@@ -19,16 +19,11 @@ from difvar.utils import PathLike, write_json
 
 def default_sounds(env: str) -> str:
     """The sound set an env uses by default (its constructor's ``sounds`` default)."""
-    import importlib
     import inspect
 
-    from difvar.envs import ENVS
+    from difvar.envs import env_class
 
-    if env not in ENVS:
-        raise KeyError(f"unknown env {env!r}; known: {sorted(ENVS)}")
-    module, cls = ENVS[env].split(":")
-    init = getattr(importlib.import_module(module), cls).__init__
-    return str(inspect.signature(init).parameters["sounds"].default)
+    return str(inspect.signature(env_class(env).__init__).parameters["sounds"].default)
 
 
 def collect(cfg: CollectConfig, out: PathLike, progress: bool = True) -> Path:

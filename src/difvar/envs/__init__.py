@@ -9,22 +9,47 @@ import gymnasium as gym
 from difvar.envs.base import DOMAINS, Camera, CommandEnv, load_bank
 from difvar.envs.row import RowEnv
 
-ENVS: dict[str, str] = {"row": "difvar.envs.row:RowEnv"}
-GYM_IDS: dict[str, str] = {"row": "difvar/Row-v0"}
+ENVS: dict[str, str] = {
+    "row": "difvar.envs.row:RowEnv",
+    "desk": "difvar.envs.desk:DeskEnv",
+    "home": "difvar.envs.home:HomeEnv",
+    "row-real": "difvar.envs.row_real:RowRealEnv",
+}
+GYM_IDS: dict[str, str] = {
+    "row": "difvar/Row-v0",
+    "desk": "difvar/Desk-v0",
+    "home": "difvar/Home-v0",
+    "row-real": "difvar/RowReal-v0",
+}
 
 for _name, _entry in ENVS.items():
     if GYM_IDS[_name] not in gym.registry:
         gym.register(GYM_IDS[_name], entry_point=_entry, disable_env_checker=True)
 
 
-def make_env(name: str, **kwargs: Any) -> CommandEnv:
-    """Build a registered env by its short name (``row``, ...) with constructor kwargs."""
+def env_class(name: str) -> type[CommandEnv]:
+    """The class of a registered env (``row``, ``desk``, ...), without building one."""
     if name not in ENVS:
         raise KeyError(f"unknown env {name!r}; known: {sorted(ENVS)}")
     module, cls = ENVS[name].split(":")
     import importlib
 
-    return getattr(importlib.import_module(module), cls)(**kwargs)
+    return getattr(importlib.import_module(module), cls)
 
 
-__all__ = ["DOMAINS", "ENVS", "GYM_IDS", "Camera", "CommandEnv", "RowEnv", "load_bank", "make_env"]
+def make_env(name: str, **kwargs: Any) -> CommandEnv:
+    """Build a registered env by its short name (``row``, ...) with constructor kwargs."""
+    return env_class(name)(**kwargs)
+
+
+__all__ = [
+    "DOMAINS",
+    "ENVS",
+    "GYM_IDS",
+    "Camera",
+    "CommandEnv",
+    "RowEnv",
+    "env_class",
+    "load_bank",
+    "make_env",
+]

@@ -11,7 +11,7 @@ from rich.progress import Progress
 from stable_baselines3 import PPO
 
 from difvar.config import EvalConfig, FinetuneConfig, RLConfig
-from difvar.envs import make_env
+from difvar.envs import env_class
 from difvar.methods.base import Method, run_config
 from difvar.methods.finetune import finetune_difvar
 from difvar.methods.labels import difvar_training_labels
@@ -76,7 +76,7 @@ class DifVarFlat(Method):
         device = resolve_device("auto")
         rep = load_representation(run_dir / REP_FILE, device)
         policy = PPO.load(run_dir / POLICY_FILE, device=device)
-        n_intents = make_env(rl.env, sounds=rl.sounds, domain=cfg.domain, **rl.env_kwargs).n_intents
+        n_intents = len(env_class(rl.env).intent_names)
         names = None
         per_intent: dict[str, list[bool]] = {}
         with Progress(disable=not progress, transient=True) as bar:
