@@ -12,6 +12,64 @@ app = typer.Typer(no_args_is_help=True, help="The paper's experiments (tables an
 console = Console()
 
 
+@app.command("finetune")
+def finetune_cmd(
+    env: Annotated[str, typer.Option(help="row, desk, home, row-real")] = "row",
+    run: Annotated[
+        Path | None, typer.Option(help="trained run to adapt (default: train one)")
+    ] = None,
+    labels: Annotated[
+        str, typer.Option(help="label budgets, comma separated")
+    ] = "0,50,100,150,300",
+    rl_steps: Annotated[int, typer.Option(help="self-supervised PPO steps per budget")] = 100_000,
+    seeds: int = 1,
+    episodes_per_intent: int = 50,
+    old_pairs: int = 2000,
+    train_steps: Annotated[int, typer.Option(help="PPO steps when --run is not given")] = 300_000,
+    out: Annotated[Path | None, typer.Option(help="experiment folder")] = None,
+) -> None:
+    """Success in the unseen domain before and after fine-tuning with each label budget."""
+    from difvar.config import FinetuneConfig
+    from difvar.experiments.finetune import finetune_experiment
+
+    budgets = sorted({int(x) for x in labels.split(",") if x.strip()})
+    out = out or Path("runs") / f"experiment-finetune-{env}"
+    base = run
+    if base is None:
+        base = _train_base(env, out / "base", train_steps)
+    res = finetune_experiment(
+        base,
+        out,
+        budgets,
+        seeds=seeds,
+        rl_steps=rl_steps,
+        episodes_per_intent=episodes_per_intent,
+        finetune=FinetuneConfig(old_pairs=old_pairs),
+    )
+    console.print((out / "table.md").read_text())
+    console.print(
+        f"results: {out / 'results.json'}; plot: {out / 'success_vs_labels.png'} ({len(res['cells'])} cells)"
+    )
+
+
+def _train_base(env: str, folder: Path, steps: int) -> Path:
+    """Collect pairs, train Dif-VAR and a flat policy in the original domain of ``env``."""
+    from difvar.config import CollectConfig, RepTrainConfig, RLConfig
+    from difvar.methods import get_method
+    from difvar.pipeline import collect, default_sounds, train_rep
+
+    sounds = default_sounds(env)
+    folder.mkdir(parents=True, exist_ok=True)
+    if not (folder / "pairs.h5").is_file():
+        collect(CollectConfig(env=env, sounds=sounds, n=20_000), folder / "pairs.h5")
+    if not (folder / "rep" / "rep.pt").is_file():
+        train_rep(folder / "pairs.h5", folder / "rep", RepTrainConfig(), sounds)
+    get_method("difvar-flat").train(
+        RLConfig(env=env, sounds=sounds, steps=steps), folder / "policy", rep=folder / "rep"
+    )
+    return folder / "policy"
+
+
 @app.command("table1")
 def table1_cmd(
     env: Annotated[str, typer.Option(help="row, desk, home")] = "row",
