@@ -165,9 +165,11 @@ def test_nsynth_instruments_and_pitch(sets_root: Path) -> None:
     assert all(r["reason"] for r in info["rejected"])
     unseen = {c.speaker for c in clips if c.split == "unseen"}
     assert any(s.startswith("fluidr3-") for s in unseen), "held-out programs"
-    if any(f["label"] == "timgm6mb" for f in info["soundfonts"]):
-        assert any(s.startswith("timgm6mb-") for s in unseen), "held-out soundfont"
-        assert not any(c.speaker.startswith("timgm6mb-") for c in clips if c.split == "train")
+    programs = {split: {c.extra["program"] for c in clips if c.split == split} for split in
+                ("train", "unseen")}  # fmt: skip
+    assert not programs["train"] & programs["unseen"], "a held-out program heard in training"
+    for font in (f["label"] for f in info["soundfonts"] if f["role"] == "unseen"):
+        assert not any(c.extra["soundfont"] == font for c in clips if c.split == "train")
 
 
 def test_pitch_check_accepts_octaves_and_rejects_wrong_notes() -> None:

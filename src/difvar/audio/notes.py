@@ -1,8 +1,10 @@
 """NSynth-like notes: C4, D4, E4, F4 rendered offline with FluidSynth and General MIDI soundfonts.
 
 An *instrument* (the "speaker" of a note set) is one (soundfont, GM program) pair. Unseen
-instruments are held-out programs of the main soundfont plus every program of a held-out
-soundfont (a different sample set), so the unseen split is never heard in training.
+instruments are the held-out GM programs (20 %, by a stable hash) in every soundfont, so no
+rendering of a held-out program is heard in training, plus every program of a held-out
+soundfont (``role="unseen"``: MuseScore General, used when its package is installed).
+Debian's FluidR3 and TimGM6mb (two different sample sets) are both split by program.
 
 Each take varies velocity (volume), note length (tempo) and an optional small room. The pitch
 of every rendered note is checked (YIN over the sustain); notes whose pitch class is not the
@@ -55,7 +57,7 @@ class SoundFont:
 
 SOUNDFONTS: tuple[SoundFont, ...] = (
     SoundFont("fluidr3", "/usr/share/sounds/sf2/FluidR3_GM.sf2", "fluid-soundfont-gm", "split"),
-    SoundFont("timgm6mb", "/usr/share/sounds/sf2/TimGM6mb.sf2", "timgm6mb-soundfont", "unseen"),
+    SoundFont("timgm6mb", "/usr/share/sounds/sf2/TimGM6mb.sf2", "timgm6mb-soundfont", "split"),
     SoundFont(
         "musescore",
         "/usr/share/sounds/sf3/MuseScore_General.sf3",

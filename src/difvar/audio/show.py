@@ -16,6 +16,7 @@ DEFAULT_PER_CELL = 3
 MEL_BANDS = 64
 TOP_DB = 80.0
 PANEL_INCHES = (1.6, 1.2)
+TITLE_CHARS = 24
 
 
 def log_mel(y: np.ndarray, cfg: MFCCConfig = DEFAULT_MFCC) -> np.ndarray:
@@ -33,6 +34,14 @@ def log_mel(y: np.ndarray, cfg: MFCCConfig = DEFAULT_MFCC) -> np.ndarray:
     if out.shape[1] < frames:
         out = np.pad(out, ((0, 0), (0, frames - out.shape[1])), constant_values=-TOP_DB)
     return out[:, :frames]
+
+
+def _short(name: str, keep: int = TITLE_CHARS) -> str:
+    """``name`` shortened in the middle (``fsc-espeak…gb-x-rp-m3``) so panel titles stay small."""
+    if len(name) <= keep:
+        return name
+    head = keep // 2 - 1
+    return f"{name[:head]}…{name[-(keep - head - 1) :]}"
 
 
 def show_set(
@@ -102,7 +111,7 @@ def show_set(
                 except AudioError as exc:
                     ax.set_facecolor("#f4cccc")
                     ax.text(0.5, 0.5, exc.reason, ha="center", va="center", fontsize=5, wrap=True)
-                title = c.speaker[:22]
+                title = _short(c.speaker)
                 if c.extra.get("text"):
                     title += f"\n{c.extra['text'][:26]}"
                 ax.set_title(title, fontsize=5)

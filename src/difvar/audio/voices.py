@@ -33,8 +33,11 @@ ESPEAK_ACCENTS = (
 FLITE_VOICES = {"kal": "kal", "kal16": "kal", "awb": "awb", "rms": "rms", "slt": "slt"}
 # festival voice -> person
 FESTIVAL_VOICES = {"kal_diphone": "kal", "ked_diphone": "ked", "cmu_us_slt_arctic_hts": "slt"}
+# Language folders of festival voices that speak English.
+FESTIVAL_ENGLISH_DIRS = frozenset({"english", "us", "british", "uk"})
 # Recorded persons held out for unseen speakers.
 UNSEEN_PERSONS = frozenset({"rms", "ked"})
+KNOWN_PERSONS = frozenset(FLITE_VOICES.values()) | frozenset(FESTIVAL_VOICES.values())
 UNSEEN_VARIANT_FRACTION = 0.2
 FLITE_MALE_F0_HZ = 110.0
 FLITE_FEMALE_F0_HZ = 170.0
@@ -99,11 +102,34 @@ def _flite_voices() -> tuple[str, ...]:
 
 @functools.lru_cache(maxsize=1)
 def _festival_voices() -> tuple[str, ...]:
+    """Installed English festival voices: the known ones first, then any other found."""
     if shutil.which("festival") is None:
         return ()
     roots = [Path("/usr/share/festival/voices"), Path("/usr/lib/festival/voices")]
-    have = {d.name for r in roots if r.is_dir() for lang in r.iterdir() for d in lang.iterdir()}
-    return tuple(v for v in FESTIVAL_VOICES if v in have)
+    have = sorted(
+        {
+            d.name
+            for r in roots
+            if r.is_dir()
+            for lang in r.iterdir()
+            if lang.is_dir() and lang.name in FESTIVAL_ENGLISH_DIRS
+            for d in lang.iterdir()
+            if d.is_dir()
+        }
+    )
+    return tuple(v for v in FESTIVAL_VOICES if v in have) + tuple(
+        v for v in have if v not in FESTIVAL_VOICES
+    )
+
+
+def festival_person(name: str) -> str:
+    """The recorded person behind a festival voice (``cmu_us_awb_cg`` -> ``awb``)."""
+    if name in FESTIVAL_VOICES:
+        return FESTIVAL_VOICES[name]
+    for prefix in ("cmu_us_", "cmu_uk_", "cstr_us_", "cstr_uk_", "nitech_us_"):
+        if name.startswith(prefix):
+            name = name[len(prefix) :]
+    return name.split("_", 1)[0]
 
 
 def available_voices() -> list[Voice]:
@@ -112,7 +138,7 @@ def available_voices() -> list[Voice]:
     for v in _flite_voices():
         voices.append(Voice("flite", v, FLITE_VOICES[v]))
     for v in _festival_voices():
-        voices.append(Voice("festival", v, FESTIVAL_VOICES[v]))
+        voices.append(Voice("festival", v, festival_person(v)))
     for variant in espeak_variants():
         for accent in ESPEAK_ACCENTS:
             voices.append(Voice("espeak-ng", f"{accent}+{variant}", f"espeak-{accent}+{variant}"))
@@ -123,7 +149,12 @@ def voice_split(voice: Voice) -> str:
     """``train`` or ``unseen`` for a voice (by person; espeak-ng by variant)."""
     if voice.engine == "espeak-ng":
         return variant_split(voice.name.split("+", 1)[1])
-    return "unseen" if voice.person in UNSEEN_PERSONS else "train"
+    if voice.person in UNSEEN_PERSONS:
+        return "unseen"
+    if voice.person in KNOWN_PERSONS:
+        return "train"
+    # a voice found on this machine beyond Debian's: split by a stable hash of the person
+    return variant_split("person:" + voice.person)
 
 
 def select_voices(n_espeak: int, seed: int = 0) -> list[Voice]:

@@ -1,0 +1,200 @@
+"""Every sound set: size, speakers per split, build time, and how well unseen speakers are heard.
+
+For each set: build it at full size (``jobs=2``), count clips and speakers / instruments /
+recordings per split, then train only Dif-VAR's sound branch (f^S + g^S) on the train split with
+SupCon among sounds (an augmented view of each MFCC; same-intent clips are positives), and report the
+nearest-centroid intent accuracy (Eq. 7, centroids = mean train embedding per intent) on the
+unseen split. The paper's ASR+NLU reached 86 % (FSC) and 87 % (Wordset).
+
+    OMP_NUM_THREADS=2 .venv/bin/python benchmarks/sound_sets.py
+
+writes ``benchmarks/results/sound_sets.json``. Sets are built under ``data/sounds-bench/`` so a
+run never replaces the sets other work uses in ``data/sounds/``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from difvar.audio import CORPORA, SoundBank, build_corpus
+from difvar.config import RepModelConfig
+from difvar.representation.losses import supcon_loss
+from difvar.representation.model import DifVAR
+from difvar.representation.train import nearest_centroid
+from difvar.utils import project_root, read_json, seed_everything, write_json
+
+SETS = (
+    "wordset",
+    "gsc-objects",
+    "fsc",
+    "synthetic",
+    "synthetic-pill",
+    "nsynth",
+    "ambient",
+    "mix-row",
+    "mix-desk",
+)
+BATCH = 128
+LR = 2e-3
+WEIGHT_DECAY = 1e-4
+TEMPERATURE = 0.1
+MAX_SHIFT_FRAMES = 8
+TIME_MASK_FRAMES = 12
+COEF_MASK = 4
+NOISE_STD = 0.15
+C0_GAIN_STD = 0.25  # in standardised units: loudness jitter
+
+
+def augment(
+    x: torch.Tensor, mean: torch.Tensor, std: torch.Tensor, gen: torch.Generator
+) -> torch.Tensor:
+    """One random view of a batch of MFCC ``(N, l, m)``: shift, masks, loudness, noise.
+
+    Works in standardised units (the encoder standardises again with the same statistics).
+    """
+    n, frames, coefs = x.shape
+    z = (x - mean) / std
+    shifts = torch.randint(-MAX_SHIFT_FRAMES, MAX_SHIFT_FRAMES + 1, (n,), generator=gen)
+    idx = (torch.arange(frames)[None, :] - shifts[:, None]).clamp(0, frames - 1)
+    z = torch.gather(z, 1, idx[:, :, None].expand(n, frames, coefs))
+    t0 = torch.randint(0, frames - TIME_MASK_FRAMES, (n,), generator=gen)
+    tw = torch.randint(0, TIME_MASK_FRAMES + 1, (n,), generator=gen)
+    t = torch.arange(frames)[None, :]
+    z = z.masked_fill(((t >= t0[:, None]) & (t < (t0 + tw)[:, None]))[:, :, None], 0.0)
+    c0 = torch.randint(1, coefs - COEF_MASK, (n,), generator=gen)
+    cw = torch.randint(0, COEF_MASK + 1, (n,), generator=gen)
+    c = torch.arange(coefs)[None, :]
+    z = z.masked_fill(((c >= c0[:, None]) & (c < (c0 + cw)[:, None]))[:, None, :], 0.0)
+    z[:, :, 0] += C0_GAIN_STD * torch.randn(n, 1, generator=gen)
+    z = z + NOISE_STD * torch.randn(z.shape, generator=gen)
+    return z * std + mean
+
+
+def sound_accuracy(root: Path, epochs: int, max_seconds: float, seed: int) -> dict[str, float]:
+    """Train the sound branch on ``train`` with SupCon; nearest-centroid accuracy on ``unseen``."""
+    seed_everything(seed)
+    train = SoundBank(root, "train")
+    unseen = SoundBank(root, "unseen", train.intents)
+    model = DifVAR(RepModelConfig())
+    model.f_sound.set_stats(train.features.mean(axis=(0, 1)), train.features.std(axis=(0, 1)))
+    params = list(model.f_sound.parameters()) + list(model.g_sound.parameters())
+    opt = torch.optim.AdamW(params, lr=LR, weight_decay=WEIGHT_DECAY)
+    x = torch.as_tensor(train.features)
+    y = torch.as_tensor(train.labels)
+    mean, std = model.f_sound.mfcc_mean, model.f_sound.mfcc_std
+    steps_per_epoch = max(1, len(x) // BATCH)
+    sched = torch.optim.lr_scheduler.OneCycleLR(
+        opt, max_lr=LR, total_steps=epochs * steps_per_epoch, pct_start=0.15
+    )
+    gen = torch.Generator().manual_seed(seed)
+    t0 = time.time()
+    done = 0
+    model.train()
+    for _ in range(epochs):
+        perm = torch.randperm(len(x), generator=gen)
+        for s in range(steps_per_epoch):
+            b = perm[s * BATCH : (s + 1) * BATCH]
+            # one augmented view per clip (CPU budget): SupCon over the batch's sounds, each
+            # anchor's positives = the other clips of its intent (and its own copy)
+            _, z = model.encode_sound(augment(x[b], mean, std, gen))
+            loss = supcon_loss(z, z, y[b], TEMPERATURE)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            sched.step()
+        done += 1
+        if time.time() - t0 > max_seconds:
+            break
+    model.eval()
+
+    def embed(feats: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            return np.concatenate(
+                [
+                    model.encode_sound(torch.as_tensor(feats[i : i + 512]))[1].numpy()
+                    for i in range(0, len(feats), 512)
+                ]
+            )
+
+    z_train = embed(train.features)
+    cents = np.stack([z_train[train.labels == i].mean(0) for i in range(train.n_intents)])
+    acc_u = float((nearest_centroid(embed(unseen.features), cents) == unseen.labels).mean())
+    acc_t = float((nearest_centroid(z_train, cents) == train.labels).mean())
+    per_intent = {
+        name: float(
+            (nearest_centroid(embed(unseen.features[unseen.labels == i]), cents) == i).mean()
+        )
+        for i, name in enumerate(unseen.intents)
+    }
+    return {
+        "unseen_accuracy": round(acc_u, 4),
+        "train_accuracy": round(acc_t, 4),
+        "unseen_accuracy_per_intent": {k: round(v, 4) for k, v in per_intent.items()},
+        "epochs": done,
+        "final_loss": round(float(loss.item()), 4),
+        "train_seconds": round(time.time() - t0, 1),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--sets", nargs="*", default=list(SETS))
+    ap.add_argument("--root", type=Path, default=project_root() / "data" / "sounds-bench")
+    ap.add_argument(
+        "--out", type=Path, default=project_root() / "benchmarks/results/sound_sets.json"
+    )
+    ap.add_argument("--reuse", action="store_true", help="use sets already built under --root")
+    ap.add_argument("--epochs", type=int, default=30)
+    ap.add_argument("--max-train-seconds", type=float, default=100.0)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    torch.set_num_threads(2)
+    results: dict[str, object] = {}
+    for name in args.sets:
+        root = args.root / name
+        if not (args.reuse and (root / "manifest.csv").is_file()):
+            build_corpus(name, root, jobs=args.jobs, seed=args.seed)
+        info = read_json(root / "corpus.json")
+        rec: dict[str, object] = {
+            "kind": info["kind"],
+            "intents": info["intents"],
+            "clips": info["clips"],
+            "build_seconds": info["build_seconds"],
+        }
+        for split in ("train", "unseen"):
+            s = info[split]
+            rec[split] = {k: s[k] for k in ("clips", "speakers", "real_clips")}
+        for key in ("rejected_notes", "refit_clips", "real_clips", "voices"):
+            if key in info:
+                rec[key] = info[key]
+        if len(CORPORA[name].intents) > 1:
+            rec.update(sound_accuracy(root, args.epochs, args.max_train_seconds, args.seed))
+        else:
+            rec["unseen_accuracy"] = None
+            rec["note"] = "one intent: nothing to classify (used by mix-desk)"
+        results[name] = rec
+        print(name, {k: rec[k] for k in ("clips", "build_seconds", "unseen_accuracy")}, flush=True)
+    write_json(
+        args.out,
+        {
+            "command": "OMP_NUM_THREADS=2 .venv/bin/python benchmarks/sound_sets.py",
+            "machine": f"{platform.machine()}, {__import__('os').cpu_count()} CPU cores, CPU only",
+            "note": (
+                "build_seconds of a mix counts only assembling it (its component sets are built "
+                "first, above). Accuracy: Dif-VAR sound branch, SupCon among sounds on train, "
+                "nearest centroid on unseen speakers / instruments / recordings."
+            ),
+            "sets": results,
+        },
+    )
+
+
+if __name__ == "__main__":
+    main()
