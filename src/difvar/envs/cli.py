@@ -17,6 +17,12 @@ def render(
     env: str = "row",
     domain: str = "original",
     sounds: Annotated[str, typer.Option(help="sound set (default: the env's own)")] = "",
+    sounds_dir: Annotated[
+        Path | None, typer.Option(help="corpus folder, if not data/sounds/<sounds>")
+    ] = None,
+    intent: Annotated[
+        int | None, typer.Option(help="goal intent id (default: episode ep has intent ep mod M)")
+    ] = None,
     policy: Annotated[str, typer.Option(help="'oracle' (scripted solver) or 'random'")] = "oracle",
     episodes: int = 1,
     seed: int = 0,
@@ -25,16 +31,32 @@ def render(
     """Record episodes of an env (scripted solver or random actions) as a video."""
     import imageio.v2 as imageio
 
-    from difvar.envs import make_env
+    from difvar.envs import ENVS, make_env
 
-    kwargs = {"domain": domain, "render_size": size}
+    if env not in ENVS:
+        raise typer.BadParameter(f"unknown env {env!r}; known: {', '.join(sorted(ENVS))}")
+    if policy not in ("oracle", "random"):
+        raise typer.BadParameter(f"policy must be 'oracle' or 'random', got {policy!r}")
+    if out.suffix not in (".gif", ".mp4"):
+        raise typer.BadParameter(f"{out}: write a .gif or an .mp4")
+    kwargs: dict = {"domain": domain, "render_size": size}
     if sounds:
         kwargs["sounds"] = sounds
-    e = make_env(env, **kwargs)
+    if sounds_dir is not None:
+        kwargs["sounds_dir"] = sounds_dir
+    try:
+        e = make_env(env, **kwargs)
+    except FileNotFoundError as exc:
+        raise typer.BadParameter(str(exc)) from exc
+    if intent is not None and not 0 <= intent < e.n_intents:
+        e.close()
+        raise typer.BadParameter(f"intent must be in [0, {e.n_intents}), got {intent}")
+    e.action_space.seed(seed)
     frames = []
     successes = []
     for ep in range(episodes):
-        e.reset(seed=seed + ep)
+        goal = intent if intent is not None else ep % e.n_intents
+        e.reset(seed=seed + ep, options={"intent": goal})
         frames.append(e.render())
         truncated = terminated = False
         info: dict = {}

@@ -1213,15 +1213,27 @@ class HomeEnv(CommandEnv):
             return TV_ON if self._on["tv"] else TV_OFF
         return FIND_PILLOW
 
-    def _robot_state(self) -> np.ndarray:
-        """The noisy 9 x 9 local occupancy grid, rotated with the heading, flattened."""
+    def local_occupancy(
+        self, pos: np.ndarray | None = None, heading: int | None = None
+    ) -> np.ndarray:
+        """The noise-free local occupancy grid ``(9, 9)``: +1 occupied, -1 free.
+
+        Cell ``(r, c)`` lies ``(4 - r)`` cells ahead of the agent and ``(4 - c)`` cells to its
+        left (row 0 = farthest ahead, column 0 = farthest left); cells are 0.25 m.
+        """
+        pos = self._pos if pos is None else np.asarray(pos, dtype=np.float64)
+        heading = self._heading if heading is None else heading
         half = LOCAL_GRID // 2
-        ahead = (np.arange(LOCAL_GRID) - half) * GRID
-        fwd = heading_vector(self._heading)
+        ahead = (half - np.arange(LOCAL_GRID)) * GRID
+        fwd = heading_vector(heading)
         left = np.array([-fwd[1], fwd[0]])
-        # Row r: distance ahead (rows from far to near), column c: from left to right.
-        pts = self._pos + ahead[::-1, None, None] * fwd + ahead[None, ::-1, None] * left
-        grid = np.where(self.occ.occupied(pts), 1.0, -1.0)
+        pts = pos + ahead[:, None, None] * fwd + ahead[None, :, None] * left
+        return np.where(self.occ.occupied(pts), 1.0, -1.0)
+
+    def _robot_state(self) -> np.ndarray:
+        """The noisy local occupancy grid, flattened ``(81,)`` in [-1, 1]: each cell flips with
+        probability 0.05 and gets Gaussian noise (std 0.1)."""
+        grid = self.local_occupancy()
         rng = self.np_random
         flip = rng.random(grid.shape) < OCC_FLIP_P
         grid = np.where(flip, -grid, grid) + rng.normal(0.0, OCC_NOISE_STD, grid.shape)

@@ -15,8 +15,9 @@ arm), with these changes:
   0 <-> 90 deg); episode length 40;
 * at the end of the episode the gripper lowers, closes and lifts: a kinematic grasp that is
   honest about contact: the arm descends by inverse kinematics and stops if a finger touches
-  anything (PyBullet contact query on the finger and object collision shapes), the fingers close
-  until each touches something, and the object is lifted only if both fingers touch it.
+  anything (PyBullet contact query on the finger and object collision shapes; a finger resting
+  on an object cannot reach around it, so the grasp fails), the fingers close until each
+  touches something, and the object is lifted only if both fingers touch it (and only it).
   Success = the target object is lifted;
 * current sound S_t: the n-th object's sound when the gripper is in a pre-grasp pose of it (the
   grasp from here would lift it; predicted with the same finger boxes as collision probes, no
@@ -351,12 +352,13 @@ class RowRealEnv(RowEnv):
     def _grasp(self) -> None:
         """Lower, close, lift (the end-of-episode grasp). Sets ``_lifted`` when it holds."""
         self._set_fingers(KUKA_FINGER_MAX_OPENING)
-        z = TIP_HEIGHT
+        z, blocked = TIP_HEIGHT, False
         while z > GRASP_HEIGHT + 1e-9:
             z_next = max(z - DESCENT_STEP, GRASP_HEIGHT)
             self._ik([float(self._tip[0]), float(self._tip[1]), z_next])
             if any(self._finger_touches(link) for link in self._finger_links):
                 self._ik([float(self._tip[0]), float(self._tip[1]), z])  # rest on top
+                blocked = True
                 break
             z = z_next
         touched: list[set[int]] = [set(), set()]
@@ -369,9 +371,10 @@ class RowRealEnv(RowEnv):
                 self.client.resetJointState(self.robot, link, q[i])
                 touched[i] = self._finger_touches(link)
         held = touched[0] & touched[1]
-        self._lifted = (
-            next(iter(held)) if len(held) == 1 and not (touched[0] ^ touched[1]) else None
-        )
+        # A finger that came down on an object rests on it: the fingers cannot enclose anything
+        # to the depth of a secure grasp, whatever they touch while closing.
+        secure = not blocked and len(held) == 1 and touched[0] == touched[1]
+        self._lifted = next(iter(held)) if secure else None
         self._ik([float(self._tip[0]), float(self._tip[1]), LIFT_HEIGHT])
         if self._lifted is not None:
             k = self._lifted

@@ -1,0 +1,67 @@
+from pathlib import Path
+
+import imageio.v2 as imageio
+import pytest
+from typer.testing import CliRunner
+
+from difvar.cli import app
+
+# A tiny spoken corpus with 5 intents, built once per session in DIFVAR_DATA/sounds/ (shared
+# with the env test files).
+ENV_SOUNDS = "env-test-sounds"
+ENV_INTENTS = ("lamp on", "lamp off", "tv on", "tv off", "pillow")
+
+
+@pytest.fixture(scope="session")
+def env_sounds(data_root: Path) -> str:
+    from difvar.audio.corpora import SpeechCorpusSpec, build_speech_corpus
+
+    out = data_root / "sounds" / ENV_SOUNDS
+    if not (out / "manifest.csv").is_file():
+        spec = SpeechCorpusSpec(
+            name=ENV_SOUNDS, intents=ENV_INTENTS, phrases={i: (i,) for i in ENV_INTENTS}
+        )
+        build_speech_corpus(spec, out, n_espeak=3, takes=1, jobs=1, progress=False)
+    return ENV_SOUNDS
+
+
+@pytest.mark.parametrize(
+    ("env", "domain", "frames"),
+    [("desk", "unseen", 101), ("home", "original", None), ("row-real", "unseen", 41)],
+)
+def test_render_records_an_oracle_episode(
+    env: str, domain: str, frames: int | None, env_sounds: str, tmp_path: Path
+) -> None:
+    # frames: reset + one per step (Home stops at success); the GIF writer merges repeats.
+    out = tmp_path / f"{env}.gif"
+    args = ["render", "--env", env, "--domain", domain, "--sounds", env_sounds]
+    r = CliRunner().invoke(app, [*args, "--out", str(out), "--size", "32", "--intent", "0"])
+    assert r.exit_code == 0, r.output
+    assert "success 1/1" in " ".join(r.output.split())
+    if frames is not None:
+        assert f"wrote {frames} frames" in r.output
+    video = imageio.mimread(out)
+    assert video[0].shape[:2] == (32, 32) and 2 <= len(video) <= 101
+
+
+def test_render_rejects_bad_arguments(env_sounds: str, tmp_path: Path) -> None:
+    runner = CliRunner()
+    r = runner.invoke(app, ["render", "--env", "nope", "--out", str(tmp_path / "a.gif")])
+    assert r.exit_code != 0 and "unknown env" in r.output
+    r = runner.invoke(app, ["render", "--env", "desk", "--out", str(tmp_path / "a.avi")])
+    assert r.exit_code != 0 and ".gif" in r.output
+    r = runner.invoke(
+        app,
+        [
+            "render",
+            "--env",
+            "desk",
+            "--sounds",
+            env_sounds,
+            "--intent",
+            "7",
+            "--out",
+            str(tmp_path / "a.gif"),
+        ],
+    )
+    assert r.exit_code != 0 and "intent" in r.output
