@@ -56,7 +56,14 @@ def _rpy_matrix(rpy: str) -> np.ndarray:
     return rz @ ry @ rx
 
 
-def _add_visual(link: ET.Element, name: str, xyz: str, rpy: str, geom: ET.Element, rgba) -> None:
+def _add_visual(
+    link: ET.Element,
+    name: str,
+    xyz: str,
+    rpy: str,
+    geom: ET.Element,
+    rgba: tuple[float, float, float, float],
+) -> None:
     vis = ET.SubElement(link, "visual")
     ET.SubElement(vis, "origin", xyz=xyz, rpy=rpy)
     g = ET.SubElement(vis, "geometry")

@@ -95,7 +95,7 @@ SWITCH_HEIGHT = 0.045
 SWITCH_TRAVEL = 0.08
 SWITCH_ON_Q = SWITCH_TRAVEL / 2  # the bulb is lit when the handle is past the middle
 SWITCH_RAIL_HALF_Y = 0.01
-SWITCH_RAIL_TOP = 0.006
+SWITCH_RAIL_TOP = 0.002  # a flush slot, drawn a hair above the desk top
 
 BUTTON_HOUSING_R = 0.035
 BUTTON_HOUSING_TOP = 0.008
@@ -655,19 +655,7 @@ class DeskEnv(CommandEnv):
                 (*DOOR_KNOB_X, dy - DOOR_KNOB_HALF_Y, dy + DOOR_KNOB_HALF_Y), DOOR_KNOB_Z[1], "door"
             )
         )
-        sx, sy = lo.switch_x0, lo.switch_y
-        cols.append(
-            Column(
-                (
-                    sx - 2 * SWITCH_HALF,
-                    sx + SWITCH_TRAVEL + 2 * SWITCH_HALF,
-                    sy - SWITCH_RAIL_HALF_Y,
-                    sy + SWITCH_RAIL_HALF_Y,
-                ),
-                SWITCH_RAIL_TOP,
-                "desk",
-            )
-        )
+        sy = lo.switch_y  # the rail is a flush slot in the desk top: not a solid
         hx = self._switch_x()
         cols.append(
             Column(

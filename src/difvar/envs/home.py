@@ -33,8 +33,9 @@ from __future__ import annotations
 import functools
 import math
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar
 
 import gymnasium as gym
 import numpy as np
@@ -95,6 +96,7 @@ SCREEN_OFF_RGBA = (0.04, 0.04, 0.05, 1.0)
 
 RGBA = tuple[float, float, float, float]
 Rect = tuple[float, float, float, float]
+T = TypeVar("T")
 
 
 # ============================================================================ floor plans
@@ -567,7 +569,8 @@ class _PlanRejected(Exception):
     """A draw of a floor plan that does not fit; the generator draws again."""
 
 
-def _pick(rng: np.random.Generator, seq: tuple | list):
+def _pick(rng: np.random.Generator, seq: Sequence[T]) -> T:
+    """One element of ``seq``, uniformly."""
     return seq[int(rng.integers(len(seq)))]
 
 
