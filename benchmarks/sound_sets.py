@@ -6,7 +6,11 @@ SupCon among sounds (an augmented view of each MFCC; same-intent clips are posit
 nearest-centroid intent accuracy (Eq. 7, centroids = mean train embedding per intent) on the
 unseen split. The paper's ASR+NLU reached 86 % (FSC) and 87 % (Wordset).
 
-    OMP_NUM_THREADS=2 .venv/bin/python benchmarks/sound_sets.py
+    OMP_NUM_THREADS=2 .venv/bin/python benchmarks/sound_sets.py [--reuse] [--steps 600]
+
+Training is a fixed 600 steps of 64 clips per set (one-cycle schedule), about 1.5 min per set on
+an idle 2-core machine; ``--reuse`` measures sets already built under ``--root`` (their
+``build_seconds`` are those of that build).
 
 writes ``benchmarks/results/sound_sets.json``. Sets are built under ``data/sounds-bench/`` so a
 run never replaces the sets other work uses in ``data/sounds/``.
@@ -17,12 +21,14 @@ from __future__ import annotations
 import argparse
 import platform
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 
-from difvar.audio import CORPORA, SoundBank, build_corpus
+from difvar.audio import CORPORA, SoundBank, build_corpus, read_manifest
 from difvar.config import RepModelConfig
 from difvar.representation.losses import supcon_loss
 from difvar.representation.model import DifVAR
@@ -40,15 +46,18 @@ SETS = (
     "mix-row",
     "mix-desk",
 )
-BATCH = 128
+BATCH = 64
+CALIBRATION_STEPS = 10
+CALIBRATION_LR_FRACTION = 0.1
 LR = 2e-3
 WEIGHT_DECAY = 1e-4
 TEMPERATURE = 0.1
 MAX_SHIFT_FRAMES = 8
-TIME_MASK_FRAMES = 12
+TIME_MASK_FRAMES = 6
 COEF_MASK = 4
 NOISE_STD = 0.15
 C0_GAIN_STD = 0.25  # in standardised units: loudness jitter
+STRETCH_RANGE = (0.8, 1.2)
 
 
 def augment(
@@ -60,6 +69,11 @@ def augment(
     """
     n, frames, coefs = x.shape
     z = (x - mean) / std
+    # speaking-rate change: resample the frame axis by a random factor, keep `frames` frames
+    rate = float(torch.empty(1).uniform_(*STRETCH_RANGE, generator=gen))
+    stretched = F.interpolate(z.transpose(1, 2), scale_factor=rate, mode="linear")
+    pad = (z[:, -1:, :].transpose(1, 2)).expand(n, coefs, max(0, frames - stretched.shape[2]))
+    z = torch.cat([stretched, pad], dim=2)[:, :, :frames].transpose(1, 2)
     shifts = torch.randint(-MAX_SHIFT_FRAMES, MAX_SHIFT_FRAMES + 1, (n,), generator=gen)
     idx = (torch.arange(frames)[None, :] - shifts[:, None]).clamp(0, frames - 1)
     z = torch.gather(z, 1, idx[:, :, None].expand(n, frames, coefs))
@@ -76,8 +90,12 @@ def augment(
     return z * std + mean
 
 
-def sound_accuracy(root: Path, epochs: int, max_seconds: float, seed: int) -> dict[str, float]:
-    """Train the sound branch on ``train`` with SupCon; nearest-centroid accuracy on ``unseen``."""
+def sound_accuracy(root: Path, max_steps: int, max_seconds: float, seed: int) -> dict[str, float]:
+    """Train the sound branch on ``train`` with SupCon; nearest-centroid accuracy on ``unseen``.
+
+    The one-cycle learning-rate schedule spans the steps that fit in ``max_seconds`` (measured
+    over the first :data:`CALIBRATION_STEPS` steps), at most ``max_steps``.
+    """
     seed_everything(seed)
     train = SoundBank(root, "train")
     unseen = SoundBank(root, "unseen", train.intents)
@@ -88,29 +106,39 @@ def sound_accuracy(root: Path, epochs: int, max_seconds: float, seed: int) -> di
     x = torch.as_tensor(train.features)
     y = torch.as_tensor(train.labels)
     mean, std = model.f_sound.mfcc_mean, model.f_sound.mfcc_std
-    steps_per_epoch = max(1, len(x) // BATCH)
-    sched = torch.optim.lr_scheduler.OneCycleLR(
-        opt, max_lr=LR, total_steps=epochs * steps_per_epoch, pct_start=0.15
-    )
     gen = torch.Generator().manual_seed(seed)
-    t0 = time.time()
-    done = 0
+
+    def batches() -> Iterator[torch.Tensor]:
+        while True:
+            perm = torch.randperm(len(x), generator=gen)
+            for s in range(max(1, len(x) // BATCH)):
+                yield perm[s * BATCH : (s + 1) * BATCH]
+
+    def step(b: torch.Tensor) -> float:
+        # one augmented view per clip (CPU budget): SupCon over the batch's sounds, each
+        # anchor's positives = the other clips of its intent (and its own copy)
+        _, z = model.encode_sound(augment(x[b], mean, std, gen))
+        loss = supcon_loss(z, z, y[b], TEMPERATURE)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        return float(loss.item())
+
     model.train()
-    for _ in range(epochs):
-        perm = torch.randperm(len(x), generator=gen)
-        for s in range(steps_per_epoch):
-            b = perm[s * BATCH : (s + 1) * BATCH]
-            # one augmented view per clip (CPU budget): SupCon over the batch's sounds, each
-            # anchor's positives = the other clips of its intent (and its own copy)
-            _, z = model.encode_sound(augment(x[b], mean, std, gen))
-            loss = supcon_loss(z, z, y[b], TEMPERATURE)
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            opt.step()
-            sched.step()
-        done += 1
-        if time.time() - t0 > max_seconds:
-            break
+    it = batches()
+    for g in opt.param_groups:
+        g["lr"] = LR * CALIBRATION_LR_FRACTION
+    t0 = time.time()
+    for _ in range(CALIBRATION_STEPS):
+        step(next(it))
+    per_step = (time.time() - t0) / CALIBRATION_STEPS
+    total = int(max(10, min(max_steps, (max_seconds - (time.time() - t0)) / per_step)))
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=LR, total_steps=total, pct_start=0.2)
+    losses = []
+    for _ in range(total):
+        losses.append(step(next(it)))
+        sched.step()
+    done = CALIBRATION_STEPS + total
     model.eval()
 
     def embed(feats: np.ndarray) -> np.ndarray:
@@ -132,12 +160,29 @@ def sound_accuracy(root: Path, epochs: int, max_seconds: float, seed: int) -> di
         )
         for i, name in enumerate(unseen.intents)
     }
+    extra: dict[str, object] = {}
+    texts = {c.path: c.extra.get("text", "") for c in read_manifest(root / "manifest.csv")}
+    spec = CORPORA.get(root.name)
+    held = {p for ps in getattr(spec, "unseen_phrases", {}).values() for p in ps}
+    if held:
+        pred = nearest_centroid(embed(unseen.features), cents)
+        is_held = np.array([texts[p] in held for p in unseen.paths])
+        extra["unseen_accuracy_held_out_phrasings"] = round(
+            float((pred[is_held] == unseen.labels[is_held]).mean()), 4
+        )
+        extra["unseen_accuracy_training_phrasings"] = round(
+            float((pred[~is_held] == unseen.labels[~is_held]).mean()), 4
+        )
+        extra["unseen_clips_held_out_phrasings"] = int(is_held.sum())
     return {
+        **extra,
         "unseen_accuracy": round(acc_u, 4),
         "train_accuracy": round(acc_t, 4),
         "unseen_accuracy_per_intent": {k: round(v, 4) for k, v in per_intent.items()},
-        "epochs": done,
-        "final_loss": round(float(loss.item()), 4),
+        "steps": done,
+        "batch": BATCH,
+        "epochs": round(done * BATCH / len(x), 1),
+        "final_loss": round(float(np.mean(losses[-20:])), 4),
         "train_seconds": round(time.time() - t0, 1),
     }
 
@@ -150,8 +195,10 @@ def main() -> None:
         "--out", type=Path, default=project_root() / "benchmarks/results/sound_sets.json"
     )
     ap.add_argument("--reuse", action="store_true", help="use sets already built under --root")
-    ap.add_argument("--epochs", type=int, default=30)
-    ap.add_argument("--max-train-seconds", type=float, default=100.0)
+    ap.add_argument("--steps", type=int, default=600, help="optimizer steps per set (batch 64)")
+    ap.add_argument(
+        "--max-train-seconds", type=float, default=3600.0, help="fewer steps if slower than this"
+    )
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
@@ -175,7 +222,7 @@ def main() -> None:
             if key in info:
                 rec[key] = info[key]
         if len(CORPORA[name].intents) > 1:
-            rec.update(sound_accuracy(root, args.epochs, args.max_train_seconds, args.seed))
+            rec.update(sound_accuracy(root, args.steps, args.max_train_seconds, args.seed))
         else:
             rec["unseen_accuracy"] = None
             rec["note"] = "one intent: nothing to classify (used by mix-desk)"
@@ -184,7 +231,9 @@ def main() -> None:
     write_json(
         args.out,
         {
-            "command": "OMP_NUM_THREADS=2 .venv/bin/python benchmarks/sound_sets.py",
+            "command": "OMP_NUM_THREADS=2 .venv/bin/python benchmarks/sound_sets.py"
+            + (" --reuse" if args.reuse else ""),
+            "steps_per_set": args.steps,
             "machine": f"{platform.machine()}, {__import__('os').cpu_count()} CPU cores, CPU only",
             "note": (
                 "build_seconds of a mix counts only assembling it (its component sets are built "
