@@ -145,18 +145,27 @@ def evaluate(
     episodes_per_intent: int = 50,
     seeds: int = 3,
     method: Annotated[str | None, typer.Option(help="default: the run's method")] = None,
+    stochastic: Annotated[
+        bool, typer.Option(help="sample actions instead of the policy's mode")
+    ] = False,
 ) -> None:
     """Success rate per intent; writes RUN/eval-<domain>.json."""
     from difvar.config import EvalConfig
     from difvar.methods import get_method
-    from difvar.methods.base import run_config
+    from difvar.methods.base import eval_file_name, run_config
 
     if not (run / "config.yaml").is_file():
         _fail(f"{run}: not a run folder (no config.yaml); train one with `difvar train-rl`")
     name = method or run_config(run).method
     res = get_method(name).evaluate(
-        run, EvalConfig(domain=domain, episodes_per_intent=episodes_per_intent, seeds=seeds)
-    )  # type: ignore[arg-type]
+        run,
+        EvalConfig(
+            domain=domain,
+            episodes_per_intent=episodes_per_intent,
+            seeds=seeds,
+            deterministic=not stochastic,
+        ),  # type: ignore[arg-type]
+    )
     table = Table(
         "intent",
         "success rate",
@@ -166,7 +175,7 @@ def evaluate(
         table.add_row(k, f"{v:.1%}")
     table.add_row("[bold]all", f"[bold]{res['success_rate']:.1%}")
     console.print(table)
-    console.print(f"wrote {run / f'eval-{domain}.json'}")
+    console.print(f"wrote {run / eval_file_name(domain, not stochastic)}")
 
 
 @app.command()

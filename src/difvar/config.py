@@ -67,7 +67,7 @@ class CollectConfig(StrictModel):
     """Collection of (I, S, y) pairs with an exploration policy."""
 
     env: str = "row"
-    sounds: str = "wordset"
+    sounds: str = Field("", description="sound set; empty = the env's own default")
     domain: Literal["original", "unseen"] = "original"
     n: int = 20000
     steps_per_episode: int = Field(10, description="exploration states visited per scene layout")

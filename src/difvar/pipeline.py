@@ -28,8 +28,9 @@ def default_sounds(env: str) -> str:
 
 def collect(cfg: CollectConfig, out: PathLike, progress: bool = True) -> Path:
     """Collect ``cfg.n`` pairs into an HDF5 file (builds the sound set if needed)."""
-    ensure_corpus(cfg.sounds)
-    env = make_env(cfg.env, sounds=cfg.sounds, domain=cfg.domain, image_size=cfg.image_size)
+    sounds = cfg.sounds or default_sounds(cfg.env)
+    ensure_corpus(sounds)
+    env = make_env(cfg.env, sounds=sounds, domain=cfg.domain, image_size=cfg.image_size)
     try:
         data = collect_pairs(env, cfg.n, cfg.seed, cfg.steps_per_episode, progress)
     finally:

@@ -62,8 +62,13 @@ class Method(abc.ABC):
         run = Path(run_dir)
         result = self.evaluate_run(run, cfg, progress)
         result.setdefault("label_usage", label_usage_of(run))
-        write_json(run / f"eval-{cfg.domain}.json", result)
+        write_json(run / eval_file_name(cfg.domain, cfg.deterministic), result)
         return result
+
+
+def eval_file_name(domain: str, deterministic: bool = True) -> str:
+    """``eval-<domain>.json`` (``eval-<domain>-stochastic.json`` for sampled actions)."""
+    return f"eval-{domain}.json" if deterministic else f"eval-{domain}-stochastic.json"
 
 
 def run_config(run_dir: Path) -> RLConfig:
