@@ -36,6 +36,13 @@ def test_table1_tiny(wordset: Path, tmp_path: Path) -> None:
     again = run_table1(cfg, out, progress=False)
     assert (out / "oracle" / "seed0" / "eval-unseen.json").stat().st_mtime_ns == stamp
     assert json.dumps(again["rows"]) == json.dumps(res["rows"])
+    # a given Dif-VAR is reused; VAR learns from the pairs it was trained on
+    reuse = cfg.model_copy(update={"methods": ["var"], "rep": str(out / "shared" / "rep-s0")})
+    run_table1(reuse, tmp_path / "t2", progress=False)
+    assert not (tmp_path / "t2" / "shared" / "pairs-s0.h5").exists()
+    var_metrics = json.loads((tmp_path / "t2/var/seed0/rep-var/rep-metrics.json").read_text())
+    assert var_metrics["pairs_file"] == str((out / "shared" / "pairs-s0.h5").resolve())
+    assert "reused from" in (tmp_path / "t2" / "table1.md").read_text()
 
 
 def test_cli_rejects_unknown_methods(tmp_path: Path) -> None:

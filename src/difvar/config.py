@@ -254,3 +254,9 @@ class Table1Config(StrictModel):
         "unseen", description="unseen = held-out speakers (Table 1's unheard commands)"
     )
     seed: int = 0
+    rep: str | None = Field(
+        None, description="a trained Dif-VAR folder to reuse (all seeds) instead of training one"
+    )
+    rep_pairs: str | None = Field(
+        None, description="the pairs file rep was trained on (default: its rep-metrics.json)"
+    )

@@ -85,6 +85,12 @@ def table1_cmd(
     n_envs: int = 4,
     episodes_per_intent: int = 50,
     eval_seeds: int = 1,
+    rep: Annotated[
+        Path | None, typer.Option(help="reuse this trained Dif-VAR folder (default: train one)")
+    ] = None,
+    rep_pairs: Annotated[
+        Path | None, typer.Option(help="the pairs file --rep was trained on")
+    ] = None,
     out: Annotated[Path | None, typer.Option(help="experiment folder")] = None,
 ) -> None:
     """Table 1: every method's success rate on one (env, sound set), beside the paper's."""
@@ -102,6 +108,8 @@ def table1_cmd(
         n_envs=n_envs,
         episodes_per_intent=episodes_per_intent,
         eval_seeds=eval_seeds,
+        rep=str(rep) if rep else None,
+        rep_pairs=str(rep_pairs) if rep_pairs else None,
     )
     folder = out or Path("runs") / f"table1-{env}-{sounds}"
     try:

@@ -16,6 +16,7 @@ is reported as "-", with the reason, as in the paper.
 
 from __future__ import annotations
 
+import shutil
 import time
 from pathlib import Path
 from typing import Any
@@ -31,10 +32,12 @@ from difvar.config import (
     RepTrainConfig,
     RLConfig,
     Table1Config,
+    load_config,
     save_config,
 )
 from difvar.methods import METHODS, Method, get_method
 from difvar.methods.anr import ANR
+from difvar.methods.var import VAR
 from difvar.utils import PathLike, read_json, write_json, write_text_atomic
 
 METHOD_TITLES = {
@@ -119,17 +122,44 @@ NEEDS_REP = ("difvar-flat", "difvar-hier", "var")
 SHARED = "shared"
 
 
-def _method(name: str, cfg: Table1Config, out: Path) -> Method:
+def _method(name: str, cfg: Table1Config, out: Path, rep: Path | None) -> Method:
     if name == "anr":  # one transcript cache for all seeds
         return ANR(anr=ANRConfig(asr_cache=str(out / SHARED / f"asr-{cfg.sounds}.json")))
+    if name == "var" and rep is not None and (rep / "config.yaml").is_file():
+        # VAR learns from the same pairs with the same settings as Dif-VAR
+        return VAR(rep_train=load_config(RepTrainConfig, rep / "config.yaml"))
     return get_method(name)
 
 
-def _shared_rep(cfg: Table1Config, out: Path, seed: int, progress: bool) -> Path:
-    """Pairs + Dif-VAR of one seed (built once, reused by every method and rerun)."""
+def _shared_rep(cfg: Table1Config, out: Path, seed: int, progress: bool) -> tuple[Path, Path]:
+    """Dif-VAR of one seed and the pairs it learnt from (built once, reused on reruns).
+
+    With ``cfg.rep`` the given Dif-VAR is copied into ``shared/`` (weights, config, metrics)
+    and used for every seed; its pairs are ``cfg.rep_pairs`` or its metrics' ``pairs_file``.
+    """
     from difvar.pipeline import collect, train_rep
 
     shared = out / SHARED
+    if cfg.rep is not None:
+        src = Path(cfg.rep)
+        metrics = (
+            read_json(src / "rep-metrics.json") if (src / "rep-metrics.json").is_file() else {}
+        )
+        pairs_file = cfg.rep_pairs or metrics.get("pairs_file")
+        if not pairs_file or not Path(pairs_file).is_file():
+            raise ValueError(
+                f"{src}: the pairs it was trained on are unknown (no pairs_file in its "
+                "rep-metrics.json); pass --rep-pairs PAIRS.h5"
+            )
+        rep = shared / "rep-given"
+        rep.mkdir(parents=True, exist_ok=True)
+        for name in ("rep.pt", "config.yaml"):
+            shutil.copyfile(src / name, rep / name)
+        write_json(
+            rep / "rep-metrics.json",
+            {**metrics, "pairs_file": str(Path(pairs_file).resolve()), "copied_from": str(src)},
+        )
+        return rep, Path(pairs_file)
     pairs = shared / f"pairs-s{seed}.h5"
     rep = shared / f"rep-s{seed}"
     if not pairs.is_file():
@@ -140,7 +170,7 @@ def _shared_rep(cfg: Table1Config, out: Path, seed: int, progress: bool) -> Path
         train_rep(
             pairs, rep, RepTrainConfig(epochs=cfg.rep_epochs, seed=seed), cfg.sounds, progress
         )
-    return rep
+    return rep, pairs
 
 
 def _finished(run: Path, cfg: Table1Config) -> dict[str, Any] | None:
@@ -171,6 +201,7 @@ def run_table1(cfg: Table1Config, out: PathLike, progress: bool = True) -> dict[
     for k in range(cfg.seeds):
         seed = cfg.seed + k
         rep: Path | None = None
+        pairs: Path | None = None
         for name in cfg.methods:
             if name in NOT_BUILT:
                 continue
@@ -182,8 +213,8 @@ def run_table1(cfg: Table1Config, out: PathLike, progress: bool = True) -> dict[
                 continue
             con.rule(f"[bold]{METHOD_TITLES.get(name, name)} — seed {seed}, {cfg.steps} steps")
             if name in NEEDS_REP and rep is None:
-                rep = _shared_rep(cfg, folder, seed, progress)
-            method = _method(name, cfg, folder)
+                rep, pairs = _shared_rep(cfg, folder, seed, progress)
+            method = _method(name, cfg, folder, rep)
             rl = RLConfig(
                 env=cfg.env,
                 sounds=cfg.sounds,
@@ -196,7 +227,7 @@ def run_table1(cfg: Table1Config, out: PathLike, progress: bool = True) -> dict[
             )
             t0 = time.time()
             try:
-                method.train(rl, run, rep=rep, progress=progress)
+                method.train(rl, run, rep=pairs if name == "var" else rep, progress=progress)
                 res = method.evaluate(
                     run,
                     EvalConfig(
@@ -275,11 +306,39 @@ def _write(
         "seconds": round(seconds, 1),
     }
     write_json(folder / "table1.json", result)
-    write_text_atomic(folder / "table1.md", table_markdown(cfg, result))
+    write_text_atomic(folder / "table1.md", table_markdown(cfg, result, folder))
     return result
 
 
-def table_markdown(cfg: Table1Config, result: dict[str, Any]) -> str:
+def _rep_budget(cfg: Table1Config, folder: Path) -> str:
+    given = folder / SHARED / "rep-given" / "rep-metrics.json"
+    if cfg.rep is not None and given.is_file():
+        m = read_json(given)
+        return (
+            f"Dif-VAR reused from `{cfg.rep}` ({m.get('pairs', '?'):,} pairs, "
+            f"{m.get('epochs', '?')} epochs; VAR trained on the same pairs with the same settings)"
+        )
+    return f"{cfg.pairs:,} training pairs and {cfg.rep_epochs} epochs for the representations"
+
+
+def _rep_quality(folder: Path) -> list[str]:
+    """Unseen-speaker sound intent accuracy (nearest centroid) of each representation used."""
+    out = []
+    for name, pattern in (
+        ("Dif-VAR", f"{SHARED}/rep-*/rep-metrics.json"),
+        ("VAR", "var/seed*/rep-var/rep-metrics.json"),
+    ):
+        for f in sorted(folder.glob(pattern)):
+            acc = read_json(f).get("sound_intent_acc_unseen")
+            if acc is not None:
+                out.append(
+                    f"- {name} representation `{f.parent.relative_to(folder)}`: sound intent "
+                    f"accuracy on unseen speakers {100 * acc:.1f} % (nearest centroid)"
+                )
+    return out
+
+
+def table_markdown(cfg: Table1Config, result: dict[str, Any], folder: Path) -> str:
     """The Markdown table: ours beside the paper's, budget and test protocol stated."""
     paper_steps = result["paper_steps_millions"]
     lines = [
@@ -287,8 +346,8 @@ def table_markdown(cfg: Table1Config, result: dict[str, Any]) -> str:
         "",
         f"Budget: **{cfg.steps:,} PPO env steps** per method and seed "
         f"({cfg.steps / 1e6:.3g} M; paper: {paper_steps if paper_steps else '?'} M), "
-        f"{cfg.seeds} seed(s), {cfg.pairs:,} training pairs and {cfg.rep_epochs} epochs for the "
-        f"representations, {cfg.n_envs} envs. Test: {cfg.episodes_per_intent} episodes per "
+        f"{cfg.seeds} seed(s), {_rep_budget(cfg, folder)}, "
+        f"{cfg.n_envs} envs. Test: {cfg.episodes_per_intent} episodes per "
         f"intent x {cfg.eval_seeds} env seed(s), commands of {cfg.eval_domain} speakers "
         "(original visual domain). SR in %.",
         "",
@@ -332,7 +391,7 @@ def table_markdown(cfg: Table1Config, result: dict[str, Any]) -> str:
         "",
         *notes,
         "",
-        f"Total wall time of this command: {result['seconds'] / 60:.1f} min.",
+        f"Wall time of this call: {result['seconds'] / 60:.1f} min (finished cells are skipped on reruns).",
         "",
     ]
     return "\n".join(lines)
