@@ -53,7 +53,12 @@ class RepTrainConfig(StrictModel):
     batch_size: int = 256
     lr: float = 1e-3
     weight_decay: float = 1e-5
-    temperature: float = Field(0.1, description="tau in Eq. 1 / Eq. 6")
+    temperature: float = Field(
+        0.5,
+        description="tau in Eq. 1 / Eq. 6. At 0.1 the intents' embeddings keep positive cosines "
+        "(up to +0.3 on Row), so a wrong block still pays a positive reward r = v^I . v^S_g and "
+        "PPO settles there; 0.5 spreads them apart (cosines <= ~0.1, opposite blocks ~ -0.8)",
+    )
     alpha_contrastive: float = Field(1.0, description="alpha_1 in Eq. 2")
     alpha_bce: float = Field(1.0, description="alpha_2 in Eq. 2")
     val_fraction: float = Field(0.1, description="held-out fraction of pairs for image metrics")
@@ -123,7 +128,7 @@ class FinetuneConfig(StrictModel):
     rep_epochs: int = Field(15, description="epochs over D_new = D_old + D")
     rep_lr: float = 3e-4
     batch_size: int = 128
-    temperature: float = 0.1
+    temperature: float = 0.5
     alpha_contrastive: float = 1.0
     alpha_bce: float = 1.0
     rl_steps: int = Field(100_000, description="self-supervised PPO steps in the deployment domain")
