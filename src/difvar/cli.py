@@ -74,7 +74,7 @@ def train_rep(
     epochs: int = 12,
     batch_size: int = 256,
     lr: float = 1e-3,
-    temperature: float = 0.5,
+    temperature: float = 0.1,
     sounds: Annotated[
         str | None, typer.Option(help="sound set for the unseen-speaker metric")
     ] = None,

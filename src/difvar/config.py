@@ -54,10 +54,11 @@ class RepTrainConfig(StrictModel):
     lr: float = 1e-3
     weight_decay: float = 1e-5
     temperature: float = Field(
-        0.5,
-        description="tau in Eq. 1 / Eq. 6. At 0.1 the intents' embeddings keep positive cosines "
-        "(up to +0.3 on Row), so a wrong block still pays a positive reward r = v^I . v^S_g and "
-        "PPO settles there; 0.5 spreads them apart (cosines <= ~0.1, opposite blocks ~ -0.8)",
+        0.1,
+        description="tau in Eq. 1 / Eq. 6. A trade-off measured on Row (benchmarks/results/"
+        "row_learning_tau*.json): at 0.1 intents keep cosines up to +0.3, so a wrong block pays a "
+        "small positive reward r = v^I . v^S_g (shaping early learning, but a local optimum); at "
+        "0.5 they form a simplex (cos -0.24), a wrong block costs, and early PPO avoids all blocks",
     )
     alpha_contrastive: float = Field(1.0, description="alpha_1 in Eq. 2")
     alpha_bce: float = Field(1.0, description="alpha_2 in Eq. 2")
@@ -128,7 +129,7 @@ class FinetuneConfig(StrictModel):
     rep_epochs: int = Field(15, description="epochs over D_new = D_old + D")
     rep_lr: float = 3e-4
     batch_size: int = 128
-    temperature: float = 0.5
+    temperature: float = 0.1
     alpha_contrastive: float = 1.0
     alpha_bce: float = 1.0
     rl_steps: int = Field(100_000, description="self-supervised PPO steps in the deployment domain")
