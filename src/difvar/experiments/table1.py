@@ -295,6 +295,7 @@ def _write(
                 "label_usage": runs[0]["label_usage"] if runs else None,
                 "steps": runs[0]["steps"] if runs else None,
                 "train_seconds": [c["train_seconds"] for c in runs],
+                "cell_seconds": [c["seconds"] for c in runs],
                 "note": NOT_BUILT.get(name) or ("; ".join(sorted(set(errors))) or None),
                 "cells": cells.get(name, []),
             }
@@ -351,7 +352,7 @@ def table_markdown(cfg: Table1Config, result: dict[str, Any], folder: Path) -> s
         f"intent x {cfg.eval_seeds} env seed(s), commands of {cfg.eval_domain} speakers "
         "(original visual domain). SR in %.",
         "",
-        "| Method | SR paper | SR ours | per seed | LU (labels) | PPO steps | train time (s) |",
+        "| Method | SR paper | SR ours | per seed | LU (labels) | PPO steps | train + test (s) |",
         "| --- | ---: | ---: | --- | ---: | ---: | ---: |",
     ]
     notes = []
@@ -366,7 +367,7 @@ def table_markdown(cfg: Table1Config, result: dict[str, Any], folder: Path) -> s
             f"{', '.join(_fmt(x) for x in r['sr_per_seed']) or '-'} | "
             f"{r['label_usage'] if r['label_usage'] is not None else '-'} | "
             f"{r['steps'] if r['steps'] is not None else '-'} | "
-            f"{', '.join(_fmt(t, 0) for t in r['train_seconds'] if t is not None) or '-'} |"
+            f"{', '.join(_fmt(t, 0) for t in r['cell_seconds'] if t is not None) or '-'} |"
         )
         if r["note"]:
             notes.append(f"- {r['title']}: {r['note']}")
@@ -387,11 +388,17 @@ def table_markdown(cfg: Table1Config, result: dict[str, Any], folder: Path) -> s
                     f"{p['hidden']}); Eq. 7 chose the right policy in "
                     f"{100 * c.get('policy_choice_accuracy', float('nan')):.1f} % of test steps"
                 )
+    notes += _rep_quality(folder)
+    cell_seconds = [
+        c["seconds"] for r in result["rows"] for c in r["cells"] if c.get("seconds") is not None
+    ]
     lines += [
         "",
         *notes,
         "",
-        f"Wall time of this call: {result['seconds'] / 60:.1f} min (finished cells are skipped on reruns).",
+        f"Time of the cells (train + test, per method and seed): "
+        f"{sum(cell_seconds) / 60:.1f} min in all; this call: {result['seconds'] / 60:.1f} min "
+        "(finished cells are skipped on reruns).",
         "",
     ]
     return "\n".join(lines)
