@@ -120,8 +120,10 @@ def train_rl(
     from difvar.methods import get_method
     from difvar.pipeline import default_sounds
 
-    sounds = sounds or default_sounds(env)
+    from difvar.audio import ensure_corpus
 
+    sounds = sounds or default_sounds(env)
+    ensure_corpus(sounds)
     cfg = RLConfig(
         env=env,
         sounds=sounds,
@@ -156,7 +158,11 @@ def evaluate(
 
     if not (run / "config.yaml").is_file():
         _fail(f"{run}: not a run folder (no config.yaml); train one with `difvar train-rl`")
-    name = method or run_config(run).method
+    from difvar.audio import ensure_corpus
+
+    rl = run_config(run)
+    ensure_corpus(rl.sounds)  # a fresh clone builds the run's sound set first (offline TTS)
+    name = method or rl.method
     res = get_method(name).evaluate(
         run,
         EvalConfig(
