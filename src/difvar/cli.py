@@ -116,11 +116,10 @@ def train_rl(
     device: str = "auto",
 ) -> None:
     """Train PPO with the intrinsic reward; resumes from OUT/checkpoints."""
+    from difvar.audio import ensure_corpus
     from difvar.config import RLConfig
     from difvar.methods import get_method
     from difvar.pipeline import default_sounds
-
-    from difvar.audio import ensure_corpus
 
     sounds = sounds or default_sounds(env)
     ensure_corpus(sounds)
