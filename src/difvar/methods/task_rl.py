@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import hashlib
 import shutil
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,7 +30,6 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 from stable_baselines3 import PPO
-from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
 from stable_baselines3.common.policies import MultiInputActorCriticPolicy
 from stable_baselines3.common.preprocessing import preprocess_obs
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, NatureCNN
@@ -51,11 +49,10 @@ from difvar.methods.base import Method, run_config
 from difvar.methods.labels import episodes_in, task_reward_labels
 from difvar.representation.user_pairs import UserPairs
 from difvar.rl.evaluate import run_episodes, summarize
-from difvar.rl.train import POLICY_FILE, CurveCallback, latest_checkpoint
+from difvar.rl.train import POLICY_FILE, latest_checkpoint, learn_and_save
 from difvar.rl.vec import make_vec_env
 from difvar.utils import (
     PathLike,
-    atomic_path,
     read_json,
     resolve_device,
     seed_everything,
@@ -542,28 +539,9 @@ def run_ppo(
             model.num_timesteps = 0
         else:
             model = new_model(env)
-        done = int(model.num_timesteps) if resume is not None else 0
-        remaining = max(0, cfg.steps - done)
-        curve = CurveCallback()
-        ckpt = CheckpointCallback(
-            max(1, cfg.checkpoint_every // cfg.n_envs), str(run / "checkpoints"), name_prefix="ppo"
+        curve, remaining, wall = learn_and_save(
+            model, cfg, run, resumed=resume is not None, progress=progress
         )
-        t0 = time.time()
-        if remaining:
-            model.learn(
-                remaining,
-                callback=CallbackList([curve, ckpt]),
-                reset_num_timesteps=resume is None,
-                tb_log_name="ppo",
-                progress_bar=progress,
-            )
-        wall = time.time() - t0
-        with atomic_path(run / POLICY_FILE, suffix=".zip") as tmp:
-            model.save(tmp)
-        final_ck = run / "checkpoints" / f"ppo_{model.num_timesteps}_steps.zip"
-        if not final_ck.is_file():
-            with atomic_path(final_ck, suffix=".zip") as tmp:
-                model.save(tmp)
     finally:
         env.close()
     prev = read_json(run / "run.json") if (run / "run.json").is_file() else {}

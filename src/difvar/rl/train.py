@@ -120,6 +120,40 @@ def make_ppo(cfg: RLConfig, venv: VecEnv, run_dir: Path, device: str) -> PPO:
     )
 
 
+def learn_and_save(
+    model: PPO, cfg: RLConfig, run: Path, *, resumed: bool, progress: bool = True
+) -> tuple[CurveCallback, int, float]:
+    """Train ``model`` up to ``cfg.steps`` env steps with checkpoints, then save it.
+
+    Writes ``run/policy.zip`` and a final ``checkpoints/ppo_<steps>_steps.zip`` (so a later call
+    with a larger budget resumes from here). Returns the curve, the steps trained now and the
+    wall time (s).
+    """
+    done_steps = int(model.num_timesteps) if resumed else 0
+    remaining = max(0, cfg.steps - done_steps)
+    curve = CurveCallback()
+    ckpt = CheckpointCallback(
+        max(1, cfg.checkpoint_every // cfg.n_envs), str(run / "checkpoints"), name_prefix="ppo"
+    )
+    t0 = time.time()
+    if remaining:
+        model.learn(
+            remaining,
+            callback=CallbackList([curve, ckpt]),
+            reset_num_timesteps=not resumed,
+            tb_log_name="ppo",
+            progress_bar=progress,
+        )
+    wall = time.time() - t0
+    with atomic_path(run / POLICY_FILE, suffix=".zip") as tmp:
+        model.save(tmp)
+    final_ck = run / "checkpoints" / f"ppo_{model.num_timesteps}_steps.zip"
+    if not final_ck.is_file():
+        with atomic_path(final_ck, suffix=".zip") as tmp:
+            model.save(tmp)
+    return curve, remaining, wall
+
+
 def train_rl(
     cfg: RLConfig,
     rep_path: PathLike,
@@ -160,29 +194,12 @@ def train_rl(
         model.num_timesteps = 0
     else:
         model = make_ppo(cfg, venv, run, device)
-    done_steps = int(model.num_timesteps) if resume is not None else 0
-    remaining = max(0, cfg.steps - done_steps)
-    curve = CurveCallback()
-    ckpt = CheckpointCallback(
-        max(1, cfg.checkpoint_every // cfg.n_envs), str(run / "checkpoints"), name_prefix="ppo"
-    )
-    t0 = time.time()
-    if remaining:
-        model.learn(
-            remaining,
-            callback=CallbackList([curve, ckpt]),
-            reset_num_timesteps=resume is None,
-            tb_log_name="ppo",
-            progress_bar=progress,
+    try:
+        curve, remaining, wall = learn_and_save(
+            model, cfg, run, resumed=resume is not None, progress=progress
         )
-    wall = time.time() - t0
-    with atomic_path(run / POLICY_FILE, suffix=".zip") as tmp:
-        model.save(tmp)
-    final_ck = run / "checkpoints" / f"ppo_{model.num_timesteps}_steps.zip"
-    if not final_ck.is_file():  # so a later call with a larger budget resumes from here
-        with atomic_path(final_ck, suffix=".zip") as tmp:
-            model.save(tmp)
-    venv.close()
+    finally:
+        venv.close()
     prev = read_json(run / "run.json") if (run / "run.json").is_file() else {}
     points = prev.get("curve", []) + curve.points
     info = {
