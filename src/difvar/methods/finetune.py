@@ -66,27 +66,20 @@ def old_training_pairs(run_dir: Path, rl: RLConfig, n: int, seed: int) -> tuple[
         env.close()
 
 
-def finetune_difvar(
-    run_dir: PathLike,
-    pairs: UserPairs,
-    out_dir: PathLike,
-    cfg: FinetuneConfig,
-    *,
-    goal_sounds: tuple[np.ndarray, np.ndarray] | None = None,
-    progress: bool = True,
-) -> dict[str, Any]:
-    """Alg. 1 on a Dif-VAR run; ``out_dir`` becomes a run folder that ``evaluate`` reads."""
-    from difvar.methods.base import run_config
-    from difvar.methods.labels import difvar_finetune_labels
-    from difvar.rl.train import POLICY_FILE, REP_FILE, train_rl
+def finetune_representation(
+    run: Path, pairs: UserPairs, out: Path, cfg: FinetuneConfig, progress: bool = True
+) -> tuple[Path, dict[str, Any]]:
+    """Alg. 1 lines 4-9 on a Dif-VAR run: SSC + BCE on D_old + D; centroids from D_old.
 
-    run, out = Path(run_dir), Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    rl = run_config(run)
+    Returns the new ``rep.pt`` and a summary (also written to ``out/finetune.json``).
+    """
+    from difvar.methods.base import run_config
+    from difvar.rl.train import REP_FILE
+
     model = load_representation(run / REP_FILE)
-    n_intents = int(model.centroids.shape[0])
+    rl = run_config(run)
     old, old_source = old_training_pairs(run, rl, cfg.old_pairs, cfg.seed)
-    new = PairData.concat([old, user_pair_data(pairs, n_intents)])
+    new = PairData.concat([old, user_pair_data(pairs, int(model.centroids.shape[0]))])
     rep_cfg = RepTrainConfig(
         model=model.cfg,
         epochs=cfg.rep_epochs,
@@ -99,7 +92,7 @@ def finetune_difvar(
         seed=cfg.seed,
         device=cfg.device,
     )
-    rep_metrics = train_representation(
+    metrics = train_representation(
         new,
         rep_cfg,
         out / FINETUNE_REP_DIR,
@@ -108,17 +101,36 @@ def finetune_difvar(
         centroid_data=old,
         progress=progress,
     )
-    write_json(
-        out / "finetune.json",
-        {
-            "config": cfg.model_dump(),
-            "user_pairs": len(pairs),
-            "user_empty": int(pairs.empty.sum()),
-            "old_pairs": len(old),
-            "old_source": old_source,
-            "rep_metrics": rep_metrics,
-        },
-    )
+    summary = {
+        "config": cfg.model_dump(),
+        "user_pairs": len(pairs),
+        "user_empty": int(pairs.empty.sum()),
+        "old_pairs": len(old),
+        "old_source": old_source,
+        "rep_metrics": metrics,
+    }
+    write_json(out / "finetune.json", summary)
+    return out / FINETUNE_REP_DIR / REP_FILE, summary
+
+
+def finetune_difvar(
+    run_dir: PathLike,
+    pairs: UserPairs,
+    out_dir: PathLike,
+    cfg: FinetuneConfig,
+    *,
+    goal_sounds: tuple[np.ndarray, np.ndarray] | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Alg. 1 on a Dif-VAR run; ``out_dir`` becomes a run folder that ``evaluate`` reads."""
+    from difvar.methods.base import run_config
+    from difvar.methods.labels import difvar_finetune_labels
+    from difvar.rl.train import POLICY_FILE, train_rl
+
+    run, out = Path(run_dir), Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    rl = run_config(run)
+    rep_path, _ = finetune_representation(run, pairs, out, cfg, progress)
     overrides: dict[str, Any] = {}
     if goal_sounds is not None:
         overrides["goal_sounds"] = goal_sounds
@@ -134,7 +146,7 @@ def finetune_difvar(
     )
     return train_rl(
         rl_cfg,
-        out / FINETUNE_REP_DIR / REP_FILE,
+        rep_path,
         out,
         init_policy=run / POLICY_FILE,
         domain=cfg.domain,

@@ -39,19 +39,17 @@ from difvar.config import (
     EvalConfig,
     FinetuneConfig,
     HierConfig,
-    RepTrainConfig,
     RLConfig,
     load_config,
     save_config,
 )
 from difvar.envs import make_env
 from difvar.methods.base import Method, run_config
-from difvar.methods.finetune import FINETUNE_REP_DIR, old_training_pairs, user_pair_data
+from difvar.methods.finetune import finetune_representation
 from difvar.methods.labels import difvar_finetune_labels, difvar_training_labels
 from difvar.methods.task_rl import count_parameters, run_ppo
-from difvar.representation import PairData, load_representation
+from difvar.representation import load_representation
 from difvar.representation.model import DifVAR
-from difvar.representation.train import finetune_loss, train_representation
 from difvar.representation.user_pairs import UserPairs
 from difvar.rl.evaluate import run_episodes, summarize
 from difvar.rl.reward import IntrinsicRewardVecEnv
@@ -180,50 +178,6 @@ def hier_ppo(
         device=device,
         verbose=0,
     )
-
-
-def finetune_representation(
-    run: Path, pairs: UserPairs, out: Path, cfg: FinetuneConfig, progress: bool = True
-) -> tuple[Path, dict[str, Any]]:
-    """Alg. 1 lines 4-9 on a Dif-VAR run: SSC + BCE on D_old + D; centroids from D_old.
-
-    Returns the new ``rep.pt`` and a summary (also written to ``out/finetune.json``).
-    """
-    model = load_representation(run / REP_FILE)
-    rl = run_config(run)
-    old, old_source = old_training_pairs(run, rl, cfg.old_pairs, cfg.seed)
-    new = PairData.concat([old, user_pair_data(pairs, int(model.centroids.shape[0]))])
-    rep_cfg = RepTrainConfig(
-        model=model.cfg,
-        epochs=cfg.rep_epochs,
-        batch_size=cfg.batch_size,
-        lr=cfg.rep_lr,
-        temperature=cfg.temperature,
-        alpha_contrastive=cfg.alpha_contrastive,
-        alpha_bce=cfg.alpha_bce,
-        val_fraction=0.0,
-        seed=cfg.seed,
-        device=cfg.device,
-    )
-    metrics = train_representation(
-        new,
-        rep_cfg,
-        out / FINETUNE_REP_DIR,
-        init=model,
-        loss_fn=finetune_loss,
-        centroid_data=old,
-        progress=progress,
-    )
-    summary = {
-        "config": cfg.model_dump(),
-        "user_pairs": len(pairs),
-        "user_empty": int(pairs.empty.sum()),
-        "old_pairs": len(old),
-        "old_source": old_source,
-        "rep_metrics": metrics,
-    }
-    write_json(out / "finetune.json", summary)
-    return out / FINETUNE_REP_DIR / REP_FILE, summary
 
 
 class DifVarHier(Method):
