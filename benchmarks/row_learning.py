@@ -16,11 +16,15 @@ import shutil
 import time
 from pathlib import Path
 
+import yaml
+
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from difvar.config import CollectConfig, EvalConfig, RepTrainConfig, RLConfig  # noqa: E402
 from difvar.methods import get_method  # noqa: E402
 from difvar.pipeline import collect, train_rep  # noqa: E402
+from difvar.representation import load_representation  # noqa: E402
+from difvar.representation.train import centroid_geometry  # noqa: E402
 from difvar.utils import atomic_path, read_json, write_json  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -60,14 +64,29 @@ def main() -> None:
     ap.add_argument("--eval-every", type=int, default=100_000)
     ap.add_argument("--pairs", type=int, default=20_000)
     ap.add_argument("--rep-epochs", type=int, default=10)
+    ap.add_argument(
+        "--temperature", type=float, default=None, help="SupCon tau (default: RepTrainConfig's)"
+    )
+    ap.add_argument("--reward", default="ic", help="i, ic, i+ or ic+ (see difvar.rl.reward)")
+    ap.add_argument(
+        "--pairs-file", type=Path, default=None, help="reuse this pairs file instead of collecting"
+    )
     ap.add_argument("--episodes-per-intent", type=int, default=50)
     ap.add_argument("--run", type=Path, default=ROOT / "runs" / "row-learning")
     ap.add_argument("--checkpoint-dir", type=Path, default=ROOT / "checkpoints" / "row-wordset")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--name", default="row_learning", help="results file stem under benchmarks/results/"
+    )
+    ap.add_argument(
+        "--no-checkpoint", action="store_true", help="do not copy the run to --checkpoint-dir"
+    )
     args = ap.parse_args()
     run = args.run
     run.mkdir(parents=True, exist_ok=True)
     t0 = time.time()
+    if args.pairs_file is not None and not (run / "pairs.h5").is_file():
+        shutil.copyfile(args.pairs_file, run / "pairs.h5")
     if not (run / "pairs.h5").is_file():
         collect(
             CollectConfig(env="row", sounds="wordset", n=args.pairs, seed=args.seed),
@@ -77,12 +96,20 @@ def main() -> None:
         train_rep(
             run / "pairs.h5",
             run / "rep",
-            RepTrainConfig(epochs=args.rep_epochs, seed=args.seed),
+            RepTrainConfig(
+                epochs=args.rep_epochs,
+                seed=args.seed,
+                **({} if args.temperature is None else {"temperature": args.temperature}),
+            ),
             "wordset",
         )
     rep_metrics = read_json(run / "rep" / "rep-metrics.json")
+    if "centroid_cos" not in rep_metrics:  # runs trained before the metric existed
+        model = load_representation(run / "rep" / "rep.pt", "cpu")
+        rep_metrics.update(centroid_geometry(model.centroids.numpy()))
+    rep_cfg = yaml.safe_load((run / "rep" / "config.yaml").read_text(encoding="utf-8"))
     method = get_method("difvar-flat")
-    out_json = RESULTS / "row_learning.json"
+    out_json = RESULTS / f"{args.name}.json"
     state = read_json(run / "points.json") if (run / "points.json").is_file() else {"points": []}
     done = {p["steps"] for p in state["points"]}
     targets = list(range(args.eval_every, args.steps + 1, args.eval_every))
@@ -91,7 +118,9 @@ def main() -> None:
     for target in targets:
         if target in done:
             continue
-        cfg = RLConfig(env="row", sounds="wordset", steps=target, seed=args.seed)
+        cfg = RLConfig(
+            env="row", sounds="wordset", steps=target, seed=args.seed, reward=args.reward
+        )
         info = method.train(cfg, run / "policy", rep=run / "rep")
         final = target == targets[-1]
         ev = method.evaluate(
@@ -119,16 +148,20 @@ def main() -> None:
             "method": "difvar-flat",
             "points": state["points"],
             "rep_metrics": rep_metrics,
+            "rep_temperature": rep_cfg.get("temperature"),
+            "reward": args.reward,
             "ppo_steps_per_second": info.get("steps_per_second"),
             "rl_wall_seconds": info["wall_seconds"],
             "note": "evaluation: deterministic policy, 50 episodes per intent per seed (1 seed, 3 at the last point)",
         }
         write_json(out_json, result)
-        plot(state["points"], RESULTS / "row_learning.png")
+        plot(state["points"], RESULTS / f"{args.name}.png")
         print(
             f"{target} steps: success on unseen speakers {ev['success_rate']:.1%} ({time.time() - t0:.0f} s)",
             flush=True,
         )
+    if args.no_checkpoint:
+        return
     ck = args.checkpoint_dir
     ck.mkdir(parents=True, exist_ok=True)
     for name in (

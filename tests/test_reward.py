@@ -1,6 +1,7 @@
 from pathlib import Path
 
 import numpy as np
+import pytest
 import torch
 
 from difvar.representation import load_representation
@@ -58,3 +59,28 @@ def test_image_only_reward(tiny_rep: Path) -> None:
     obs2, reward, _, _ = env.step(np.array([0, 0]))
     np.testing.assert_allclose(reward, (obs2["v_image"] * obs["v_goal"]).sum(1), atol=1e-5)
     env.close()
+
+
+def test_rectified_reward_clips_each_cosine_term_at_zero(tiny_rep: Path) -> None:
+    model = load_representation(tiny_rep)
+    venv = make_vec_env("row", 4, seed=2, kind="dummy", env_kwargs={"episode_length": 50})
+    env = IntrinsicRewardVecEnv(venv, model, reward="ic+")
+    obs = env.reset()
+    v_goal = obs["v_goal"]
+    rng = np.random.default_rng(0)
+    for _ in range(12):
+        obs, reward, dones, infos = env.step(rng.integers(0, 5, size=4))
+        assert not dones.any()
+        img = (obs["v_image"] * v_goal).sum(1)
+        cur = (_embed(model, sounds=np.stack([i["sound"] for i in infos])) * v_goal).sum(1)
+        np.testing.assert_allclose(reward, np.maximum(img, 0) + np.maximum(cur, 0), atol=1e-5)
+        assert (reward >= 0).all()
+    env.close()
+
+
+def test_unknown_reward_names_the_choices(tiny_rep: Path) -> None:
+    model = load_representation(tiny_rep)
+    venv = make_vec_env("row", 1, seed=0, kind="dummy")
+    with pytest.raises(ValueError, match="ic\\+"):
+        IntrinsicRewardVecEnv(venv, model, reward="sparse")
+    venv.close()

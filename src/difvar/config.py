@@ -108,8 +108,10 @@ class RLConfig(StrictModel):
     vec_env: Literal["sharded", "subproc", "dummy"] = Field(
         "sharded", description="sharded = few workers with several envs each (see difvar.rl.vec)"
     )
-    reward: Literal["i", "ic"] = Field(
-        "ic", description="'i' = Eq. 4 (image only), 'ic' = Eq. 5 (adds the current sound)"
+    reward: Literal["i", "ic", "i+", "ic+"] = Field(
+        "ic",
+        description="'i' = Eq. 4 (image only), 'ic' = Eq. 5 (adds the current sound); '+' "
+        "rectifies each cosine term at 0 (wrong objects pay 0 like empty views; README)",
     )
     image_size: int = 64
     ppo: PPOConfig = PPOConfig()
@@ -133,8 +135,8 @@ class FinetuneConfig(StrictModel):
     alpha_contrastive: float = 1.0
     alpha_bce: float = 1.0
     rl_steps: int = Field(100_000, description="self-supervised PPO steps in the deployment domain")
-    reward: Literal["i", "ic"] = Field(
-        "i", description="Alg. 1 uses r^i (plus r^ic if the env gives S_t)"
+    reward: Literal["i", "ic", "i+", "ic+"] = Field(
+        "i", description="Alg. 1 uses r^i (plus r^ic if the env gives S_t); '+' = rectified"
     )
     domain: Literal["original", "unseen"] = Field("unseen", description="the deployment domain")
     n_envs: int = 8

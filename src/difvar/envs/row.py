@@ -11,9 +11,16 @@ Studied from the authors' environment, rebuilt for speed:
   empty intent); success = the gripper is above the target block at the end of the episode.
 
 Action and horizon (our choice, documented in the README): 5 discrete actions
-(stay, +x, -x, +y, -y) of ``action_step`` = 5 cm and ``episode_length`` = 30 steps. Any
-start is at most ~19 steps from any block, so 30 steps leave room to arrive and stay. The
-authors' 2 cm x 100 steps needs ~3M steps of PPO; this scale learns in well under 1M.
+(stay, +x, -x, +y, -y) of ``action_step`` = 5.5 cm (half the block spacing) and
+``episode_length`` = 30 steps. The gripper starts on the lattice of those steps that passes
+through the block centres (``aligned_start``), and a move that would leave the workspace is a
+no-op, so the gripper is always either exactly above a block or at least one step away. With
+an unaligned lattice (our first design, 5 cm steps from a random start) the cell above a block
+is off-centre by up to 3.5 cm and its neighbour only 4-5 cm away, a difference of one pixel at
+64 px: the trained policy of that design ended 40 % of its episodes 4-7 cm from a block, just
+outside ``above_radius`` (README, "Row: action lattice"). Any start is at most 17 steps from any
+block, so 30 steps leave room to arrive and stay. The authors' 2 cm x 100 steps needs ~3M
+steps of PPO.
 """
 
 from __future__ import annotations
@@ -47,6 +54,8 @@ class RowEnv(CommandEnv):
     Args:
         action_step: gripper displacement per move action (m).
         above_radius: horizontal distance (m) within which the gripper is "above" a block.
+        aligned_start: start the gripper on the action lattice through the block centres
+            (``False``: anywhere in the workspace, so block centres may fall between cells).
         camera: override the side camera.
     """
 
@@ -59,13 +68,17 @@ class RowEnv(CommandEnv):
         domain: str = "original",
         image_size: int = 64,
         episode_length: int = 30,
-        action_step: float = 0.05,
+        action_step: float = BLOCK_SPACING / 2,
         above_radius: float = ABOVE_RADIUS,
+        aligned_start: bool = True,
         camera: Camera | None = None,
         **kwargs: Any,
     ) -> None:
+        if action_step <= 0:
+            raise ValueError(f"RowEnv action_step must be > 0 m, got {action_step}")
         self.action_step = float(action_step)
         self.above_radius = float(above_radius)
+        self.aligned_start = bool(aligned_start)
         self.camera = camera or Camera(eye=(0.95, -0.42, 0.78), target=(0.52, 0.0, 0.0), fov=50.0)
         self.action_space = gym.spaces.Discrete(len(MOVES))
         self._tip = np.zeros(2)
@@ -120,7 +133,19 @@ class RowEnv(CommandEnv):
         self._order = np.argsort(uv[:, 0])
         for j, q in zip(self._arm_joints, REST_POSE, strict=False):
             self.client.resetJointState(self.robot, j, q)
-        self._move_tip(rng.uniform(WORKSPACE_LO, WORKSPACE_HI))
+        if self.aligned_start:
+            cells = self.lattice_points()
+            self._move_tip(cells[rng.integers(len(cells))])
+        else:
+            self._move_tip(rng.uniform(WORKSPACE_LO, WORKSPACE_HI))
+
+    def lattice_points(self) -> np.ndarray:
+        """Workspace points on the action lattice through the block centres, ``(K, 2)`` m."""
+        step, origin = self.action_step, self._blocks[0]
+        lo = np.ceil((WORKSPACE_LO - origin) / step - 1e-9)
+        hi = np.floor((WORKSPACE_HI - origin) / step + 1e-9)
+        ii, jj = np.meshgrid(np.arange(lo[0], hi[0] + 1), np.arange(lo[1], hi[1] + 1))
+        return origin + step * np.c_[ii.ravel(), jj.ravel()]
 
     def _move_tip(self, xy: np.ndarray) -> None:
         """Put the gripper tip at ``xy`` (clipped to the workspace) at the fixed height, by IK."""
@@ -147,7 +172,10 @@ class RowEnv(CommandEnv):
         if not 0 <= a < len(MOVES):
             raise ValueError(f"RowEnv action must be in [0, {len(MOVES)}), got {action!r}")
         if a:
-            self._move_tip(self._tip + MOVES[a] * self.action_step)
+            target = self._tip + MOVES[a] * self.action_step
+            # Leaving the workspace is a no-op (clipping would move the gripper off the lattice).
+            if np.all(target >= WORKSPACE_LO - 1e-9) and np.all(target <= WORKSPACE_HI + 1e-9):
+                self._move_tip(target)
 
     def exploration_step(
         self, rng: np.random.Generator

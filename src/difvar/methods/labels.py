@@ -24,7 +24,7 @@ def difvar_training_labels(n_pairs: int, rl_steps: int, reward: str) -> dict[str
         "total": int(n_pairs),
         "pairs": int(n_pairs),
         "rl_steps": int(rl_steps),
-        "sound_trigger_steps": int(rl_steps) if reward == "ic" else 0,
+        "sound_trigger_steps": int(rl_steps) if reward.startswith("ic") else 0,
     }
 
 
@@ -34,7 +34,7 @@ def difvar_finetune_labels(n_user_pairs: int, rl_steps: int, reward: str) -> dic
         "total": int(n_user_pairs),
         "pairs": int(n_user_pairs),
         "rl_steps": int(rl_steps),
-        "sound_trigger_steps": int(rl_steps) if reward == "ic" else 0,
+        "sound_trigger_steps": int(rl_steps) if reward.startswith("ic") else 0,
     }
 
 
@@ -85,5 +85,5 @@ def var_labels(n_triplets: int, n_empty: int, rl_steps: int, reward: str) -> dic
         "triplets": int(n_triplets),
         "empty_pairs": int(n_empty),
         "rl_steps": int(rl_steps),
-        "sound_trigger_steps": int(rl_steps) if reward == "ic" else 0,
+        "sound_trigger_steps": int(rl_steps) if reward.startswith("ic") else 0,
     }

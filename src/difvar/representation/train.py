@@ -100,6 +100,24 @@ def nearest_centroid(z: np.ndarray, centroids: np.ndarray) -> np.ndarray:
     return np.argmax(z @ c.T, axis=1)
 
 
+def centroid_geometry(centroids: np.ndarray) -> dict[str, Any]:
+    """Cosines between the intent centroids ``(M, d)``: the geometry the reward inherits.
+
+    Eq. 4 pays ``cos(v^I, v^S_g)``, so a wrong intent whose centroid has cosine ``c`` with the
+    goal's pays about ``c`` per step: positive ``c`` makes wrong views a (small) attractor,
+    negative ``c`` a penalty. Returns ``centroid_cos`` (``M x M``, rounded) and
+    ``centroid_cos_max_offdiag`` / ``centroid_cos_min_offdiag``.
+    """
+    c = centroids / np.linalg.norm(centroids, axis=1, keepdims=True)
+    cos = c @ c.T
+    off = cos[~np.eye(len(c), dtype=bool)]
+    return {
+        "centroid_cos": np.round(cos.astype(np.float64), 3).tolist(),
+        "centroid_cos_max_offdiag": float(off.max()) if off.size else float("nan"),
+        "centroid_cos_min_offdiag": float(off.min()) if off.size else float("nan"),
+    }
+
+
 @torch.no_grad()
 def sound_accuracy(model: DifVAR, sounds: np.ndarray, labels: np.ndarray, device: str) -> float:
     """Nearest-centroid intent accuracy of sound embeddings."""
@@ -313,6 +331,7 @@ def train_representation(
         "final_loss": history[-1]["loss"] if history else float("nan"),
         "train_seconds": round(sum(h["seconds"] for h in history[-1:]), 1),
     }
+    metrics.update(centroid_geometry(model.centroids.cpu().numpy()))
     if len(val):
         metrics.update(image_metrics(model, val, device))
     snd_train = train.sounds[~train.empty]

@@ -5,6 +5,13 @@ forward pass each, and the reward
 
 * ``"i"``  (Eq. 4): r = v^I_t . v^S_g
 * ``"ic"`` (Eq. 5): r = v^I_t . v^S_g + v^S_t . v^S_g
+* ``"i+"`` / ``"ic+"``: the same with every cosine term rectified, max(0, .). A trained
+  Dif-VAR puts different intents at negative cosines (SupCon drives them towards a simplex,
+  cos -1/(M-1)), so under Eq. 4/5 a *wrong* task object costs reward while empty views pay 0.
+  Early in training, before the policy can tell the objects apart, "approach any object"
+  then has negative value and PPO learns to avoid all of them. Rectifying makes wrong objects
+  as neutral as empty views and keeps the right one's reward unchanged (see the README,
+  "Reward geometry").
 
 The goal embedding v^S_g is computed once per episode (at reset) and cached. The simulator's
 reward is discarded (kept in ``info["task_reward"]`` for logging only).
@@ -30,6 +37,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from difvar.representation import RewardModel
 
 POLICY_KEYS = ("image", "robot")
+REWARDS = ("i", "ic", "i+", "ic+")
 SOUND_CACHE_SIZE = 50_000  # cached sound embeddings (32 floats each)
 
 
@@ -40,15 +48,18 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         venv: a VecEnv of :class:`difvar.envs.CommandEnv` (Dict observations with ``image``,
             ``robot``, ``sound``; infos with ``sound``).
         model: the frozen representation.
-        reward: ``"i"`` (Eq. 4) or ``"ic"`` (Eq. 5).
+        reward: ``"i"`` (Eq. 4), ``"ic"`` (Eq. 5), or their rectified forms ``"i+"``, ``"ic+"``.
         device: torch device for the forward passes.
     """
 
     def __init__(
         self, venv: VecEnv, model: RewardModel, reward: str = "ic", device: str = "cpu"
     ) -> None:
-        if reward not in ("i", "ic"):
-            raise ValueError(f"reward must be 'i' (Eq. 4) or 'ic' (Eq. 5), got {reward!r}")
+        if reward not in REWARDS:
+            raise ValueError(
+                f"reward must be one of {REWARDS} ('i' = Eq. 4, 'ic' = Eq. 5, '+' = rectified),"
+                f" got {reward!r}"
+            )
         space = venv.observation_space
         if not isinstance(space, gym.spaces.Dict) or not {"image", "robot", "sound"} <= set(
             space.spaces
@@ -68,6 +79,8 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         super().__init__(venv, observation_space=obs_space)
         self.model = model
         self.reward_kind = reward
+        self._current_sound = reward.startswith("ic")
+        self._rectify = reward.endswith("+")
         self.device = device
         self._goal_v = np.zeros((self.num_envs, d), np.float32)
         self._sound_shape = space["sound"].shape
@@ -111,6 +124,10 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
             self._sound_cache.update(zip(keys, v, strict=False))
         return out
 
+    def _term(self, cos: np.ndarray) -> np.ndarray:
+        """One cosine term of the reward, rectified for the ``+`` variants."""
+        return np.maximum(cos, 0.0) if self._rectify else cos
+
     def _policy_obs(
         self, obs: dict[str, np.ndarray], v_image: np.ndarray, v_goal: np.ndarray
     ) -> dict[str, np.ndarray]:
@@ -142,12 +159,12 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         v_images = self._embed_images(images)
         v_step, v_new = v_images[: self.num_envs], v_images[self.num_envs :]
         sounds = [obs["sound"][done_idx]]
-        if self.reward_kind == "ic":
+        if self._current_sound:
             sounds.insert(0, np.stack([info["sound"] for info in infos]))
         v_sounds = self._embed_sounds(np.concatenate(sounds))
-        reward = np.sum(v_step * self._goal_v, axis=1)
-        if self.reward_kind == "ic":
-            reward = reward + np.sum(v_sounds[: self.num_envs] * self._goal_v, axis=1)
+        reward = self._term(np.sum(v_step * self._goal_v, axis=1))
+        if self._current_sound:
+            reward = reward + self._term(np.sum(v_sounds[: self.num_envs] * self._goal_v, axis=1))
             v_goal_new = v_sounds[self.num_envs :]
         else:
             v_goal_new = v_sounds
