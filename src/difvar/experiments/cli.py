@@ -26,17 +26,27 @@ def finetune_cmd(
     episodes_per_intent: int = 50,
     old_pairs: int = 2000,
     train_steps: Annotated[int, typer.Option(help="PPO steps when --run is not given")] = 300_000,
+    base_pairs: Annotated[int, typer.Option(help="pairs when --run is not given")] = 20_000,
+    base_rep_epochs: Annotated[
+        int, typer.Option(help="Dif-VAR epochs when --run is not given")
+    ] = 12,
+    base_reward: Annotated[
+        str, typer.Option(help="reward of the base RL when --run is not given: i, ic, i+, ic+")
+    ] = "ic",
+    ft_reward: Annotated[
+        str, typer.Option(help="reward of RL fine-tuning (Alg. 1: i; '+' = rectified)")
+    ] = "i",
     out: Annotated[Path | None, typer.Option(help="experiment folder")] = None,
 ) -> None:
     """Success in the unseen domain before and after fine-tuning with each label budget."""
     from difvar.config import FinetuneConfig
-    from difvar.experiments.finetune import finetune_experiment
+    from difvar.experiments.finetune import finetune_experiment, train_base
 
     budgets = sorted({int(x) for x in labels.split(",") if x.strip()})
     out = out or Path("runs") / f"experiment-finetune-{env}"
     base = run
     if base is None:
-        base = _train_base(env, out / "base", train_steps)
+        base = train_base(env, out / "base", train_steps, base_pairs, base_rep_epochs, base_reward)
     res = finetune_experiment(
         base,
         out,
@@ -44,30 +54,12 @@ def finetune_cmd(
         seeds=seeds,
         rl_steps=rl_steps,
         episodes_per_intent=episodes_per_intent,
-        finetune=FinetuneConfig(old_pairs=old_pairs),
+        finetune=FinetuneConfig(old_pairs=old_pairs, reward=ft_reward),  # type: ignore[arg-type]
     )
     console.print((out / "table.md").read_text())
     console.print(
         f"results: {out / 'results.json'}; plot: {out / 'success_vs_labels.png'} ({len(res['cells'])} cells)"
     )
-
-
-def _train_base(env: str, folder: Path, steps: int) -> Path:
-    """Collect pairs, train Dif-VAR and a flat policy in the original domain of ``env``."""
-    from difvar.config import CollectConfig, RepTrainConfig, RLConfig
-    from difvar.methods import get_method
-    from difvar.pipeline import collect, default_sounds, train_rep
-
-    sounds = default_sounds(env)
-    folder.mkdir(parents=True, exist_ok=True)
-    if not (folder / "pairs.h5").is_file():
-        collect(CollectConfig(env=env, sounds=sounds, n=20_000), folder / "pairs.h5")
-    if not (folder / "rep" / "rep.pt").is_file():
-        train_rep(folder / "pairs.h5", folder / "rep", RepTrainConfig(), sounds)
-    get_method("difvar-flat").train(
-        RLConfig(env=env, sounds=sounds, steps=steps), folder / "policy", rep=folder / "rep"
-    )
-    return folder / "policy"
 
 
 @app.command("table1")

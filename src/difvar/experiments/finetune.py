@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from difvar.config import EvalConfig, FinetuneConfig
+from difvar.config import CollectConfig, EvalConfig, FinetuneConfig, RepTrainConfig, RLConfig
 from difvar.experiments.user import collect_user_pairs, goal_sounds_from_key
 from difvar.methods import get_method
 from difvar.methods.base import run_config
@@ -162,3 +162,31 @@ def plot(results: dict[str, Any], path: Path) -> None:
     with atomic_path(path, suffix=".png") as tmp:
         fig.savefig(tmp, dpi=110)
     plt.close(fig)
+
+
+def train_base(
+    env: str,
+    folder: Path,
+    steps: int,
+    pairs: int = 20_000,
+    rep_epochs: int = 12,
+    reward: str = "ic",
+) -> Path:
+    """Collect pairs, train Dif-VAR and a flat policy in the original domain of ``env``.
+
+    Resumable (each finished stage is kept). Returns the policy run folder ``folder/policy``.
+    """
+    from difvar.pipeline import collect, default_sounds, train_rep
+
+    sounds = default_sounds(env)
+    folder.mkdir(parents=True, exist_ok=True)
+    if not (folder / "pairs.h5").is_file():
+        collect(CollectConfig(env=env, sounds=sounds, n=pairs), folder / "pairs.h5")
+    if not (folder / "rep" / "rep.pt").is_file():
+        train_rep(folder / "pairs.h5", folder / "rep", RepTrainConfig(epochs=rep_epochs), sounds)
+    get_method("difvar-flat").train(
+        RLConfig(env=env, sounds=sounds, steps=steps, reward=reward),  # type: ignore[arg-type]
+        folder / "policy",
+        rep=folder / "rep",
+    )
+    return folder / "policy"
