@@ -20,7 +20,13 @@ import yaml
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from difvar.config import CollectConfig, EvalConfig, RepTrainConfig, RLConfig  # noqa: E402
+from difvar.config import (  # noqa: E402
+    CollectConfig,
+    EvalConfig,
+    PPOConfig,
+    RepTrainConfig,
+    RLConfig,
+)
 from difvar.methods import get_method  # noqa: E402
 from difvar.pipeline import collect, train_rep  # noqa: E402
 from difvar.representation import load_representation  # noqa: E402
@@ -67,7 +73,10 @@ def main() -> None:
     ap.add_argument(
         "--temperature", type=float, default=None, help="SupCon tau (default: RepTrainConfig's)"
     )
-    ap.add_argument("--reward", default="ic", help="i, ic, i+ or ic+ (see difvar.rl.reward)")
+    ap.add_argument(
+        "--extractor", default="nature", help="policy image features: nature, keypoints"
+    )
+    ap.add_argument("--reward", default="ic+", help="i, ic, i+ or ic+ (see difvar.rl.reward)")
     ap.add_argument(
         "--pairs-file", type=Path, default=None, help="reuse this pairs file instead of collecting"
     )
@@ -119,24 +128,30 @@ def main() -> None:
         if target in done:
             continue
         cfg = RLConfig(
-            env="row", sounds="wordset", steps=target, seed=args.seed, reward=args.reward
+            env="row",
+            sounds="wordset",
+            steps=target,
+            seed=args.seed,
+            reward=args.reward,
+            ppo=PPOConfig(extractor=args.extractor),
         )
         info = method.train(cfg, run / "policy", rep=run / "rep")
         final = target == targets[-1]
-        ev = method.evaluate(
-            run / "policy",
-            EvalConfig(
-                domain="unseen",
-                episodes_per_intent=args.episodes_per_intent,
-                seeds=3 if final else 1,
-            ),
+        ev_cfg = EvalConfig(
+            domain="unseen",
+            episodes_per_intent=args.episodes_per_intent,
+            seeds=3 if final else 1,
         )
+        ev = method.evaluate(run / "policy", ev_cfg)
+        ev_s = method.evaluate(run / "policy", ev_cfg.model_copy(update={"deterministic": False}))
         state["points"].append(
             {
                 "steps": target,
                 "success_rate": ev["success_rate"],
                 "episodes": ev["episodes"],
                 "per_intent": ev["per_intent"],
+                "success_rate_stochastic": ev_s["success_rate"],
+                "per_intent_stochastic": ev_s["per_intent"],
                 "wall_seconds": info["wall_seconds"],
             }
         )
@@ -150,14 +165,18 @@ def main() -> None:
             "rep_metrics": rep_metrics,
             "rep_temperature": rep_cfg.get("temperature"),
             "reward": args.reward,
+            "extractor": args.extractor,
             "ppo_steps_per_second": info.get("steps_per_second"),
             "rl_wall_seconds": info["wall_seconds"],
-            "note": "evaluation: deterministic policy, 50 episodes per intent per seed (1 seed, 3 at the last point)",
+            "note": "evaluation on unseen speakers: success_rate = deterministic policy (argmax), "
+            "success_rate_stochastic = sampled actions; 50 episodes per intent per seed "
+            "(1 seed, 3 at the last point)",
         }
         write_json(out_json, result)
         plot(state["points"], RESULTS / f"{args.name}.png")
         print(
-            f"{target} steps: success on unseen speakers {ev['success_rate']:.1%} ({time.time() - t0:.0f} s)",
+            f"{target} steps: success on unseen speakers {ev['success_rate']:.1%} deterministic, "
+            f"{ev_s['success_rate']:.1%} sampled ({time.time() - t0:.0f} s)",
             flush=True,
         )
     if args.no_checkpoint:

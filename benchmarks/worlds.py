@@ -38,10 +38,12 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=150_000, help="PPO steps of the base policy")
     ap.add_argument("--pairs", type=int, default=8_000, help="Dif-VAR training pairs")
     ap.add_argument("--rep-epochs", type=int, default=8)
-    ap.add_argument("--reward", default="ic", help="base RL reward: i, ic, i+, ic+")
+    ap.add_argument("--reward", default="ic+", help="base RL reward: i, ic, i+, ic+")
     ap.add_argument("--labels", default="0,50,150,300", help="label budgets (user pairs)")
     ap.add_argument("--ft-rl-steps", type=int, default=30_000, help="RL steps per budget")
-    ap.add_argument("--ft-reward", default="i", help="fine-tuning reward (Alg. 1: i)")
+    ap.add_argument(
+        "--ft-reward", default="i+", help="fine-tuning reward (Alg. 1: i; + = rectified)"
+    )
     ap.add_argument("--old-pairs", type=int, default=2_000)
     ap.add_argument("--episodes-per-intent", type=int, default=25)
     ap.add_argument("--run", type=Path, default=None, help="default runs/worlds-<env>")

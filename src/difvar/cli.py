@@ -111,7 +111,9 @@ def train_rl(
     method: str = "difvar-flat",
     steps: int = 200_000,
     n_envs: int = 8,
-    reward: Annotated[str, typer.Option(help="'ic' (Eq. 5) or 'i' (Eq. 4)")] = "ic",
+    reward: Annotated[
+        str, typer.Option(help="ic+ (Eq. 5 rectified), ic (Eq. 5), i+, i (Eq. 4)")
+    ] = "ic+",
     seed: int = 0,
     device: str = "auto",
 ) -> None:
@@ -196,7 +198,7 @@ def finetune(
     rl_steps: Annotated[int, typer.Option(help="self-supervised PPO steps")] = 100_000,
     rep_epochs: int = 15,
     domain: Annotated[str, typer.Option(help="where the robot practises")] = "unseen",
-    reward: Annotated[str, typer.Option(help="'i' (Eq. 4, Alg. 1) or 'ic'")] = "i",
+    reward: Annotated[str, typer.Option(help="i+ (Eq. 4 rectified, Alg. 1), i, ic+, ic")] = "i+",
     skip_bad: Annotated[
         bool, typer.Option(help="leave out unusable files (listed) instead of stopping")
     ] = False,

@@ -54,11 +54,10 @@ class RepTrainConfig(StrictModel):
     lr: float = 1e-3
     weight_decay: float = 1e-5
     temperature: float = Field(
-        0.1,
-        description="tau in Eq. 1 / Eq. 6. A trade-off measured on Row (benchmarks/results/"
-        "row_learning_tau*.json): at 0.1 intents keep cosines up to +0.3, so a wrong block pays a "
-        "small positive reward r = v^I . v^S_g (shaping early learning, but a local optimum); at "
-        "0.5 they form a simplex (cos -0.24), a wrong block costs, and early PPO avoids all blocks",
+        0.25,
+        description="tau in Eq. 1 / Eq. 6. Measured on Row (README, 'Reward geometry'): at 0.1 "
+        "the intents' centroids keep cosines from -0.41 to +0.31 (a wrong block can pay), at 0.25 "
+        "they lie at -0.24 to -0.41, near a simplex; use the rectified rewards (i+, ic+) with it",
     )
     alpha_contrastive: float = Field(1.0, description="alpha_1 in Eq. 2")
     alpha_bce: float = Field(1.0, description="alpha_2 in Eq. 2")
@@ -94,7 +93,14 @@ class PPOConfig(StrictModel):
     ent_coef: float = 0.01
     vf_coef: float = 0.5
     max_grad_norm: float = 0.5
-    features_dim: int = 128
+    features_dim: int = Field(128, description="NatureCNN output (extractor 'nature')")
+    extractor: Literal["nature", "keypoints"] = Field(
+        "keypoints",
+        description="image features: SB3 NatureCNN, or a CNN with spatial soft-argmax keypoints "
+        "(difvar.rl.policy)",
+    )
+    keypoints: int = Field(32, description="soft-argmax maps of the keypoints extractor")
+    appearance_dim: int = Field(64, description="keypoints extractor: pooled appearance vector")
 
 
 class RLConfig(StrictModel):
@@ -109,7 +115,7 @@ class RLConfig(StrictModel):
         "sharded", description="sharded = few workers with several envs each (see difvar.rl.vec)"
     )
     reward: Literal["i", "ic", "i+", "ic+"] = Field(
-        "ic",
+        "ic+",
         description="'i' = Eq. 4 (image only), 'ic' = Eq. 5 (adds the current sound); '+' "
         "rectifies each cosine term at 0 (wrong objects pay 0 like empty views; README)",
     )
@@ -131,12 +137,12 @@ class FinetuneConfig(StrictModel):
     rep_epochs: int = Field(15, description="epochs over D_new = D_old + D")
     rep_lr: float = 3e-4
     batch_size: int = 128
-    temperature: float = 0.1
+    temperature: float = Field(0.25, description="tau of the SSC loss (Eq. 6)")
     alpha_contrastive: float = 1.0
     alpha_bce: float = 1.0
     rl_steps: int = Field(100_000, description="self-supervised PPO steps in the deployment domain")
     reward: Literal["i", "ic", "i+", "ic+"] = Field(
-        "i", description="Alg. 1 uses r^i (plus r^ic if the env gives S_t); '+' = rectified"
+        "i+", description="Alg. 1 uses r^i (plus r^ic if the env gives S_t); '+' = rectified"
     )
     domain: Literal["original", "unseen"] = Field("unseen", description="the deployment domain")
     n_envs: int = 8

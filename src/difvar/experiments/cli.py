@@ -32,10 +32,10 @@ def finetune_cmd(
     ] = 12,
     base_reward: Annotated[
         str, typer.Option(help="reward of the base RL when --run is not given: i, ic, i+, ic+")
-    ] = "ic",
+    ] = "ic+",
     ft_reward: Annotated[
         str, typer.Option(help="reward of RL fine-tuning (Alg. 1: i; '+' = rectified)")
-    ] = "i",
+    ] = "i+",
     out: Annotated[Path | None, typer.Option(help="experiment folder")] = None,
 ) -> None:
     """Success in the unseen domain before and after fine-tuning with each label budget."""

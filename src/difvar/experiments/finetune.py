@@ -170,7 +170,7 @@ def train_base(
     steps: int,
     pairs: int = 20_000,
     rep_epochs: int = 12,
-    reward: str = "ic",
+    reward: str = "ic+",
 ) -> Path:
     """Collect pairs, train Dif-VAR and a flat policy in the original domain of ``env``.
 

@@ -39,6 +39,7 @@ from difvar.config import (
     EvalConfig,
     FinetuneConfig,
     HierConfig,
+    PPOConfig,
     RLConfig,
     load_config,
     save_config,
@@ -52,6 +53,7 @@ from difvar.representation import load_representation
 from difvar.representation.model import DifVAR
 from difvar.representation.user_pairs import UserPairs
 from difvar.rl.evaluate import run_episodes, summarize
+from difvar.rl.policy import extractor_kwargs
 from difvar.rl.reward import IntrinsicRewardVecEnv
 from difvar.rl.train import POLICY_FILE, REP_FILE, make_ppo
 from difvar.rl.vec import make_vec_env
@@ -94,34 +96,38 @@ def lookup_table(groups: list[list[int]]) -> np.ndarray:
     return table
 
 
-def policy_parameters(venv: VecEnv, features_dim: int, hidden: int) -> int:
-    """Trainable parameters of one sub-policy (CombinedExtractor + pi/vf MLPs of ``hidden``)."""
+def policy_parameters(
+    venv: VecEnv, features_dim: int, hidden: int, ppo: PPOConfig | None = None
+) -> int:
+    """Trainable parameters of one sub-policy (``ppo.extractor`` + pi/vf MLPs of ``hidden``)."""
+    ppo = ppo or PPOConfig()
     policy = MultiInputActorCriticPolicy(
         venv.observation_space,
         venv.action_space,
         lambda _: 0.0,
         net_arch={"pi": [hidden], "vf": [hidden]},
-        features_extractor_kwargs={"cnn_output_dim": features_dim},
+        **extractor_kwargs(ppo.extractor, features_dim, ppo.keypoints),
         ortho_init=False,  # only counted: skip the costly initialisation
     )
     return count_parameters(policy)
 
 
 def match_widths(
-    venv: VecEnv, target: int, n_policies: int, cfg: HierConfig
+    venv: VecEnv, target: int, n_policies: int, cfg: HierConfig, ppo: PPOConfig | None = None
 ) -> tuple[int, int, int]:
     """``(features_dim, hidden, params per policy)`` so ``n_policies`` policies total ``target``.
 
-    The count is bilinear in (features_dim f, hidden h) — the CNN head is ``1025 f``, each MLP
-    ``(f + inputs) h`` — so four builds give it exactly; for each candidate h the best f is
+    The count is bilinear in (features_dim f, hidden h) — the image head is linear in f (NatureCNN:
+    ``1025 f``; keypoints: the appearance layer), each MLP ``(f + inputs) h`` — so four builds
+    give it exactly; for each candidate h the best f is
     solved for, and the smallest gap wins (checked by a real build). Explicit widths in ``cfg``
     are kept. Raises ``ValueError`` if the gap exceeds ``cfg.param_tolerance``.
     """
     f0, h0 = MIN_FEATURES, HIDDEN_CHOICES[0]
-    c00 = policy_parameters(venv, f0, h0)
-    c10 = policy_parameters(venv, f0 + 1, h0) - c00  # d/df at h0
-    c01 = policy_parameters(venv, f0, h0 + 1) - c00  # d/dh at f0
-    c11 = policy_parameters(venv, f0 + 1, h0 + 1) - c00 - c10 - c01  # d2/dfdh
+    c00 = policy_parameters(venv, f0, h0, ppo)
+    c10 = policy_parameters(venv, f0 + 1, h0, ppo) - c00  # d/df at h0
+    c01 = policy_parameters(venv, f0, h0 + 1, ppo) - c00  # d/dh at f0
+    c11 = policy_parameters(venv, f0 + 1, h0 + 1, ppo) - c00 - c10 - c01  # d2/dfdh
 
     def count(f: int, h: int) -> int:
         return c00 + c10 * (f - f0) + c01 * (h - h0) + c11 * (f - f0) * (h - h0)
@@ -139,7 +145,7 @@ def match_widths(
             best = (gap, f, h)
     assert best is not None
     gap, f, h = best
-    c = policy_parameters(venv, f, h)
+    c = policy_parameters(venv, f, h, ppo)
     if c != count(f, h):  # pragma: no cover - the architecture changed shape
         raise RuntimeError(f"parameter count model is off: {c} != {count(f, h)}")
     if gap > cfg.param_tolerance:
@@ -170,7 +176,7 @@ def hier_ppo(
         vf_coef=ppo.vf_coef,
         max_grad_norm=ppo.max_grad_norm,
         policy_kwargs={
-            "features_extractor_kwargs": {"cnn_output_dim": features},
+            **extractor_kwargs(ppo.extractor, features, ppo.keypoints),
             "net_arch": {"pi": [hidden], "vf": [hidden]},
         },
         tensorboard_log=str(run / "tb"),
@@ -327,7 +333,7 @@ class DifVarHier(Method):
         venv = self._group_venv(tiny, rep, groups[0], "original", device)
         try:
             flat = count_parameters(make_ppo(cfg, venv, run, device).policy)
-            f, h, per = match_widths(venv, flat, len(groups), self.hier)
+            f, h, per = match_widths(venv, flat, len(groups), self.hier, cfg.ppo)
         finally:
             venv.close()
         return {

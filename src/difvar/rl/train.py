@@ -23,6 +23,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
 from difvar.config import RLConfig, save_config
 from difvar.representation import load_representation
+from difvar.rl.policy import extractor_kwargs
 from difvar.rl.reward import IntrinsicRewardVecEnv
 from difvar.rl.vec import make_vec_env
 from difvar.utils import (
@@ -110,7 +111,11 @@ def make_ppo(cfg: RLConfig, venv: VecEnv, run_dir: Path, device: str) -> PPO:
         vf_coef=ppo.vf_coef,
         max_grad_norm=ppo.max_grad_norm,
         policy_kwargs={
-            "features_extractor_kwargs": {"cnn_output_dim": ppo.features_dim},
+            **extractor_kwargs(
+                ppo.extractor,
+                ppo.features_dim if ppo.extractor == "nature" else ppo.appearance_dim,
+                ppo.keypoints,
+            ),
             "net_arch": {"pi": [128], "vf": [128]},
         },
         tensorboard_log=str(run_dir / "tb"),

@@ -1,0 +1,111 @@
+"""Policy feature extractors for the Dict observation ``[I_t, v^I_t, v^S_g, M_t]``.
+
+* ``"nature"``: SB3's ``CombinedExtractor`` (NatureCNN on the image, the vectors flattened).
+* ``"keypoints"``: :class:`KeypointExtractor`, a small CNN ending in a *spatial soft-argmax*
+  (Levine et al. 2016, "End-to-end training of deep visuomotor policies"): each of its K
+  feature maps becomes the expected image position ``(x, y)`` of its activation. Where a task
+  is "move to the n-th object", the policy needs *where* things are, which NatureCNN's
+  flattened features give only after much training; a keypoint that fires on all four Row
+  blocks is their centre, from which the n-th block is an affine function of the goal.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import torch
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, CombinedExtractor
+from torch import nn
+
+EXTRACTORS = ("nature", "keypoints")
+
+
+class SpatialSoftArgmax(nn.Module):
+    """``(B, K, H, W)`` feature maps -> ``(B, 2K)`` expected ``(x, y)`` in [-1, 1] per map.
+
+    The softmax temperature is learned (initialised to 1).
+    """
+
+    def __init__(self, height: int, width: int) -> None:
+        super().__init__()
+        ys, xs = torch.meshgrid(
+            torch.linspace(-1.0, 1.0, height), torch.linspace(-1.0, 1.0, width), indexing="ij"
+        )
+        self.register_buffer("grid", torch.stack([xs.reshape(-1), ys.reshape(-1)], dim=1))
+        self.log_temperature = nn.Parameter(torch.zeros(()))
+
+    def forward(self, maps: torch.Tensor) -> torch.Tensor:
+        b, k, h, w = maps.shape
+        attn = torch.softmax(maps.reshape(b, k, h * w) / self.log_temperature.exp(), dim=-1)
+        return (attn @ self.grid).reshape(b, 2 * k)
+
+
+class KeypointExtractor(BaseFeaturesExtractor):
+    """Image -> conv -> K keypoints ``(x, y)`` and a pooled appearance vector; vectors appended.
+
+    Args:
+        observation_space: Dict with ``image`` (3, H, W) uint8 and any number of flat Boxes.
+        keypoints: K, the number of soft-argmax maps.
+        appearance_dim: size of the linear map of the 4x4-pooled feature maps (what is seen,
+            not only where).
+    """
+
+    def __init__(
+        self, observation_space: gym.spaces.Dict, keypoints: int = 32, appearance_dim: int = 64
+    ) -> None:
+        image = observation_space["image"]
+        if len(image.shape) != 3:
+            raise ValueError(f"KeypointExtractor needs a (3, H, W) image, got {image.shape}")
+        c, h, w = image.shape
+        vector_keys = [k for k in observation_space.spaces if k != "image"]
+        vector_dim = sum(int(observation_space[k].shape[0]) for k in vector_keys)
+        super().__init__(
+            observation_space, features_dim=2 * keypoints + appearance_dim + vector_dim
+        )
+        self.vector_keys = vector_keys
+        self.conv = nn.Sequential(
+            nn.Conv2d(c, 16, 5, stride=2, padding=2),
+            nn.ReLU(),
+            nn.Conv2d(16, 32, 3, stride=2, padding=1),
+            nn.ReLU(),
+            nn.Conv2d(32, keypoints, 3, stride=1, padding=1),
+        )
+        with torch.no_grad():
+            fh, fw = self.conv(torch.zeros(1, c, h, w)).shape[-2:]
+        self.soft_argmax = SpatialSoftArgmax(int(fh), int(fw))
+        self.appearance = nn.Sequential(
+            nn.ReLU(),
+            nn.AdaptiveAvgPool2d(4),
+            nn.Flatten(),
+            nn.Linear(keypoints * 16, appearance_dim),
+            nn.ReLU(),
+        )
+
+    def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
+        maps = self.conv(observations["image"].float())
+        parts = [self.soft_argmax(maps), self.appearance(maps)]
+        parts += [observations[k].flatten(1).float() for k in self.vector_keys]
+        return torch.cat(parts, dim=1)
+
+
+def extractor_kwargs(name: str, width: int, keypoints: int) -> dict[str, Any]:
+    """SB3 ``policy_kwargs`` entries for extractor ``name`` (see :data:`EXTRACTORS`).
+
+    ``width`` is the extractor's free width: NatureCNN's output size, or the keypoints
+    extractor's appearance vector (the hierarchical policy sizes it to match parameter counts).
+    """
+    if name == "nature":
+        return {
+            "features_extractor_class": CombinedExtractor,
+            "features_extractor_kwargs": {"cnn_output_dim": width},
+        }
+    if name == "keypoints":
+        return {
+            "features_extractor_class": KeypointExtractor,
+            "features_extractor_kwargs": {
+                "keypoints": keypoints,
+                "appearance_dim": width,
+            },
+        }
+    raise ValueError(f"unknown policy extractor {name!r}; choose one of {EXTRACTORS}")
