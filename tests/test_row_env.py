@@ -100,18 +100,19 @@ def test_unseen_domain_uses_unseen_speakers(wordset: Path) -> None:
 
 
 def test_gripper_stays_on_the_lattice_through_the_block_centres(env: RowEnv) -> None:
+    """Every reachable cell is exactly above a block or >= 5.5 cm from every block."""
     rng = np.random.default_rng(0)
     for ep in range(3):
         env.reset(seed=ep)
         origin, step = env.block_positions()[0], env.action_step
-        assert step == pytest.approx(0.055)
+        np.testing.assert_allclose(step, [0.055, 0.11])
         for _ in range(40):  # random moves, many of them against the workspace edge
             env.step(int(rng.integers(5)))
             cells = (env._tip - origin) / step
             np.testing.assert_allclose(cells, np.round(cells), atol=1e-6)
         # every block centre is a lattice point, so the gripper can be exactly above it
         d = np.linalg.norm(env.block_positions() - env._tip, axis=1)
-        assert np.all((d < 1e-6) | (d > step - 1e-6))
+        assert np.all((d < 1e-6) | (d > step.min() - 1e-6))
 
 
 def test_a_move_out_of_the_workspace_is_a_no_op(env: RowEnv) -> None:
@@ -122,4 +123,4 @@ def test_a_move_out_of_the_workspace_is_a_no_op(env: RowEnv) -> None:
     env.step(2)
     np.testing.assert_allclose(env._tip, edge)
     env.step(1)
-    np.testing.assert_allclose(env._tip, edge + [env.action_step, 0.0])
+    np.testing.assert_allclose(env._tip, edge + [env.action_step[0], 0.0])

@@ -11,16 +11,17 @@ Studied from the authors' environment, rebuilt for speed:
   empty intent); success = the gripper is above the target block at the end of the episode.
 
 Action and horizon (our choice, documented in the README): 5 discrete actions
-(stay, +x, -x, +y, -y) of ``action_step`` = 5.5 cm (half the block spacing) and
-``episode_length`` = 30 steps. The gripper starts on the lattice of those steps that passes
-through the block centres (``aligned_start``), and a move that would leave the workspace is a
-no-op, so the gripper is always either exactly above a block or at least one step away. With
-an unaligned lattice (our first design, 5 cm steps from a random start) the cell above a block
-is off-centre by up to 3.5 cm and its neighbour only 4-5 cm away, a difference of one pixel at
-64 px: the trained policy of that design ended 40 % of its episodes 4-7 cm from a block, just
-outside ``above_radius`` (README, "Row: action lattice"). Any start is at most 17 steps from any
-block, so 30 steps leave room to arrive and stay. The authors' 2 cm x 100 steps needs ~3M
-steps of PPO.
+(stay, +x, -x, +y, -y); a move is ``action_step`` = (5.5 cm, 11 cm): half the block spacing
+across the row, the block spacing along it. ``episode_length`` = 20 steps. The gripper starts
+on the lattice of those steps that passes through the block centres (``aligned_start``), and a
+move that would leave the workspace is a no-op, so every reachable cell is either exactly
+above a block or clearly not: 5.5 cm off the row, or beyond its ends. Two earlier designs
+failed on this point (README, "Row: action lattice"): 5 cm steps from a random start put the
+cell above a block up to 3.5 cm off-centre and its empty neighbour 4-5 cm away (one pixel
+at 64 px), and 5.5 cm steps along the row put cells midway between two blocks, which Dif-VAR
+sees as "above a block" (image reward ~0.5), so the greedy policy parked there. Any start is
+at most 10 moves from any block (8 measured over 100 resets), so 20 steps leave room to arrive
+and stay. The authors' 2 cm x 100 steps needs ~3M steps of PPO.
 """
 
 from __future__ import annotations
@@ -52,7 +53,8 @@ class RowEnv(CommandEnv):
     """The Row task. See the module docstring; extra args beyond :class:`CommandEnv`:
 
     Args:
-        action_step: gripper displacement per move action (m).
+        action_step: gripper displacement per move action (m): one value for both axes, or
+            ``(x, y)`` (default: half the block spacing across the row, the spacing along it).
         above_radius: horizontal distance (m) within which the gripper is "above" a block.
         aligned_start: start the gripper on the action lattice through the block centres
             (``False``: anywhere in the workspace, so block centres may fall between cells).
@@ -67,16 +69,17 @@ class RowEnv(CommandEnv):
         sounds: str = "wordset",
         domain: str = "original",
         image_size: int = 64,
-        episode_length: int = 30,
-        action_step: float = BLOCK_SPACING / 2,
+        episode_length: int = 20,
+        action_step: float | tuple[float, float] = (BLOCK_SPACING / 2, BLOCK_SPACING),
         above_radius: float = ABOVE_RADIUS,
         aligned_start: bool = True,
         camera: Camera | None = None,
         **kwargs: Any,
     ) -> None:
-        if action_step <= 0:
-            raise ValueError(f"RowEnv action_step must be > 0 m, got {action_step}")
-        self.action_step = float(action_step)
+        step = np.broadcast_to(np.asarray(action_step, dtype=np.float64), (2,)).copy()
+        if not np.all(step > 0):
+            raise ValueError(f"RowEnv action_step must be > 0 m per axis, got {action_step}")
+        self.action_step = step
         self.above_radius = float(above_radius)
         self.aligned_start = bool(aligned_start)
         self.camera = camera or Camera(eye=(0.95, -0.42, 0.78), target=(0.52, 0.0, 0.0), fov=50.0)
@@ -222,7 +225,8 @@ class RowEnv(CommandEnv):
         delta = self.block_positions()[self._goal] - self._tip
         if np.linalg.norm(delta) < self.above_radius * 0.6:
             return 0
-        axis = int(np.argmax(np.abs(delta)))
-        if abs(delta[axis]) < self.action_step / 2:
+        cells = np.abs(delta) / self.action_step
+        axis = int(np.argmax(cells))
+        if cells[axis] < 0.5:
             return 0
         return (1 if delta[0] > 0 else 2) if axis == 0 else (3 if delta[1] > 0 else 4)
