@@ -74,3 +74,25 @@ def test_training_reduces_the_loss(tiny_rep: Path) -> None:
     history = json.loads((tiny_rep / "history.json").read_text())
     assert len(history) == 3
     assert history[-1]["loss"] < history[0]["loss"] - 0.2
+
+
+def test_group_norm_encoders_round_trip(tmp_path: Path) -> None:
+    from difvar.representation.train import save_representation
+
+    model = DifVAR(RepModelConfig(norm="group")).eval()
+    assert any(isinstance(m, torch.nn.GroupNorm) for m in model.modules())
+    img = torch.randint(0, 256, (4, 3, 64, 64), dtype=torch.uint8)
+    snd = torch.randn(4, 100, 40)
+    save_representation(model, tmp_path / "rep.pt")
+    back = load_representation(tmp_path / "rep.pt")
+    assert back.cfg.norm == "group"
+    torch.testing.assert_close(back.embed_images(img), model.embed_images(img))
+    torch.testing.assert_close(back.embed_sounds(snd), model.embed_sounds(snd))
+    # checkpoints written before the field existed load without normalisation
+    old = DifVAR(RepModelConfig(norm="none")).eval()
+    payload = {"state_dict": old.state_dict(), "model_config": old.cfg.model_dump()}
+    del payload["model_config"]["norm"]
+    torch.save(payload, tmp_path / "old.pt")
+    back_old = load_representation(tmp_path / "old.pt")
+    assert back_old.cfg.norm == "none"
+    torch.testing.assert_close(back_old.embed_images(img), old.embed_images(img))

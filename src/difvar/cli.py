@@ -74,7 +74,8 @@ def train_rep(
     epochs: int = 12,
     batch_size: int = 256,
     lr: float = 1e-3,
-    temperature: float = 0.1,
+    temperature: Annotated[float, typer.Option(help="SupCon tau")] = 0.25,
+    norm: Annotated[str, typer.Option(help="encoder normalisation: group or none")] = "group",
     sounds: Annotated[
         str | None, typer.Option(help="sound set for the unseen-speaker metric")
     ] = None,
@@ -82,10 +83,11 @@ def train_rep(
     device: str = "auto",
 ) -> None:
     """Train Dif-VAR (SupCon + BCE); resumes from OUT/last.pt."""
-    from difvar.config import RepTrainConfig
+    from difvar.config import RepModelConfig, RepTrainConfig
     from difvar.pipeline import train_rep as do_train
 
     cfg = RepTrainConfig(
+        model=RepModelConfig(norm=norm),  # type: ignore[arg-type]
         epochs=epochs,
         batch_size=batch_size,
         lr=lr,

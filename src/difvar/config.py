@@ -43,6 +43,12 @@ class RepModelConfig(StrictModel):
     embed_dim: int = Field(32, description="d, size of z^I and z^S on the unit sphere")
     n_frames: int = 100
     n_mfcc: int = 40
+    norm: Literal["none", "group"] = Field(
+        "group",
+        description="normalisation after each encoder conv: 'group' = GroupNorm (8 groups). "
+        "Without it the image encoder died (constant output) on Desk and Row-real pairs; "
+        "checkpoints saved before this field existed load as 'none'",
+    )
 
 
 class RepTrainConfig(StrictModel):

@@ -18,12 +18,17 @@ from torch import nn
 from difvar.config import RepModelConfig
 
 
-def _conv_stack(in_ch: int, channels: tuple[int, ...], first_kernel: int) -> nn.Sequential:
+def _conv_stack(
+    in_ch: int, channels: tuple[int, ...], first_kernel: int, norm: str = "none"
+) -> nn.Sequential:
     layers: list[nn.Module] = []
     c = in_ch
     for i, out in enumerate(channels):
         k = first_kernel if i == 0 else 3
-        layers += [nn.Conv2d(c, out, k, stride=2, padding=k // 2), nn.ReLU(inplace=True)]
+        layers.append(nn.Conv2d(c, out, k, stride=2, padding=k // 2))
+        if norm == "group":
+            layers.append(nn.GroupNorm(min(8, out), out))
+        layers.append(nn.ReLU(inplace=True))
         c = out
     return nn.Sequential(*layers)
 
@@ -33,7 +38,7 @@ class ImageEncoder(nn.Module):
 
     def __init__(self, cfg: RepModelConfig) -> None:
         super().__init__()
-        self.conv = _conv_stack(3, cfg.image_channels, first_kernel=5)
+        self.conv = _conv_stack(3, cfg.image_channels, first_kernel=5, norm=cfg.norm)
         with torch.no_grad():
             n = self.conv(torch.zeros(1, 3, cfg.image_size, cfg.image_size)).numel()
         self.fc = nn.Sequential(nn.Flatten(), nn.Linear(n, cfg.hidden_dim), nn.ReLU(inplace=True))
@@ -54,7 +59,7 @@ class SoundEncoder(nn.Module):
         super().__init__()
         self.register_buffer("mfcc_mean", torch.zeros(cfg.n_mfcc))
         self.register_buffer("mfcc_std", torch.ones(cfg.n_mfcc))
-        self.conv = _conv_stack(1, cfg.sound_channels, first_kernel=3)
+        self.conv = _conv_stack(1, cfg.sound_channels, first_kernel=3, norm=cfg.norm)
         self.fc = nn.Sequential(
             nn.AdaptiveAvgPool2d((4, 2)),
             nn.Flatten(),

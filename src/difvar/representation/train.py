@@ -168,7 +168,9 @@ def load_representation(path: PathLike, device: str = "cpu") -> DifVAR:
     payload = torch.load(p, map_location=device, weights_only=False)
     if "state_dict" not in payload or "model_config" not in payload:
         raise ValueError(f"{p}: not a Dif-VAR checkpoint (keys {sorted(payload)})")
-    model = DifVAR(RepModelConfig.model_validate(payload["model_config"]))
+    model_config = dict(payload["model_config"])
+    model_config.setdefault("norm", "none")  # checkpoints from before encoder normalisation
+    model = DifVAR(RepModelConfig.model_validate(model_config))
     model.load_state_dict(payload["state_dict"])
     model.intent_names = payload.get("intent_names", [])  # type: ignore[attr-defined]
     return model.to(device).eval()
