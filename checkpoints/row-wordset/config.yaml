@@ -1,10 +1,10 @@
 env: row
 sounds: wordset
 method: difvar-flat
-steps: 700000
+steps: 1000000
 n_envs: 8
 vec_env: sharded
-reward: ic
+reward: ic+
 image_size: 64
 ppo:
   learning_rate: 0.0003
@@ -18,6 +18,9 @@ ppo:
   vf_coef: 0.5
   max_grad_norm: 0.5
   features_dim: 128
+  extractor: nature
+  keypoints: 32
+  appearance_dim: 64
 checkpoint_every: 50000
 seed: 0
 device: auto
