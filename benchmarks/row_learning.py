@@ -48,13 +48,21 @@ def plot(points: list[dict[str, float]], path: Path) -> None:
         [p["steps"] for p in points],
         [100 * p["success_rate"] for p in points],
         "o-",
-        label="Dif-VAR (F), unseen speakers",
+        label="Dif-VAR (F), greedy actions",
     )
+    sampled = [p for p in points if p.get("success_rate_stochastic") is not None]
+    if sampled:
+        ax.plot(
+            [p["steps"] for p in sampled],
+            [100 * p["success_rate_stochastic"] for p in sampled],
+            "s--",
+            label="sampled actions",
+        )
     ax.axhline(95, color="grey", ls="--", lw=0.8, label="target 95 %")
     ax.set_xlabel("PPO env steps")
     ax.set_ylabel("success rate (%)")
     ax.set_ylim(0, 102)
-    ax.set_title("Row + Wordset")
+    ax.set_title("Row + Wordset, unseen speakers")
     ax.legend(loc="lower right")
     fig.tight_layout()
     with atomic_path(path, suffix=".png") as tmp:
