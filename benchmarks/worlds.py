@@ -42,7 +42,7 @@ def main() -> None:
     ap.add_argument("--labels", default="0,50,150,300", help="label budgets (user pairs)")
     ap.add_argument("--ft-rl-steps", type=int, default=30_000, help="RL steps per budget")
     ap.add_argument(
-        "--ft-reward", default="i+", help="fine-tuning reward (Alg. 1: i; + = rectified)"
+        "--ft-reward", default=None, help="fine-tuning reward (default: the base run's)"
     )
     ap.add_argument("--old-pairs", type=int, default=2_000)
     ap.add_argument("--episodes-per-intent", type=int, default=25)

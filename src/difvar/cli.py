@@ -200,7 +200,9 @@ def finetune(
     rl_steps: Annotated[int, typer.Option(help="self-supervised PPO steps")] = 100_000,
     rep_epochs: int = 15,
     domain: Annotated[str, typer.Option(help="where the robot practises")] = "unseen",
-    reward: Annotated[str, typer.Option(help="i+ (Eq. 4 rectified, Alg. 1), i, ic+, ic")] = "i+",
+    reward: Annotated[
+        str | None, typer.Option(help="i, i+, ic, ic+ (default: the trained run's)")
+    ] = None,
     skip_bad: Annotated[
         bool, typer.Option(help="leave out unusable files (listed) instead of stopping")
     ] = False,

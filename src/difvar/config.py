@@ -147,8 +147,12 @@ class FinetuneConfig(StrictModel):
     alpha_contrastive: float = 1.0
     alpha_bce: float = 1.0
     rl_steps: int = Field(100_000, description="self-supervised PPO steps in the deployment domain")
-    reward: Literal["i", "ic", "i+", "ic+"] = Field(
-        "i+", description="Alg. 1 uses r^i (plus r^ic if the env gives S_t); '+' = rectified"
+    reward: Literal["i", "ic", "i+", "ic+"] | None = Field(
+        None,
+        description="RL fine-tuning reward; None = the trained run's. Alg. 1 uses r^i plus "
+        "v^S_t . v^S_g when the env gives S_t ('ic'). A reward other than the one the policy's "
+        "value function was trained on can wreck it: Row, ic+ -> i+, went from 93 % to 5 % "
+        "within 5k PPO steps (returns halve, so staying at the goal gets negative advantages)",
     )
     domain: Literal["original", "unseen"] = Field("unseen", description="the deployment domain")
     n_envs: int = 8

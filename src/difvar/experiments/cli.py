@@ -34,8 +34,8 @@ def finetune_cmd(
         str, typer.Option(help="reward of the base RL when --run is not given: i, ic, i+, ic+")
     ] = "ic+",
     ft_reward: Annotated[
-        str, typer.Option(help="reward of RL fine-tuning (Alg. 1: i; '+' = rectified)")
-    ] = "i+",
+        str | None, typer.Option(help="RL fine-tuning reward (default: the trained run's)")
+    ] = None,
     out: Annotated[Path | None, typer.Option(help="experiment folder")] = None,
 ) -> None:
     """Success in the unseen domain before and after fine-tuning with each label budget."""

@@ -3,7 +3,8 @@
 1. D = the user's pairs (no labels); D_old = a subset of the original training pairs.
 2. Dif-VAR' = Dif-VAR trained on D_new = D_old + D with alpha_1 SSC + alpha_2 BCE, the empty
    label e from S = 0 (lines 4-9). Centroids are recomputed from D_old's embeddings.
-3. PPO continues from the trained policy in the deployment domain with the reward r^i of
+3. PPO continues from the trained policy in the deployment domain with the trained run's
+   reward kind (``FinetuneConfig.reward`` overrides it) computed by
    Dif-VAR' (plus the current-sound term if configured); goals come from D's sounds when the
    simulator knows what the user said (lines 11-24). No simulator reward, no labels.
 """
@@ -130,6 +131,7 @@ def finetune_difvar(
     run, out = Path(run_dir), Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     rl = run_config(run)
+    reward = cfg.reward or rl.reward
     rep_path, _ = finetune_representation(run, pairs, out, cfg, progress)
     overrides: dict[str, Any] = {}
     if goal_sounds is not None:
@@ -138,7 +140,7 @@ def finetune_difvar(
     rl_cfg = rl.model_copy(
         update={
             "steps": cfg.rl_steps,
-            "reward": cfg.reward,
+            "reward": reward,
             "n_envs": cfg.n_envs,
             "seed": cfg.seed,
             "device": cfg.device,
@@ -154,6 +156,6 @@ def finetune_difvar(
         progress=progress,
         extra_run_info={
             "finetuned_from": str(run),
-            "label_usage": difvar_finetune_labels(len(pairs), cfg.rl_steps, cfg.reward),
+            "label_usage": difvar_finetune_labels(len(pairs), cfg.rl_steps, reward),
         },
     )

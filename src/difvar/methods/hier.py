@@ -390,6 +390,7 @@ class DifVarHier(Method):
         run, out = Path(run_dir), Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         rl = run_config(run)
+        reward = cfg.reward or rl.reward
         sizes = read_json(run / HIER_FILE)
         new_rep, _ = finetune_representation(run, pairs, out, cfg, progress)
         with atomic_path(out / REP_FILE, suffix=".pt") as tmp:
@@ -401,7 +402,7 @@ class DifVarHier(Method):
         rl_ft = rl.model_copy(
             update={
                 "steps": cfg.rl_steps,
-                "reward": cfg.reward,
+                "reward": reward,
                 "n_envs": cfg.n_envs,
                 "seed": cfg.seed,
                 "device": cfg.device,
@@ -425,7 +426,7 @@ class DifVarHier(Method):
         )
         info = self._run_info(rl_ft, cfg.domain, subs, sizes, time.time() - t0)
         info["finetuned_from"] = str(run)
-        info["label_usage"] = difvar_finetune_labels(len(pairs), info["steps"], cfg.reward)
+        info["label_usage"] = difvar_finetune_labels(len(pairs), info["steps"], reward)
         write_json(out / "run.json", info)
         return info
 

@@ -322,6 +322,7 @@ class VAR(DifVarFlat):
         save_config(self.var, out / VAR_CONFIG_FILE)
         idx, labels_used = self.select_triplets(pairs, cfg.seed)
         rl = run_config(run)
+        reward = cfg.reward or rl.reward
         old, old_source = old_training_pairs(run, rl, cfg.old_pairs, cfg.seed)
         t0 = time.time()
         model, history = self.finetune_representation(
@@ -352,7 +353,7 @@ class VAR(DifVarFlat):
         rl_cfg = rl.model_copy(
             update={
                 "steps": cfg.rl_steps,
-                "reward": cfg.reward,
+                "reward": reward,
                 "n_envs": cfg.n_envs,
                 "seed": cfg.seed,
                 "device": cfg.device,
@@ -369,6 +370,6 @@ class VAR(DifVarFlat):
             progress=progress,
             extra_run_info={
                 "finetuned_from": str(run),
-                "label_usage": var_labels(n_trip, n_empty, cfg.rl_steps, cfg.reward),
+                "label_usage": var_labels(n_trip, n_empty, cfg.rl_steps, reward),
             },
         )
