@@ -459,8 +459,9 @@ class RowRealEnv(RowEnv):
         """The scripted solver (privileged state): greedy to the target, then the right yaw."""
         k = self._target_index()
         delta = self._blocks[k] - self._tip
-        if np.max(np.abs(delta)) > self.action_step / 2:
-            axis = int(np.argmax(np.abs(delta)))
+        cells = np.abs(delta) / self.action_step
+        if np.max(cells) > 0.5:
+            axis = int(np.argmax(cells))
             return (1 if delta[0] > 0 else 2) if axis == 0 else (3 if delta[1] > 0 else 4)
         if self.grasp_would_lift() == k:
             return 0
