@@ -57,6 +57,7 @@ def finetune_experiment(
             "labels": labels,
             "seeds": seeds,
             "finetune": ft.model_dump(),
+            "rl_reward": ft.reward or rl.reward,
         }
     )
     ev_cfg = EvalConfig(domain="unseen", episodes_per_intent=episodes_per_intent, seeds=1)
@@ -124,7 +125,7 @@ def write_table(results: dict[str, Any], path: Path) -> None:
     lines = [
         f"# Fine-tuning in the unseen domain: {results['env']} + {results['sounds']} ({results['method']})",
         "",
-        f"RL fine-tuning: {results['rl_steps']} steps per budget, reward r^{results['finetune']['reward']}; seeds: {results['seeds']}.",
+        f"RL fine-tuning: {results['rl_steps']} steps per budget, reward r^{results.get('rl_reward') or results['finetune']['reward']}; seeds: {results['seeds']}.",
         "",
         "| LU (user pairs) | success rate (%) | seeds | episodes | wall (s) |",
         "| ---: | ---: | ---: | ---: | ---: |",
