@@ -386,7 +386,8 @@ class DifVarHier(Method):
         progress: bool = True,
     ) -> dict[str, Any]:
         """Alg. 1 for the hierarchy: SSC + BCE fine-tuning of Dif-VAR (new centroids for Eq. 7),
-        then self-supervised PPO of every sub-policy in ``cfg.domain`` with r^i (no labels)."""
+        then self-supervised PPO of every sub-policy in ``cfg.domain`` with the trained run's
+        reward kind (no labels)."""
         run, out = Path(run_dir), Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         rl = run_config(run)

@@ -314,7 +314,7 @@ class VAR(DifVarFlat):
         goal_sounds: tuple[np.ndarray, np.ndarray] | None = None,
         progress: bool = True,
     ) -> dict[str, Any]:
-        """App. F: triplet fine-tuning of VAR, then self-supervised PPO with r^i."""
+        """App. F: triplet fine-tuning of VAR, then self-supervised PPO (the trained run's reward kind)."""
         run, out = Path(run_dir), Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         if (run / VAR_CONFIG_FILE).is_file():
