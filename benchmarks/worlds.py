@@ -37,7 +37,7 @@ def main() -> None:
     ap.add_argument("--env", required=True, help="desk, home, row-real or row")
     ap.add_argument("--steps", type=int, default=150_000, help="PPO steps of the base policy")
     ap.add_argument("--pairs", type=int, default=8_000, help="Dif-VAR training pairs")
-    ap.add_argument("--rep-epochs", type=int, default=8)
+    ap.add_argument("--rep-epochs", type=int, default=30)
     ap.add_argument("--reward", default="ic+", help="base RL reward: i, ic, i+, ic+")
     ap.add_argument("--labels", default="0,50,150,300", help="label budgets (user pairs)")
     ap.add_argument("--ft-rl-steps", type=int, default=30_000, help="RL steps per budget")

@@ -5,6 +5,7 @@ import imageio.v2 as imageio
 import numpy as np
 import pytest
 import soundfile as sf
+from stable_baselines3 import PPO
 
 from difvar.config import EvalConfig, FinetuneConfig
 from difvar.experiments.finetune import finetune_experiment
@@ -82,11 +83,18 @@ def test_finetune_run_and_label_usage(tiny_run: Path, wordset: Path, tmp_path: P
     folder = collect_user_pairs("row", tmp_path / "user", 12, seed=1)
     pairs = load_user_pairs(folder)
     goals = goal_sounds_from_key(folder, pairs.names, pairs.sounds)
-    cfg = FinetuneConfig(old_pairs=64, rep_epochs=1, batch_size=32, rl_steps=64, n_envs=2)
+    cfg = FinetuneConfig(
+        old_pairs=64, rep_epochs=1, batch_size=32, rl_steps=64, n_envs=2, rl_learning_rate=5e-5
+    )
     out = tmp_path / "ft"
     method = get_method("difvar-flat")
     info = method.finetune(tiny_run, pairs, out, cfg, goal_sounds=goals, progress=False)
     assert info["label_usage"]["total"] == 12 and info["domain"] == "unseen"
+    # PPO continues with the fine-tuning step size, not the trained policy's own.
+    trained, tuned = PPO.load(tiny_run / "policy.zip"), PPO.load(out / "policy.zip")
+    assert trained.learning_rate != 5e-5 and trained.target_kl is None
+    assert tuned.learning_rate == 5e-5 and tuned.target_kl == cfg.rl_target_kl == 0.02
+    assert tuned.lr_schedule(1.0) == 5e-5
     for f in (
         "rep.pt",
         "policy.zip",

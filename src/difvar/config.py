@@ -99,6 +99,12 @@ class PPOConfig(StrictModel):
     ent_coef: float = 0.01
     vf_coef: float = 0.5
     max_grad_norm: float = 0.5
+    target_kl: float | None = Field(
+        None,
+        description="SB3's early stop of an update's epochs once the approximate KL passes "
+        "1.5 x target_kl; None = never (training from scratch). Fine-tuning sets it "
+        "(FinetuneConfig.rl_target_kl)",
+    )
     features_dim: int = Field(128, description="NatureCNN output (extractor 'nature')")
     extractor: Literal["nature", "keypoints"] = Field(
         "keypoints",
@@ -153,6 +159,17 @@ class FinetuneConfig(StrictModel):
         "v^S_t . v^S_g when the env gives S_t ('ic'). A reward other than the one the policy's "
         "value function was trained on can wreck it: Row, ic+ -> i+, went from 93 % to 5 % "
         "within 5k PPO steps (returns halve, so staying at the goal gets negative advantages)",
+    )
+    rl_learning_rate: float = Field(
+        1e-4,
+        description="PPO learning rate of the RL fine-tuning (the trained policy's own, 3e-4 by "
+        "default, let a near-deterministic Row policy jump: approximate KL 0.2-0.46 per update "
+        "and training success 1.0 -> 0.37 within 20k steps; README, 'Fine-tuning')",
+    )
+    rl_target_kl: float | None = Field(
+        0.02,
+        description="PPO target_kl of the RL fine-tuning (early stop of an update's epochs); "
+        "None = no limit",
     )
     domain: Literal["original", "unseen"] = Field("unseen", description="the deployment domain")
     n_envs: int = 8

@@ -3,7 +3,8 @@
 1. D = the user's pairs (no labels); D_old = a subset of the original training pairs.
 2. Dif-VAR' = Dif-VAR trained on D_new = D_old + D with alpha_1 SSC + alpha_2 BCE, the empty
    label e from S = 0 (lines 4-9). Centroids are recomputed from D_old's embeddings.
-3. PPO continues from the trained policy in the deployment domain with the trained run's
+3. PPO continues from the trained policy in the deployment domain, with a smaller step
+   (``FinetuneConfig.rl_learning_rate``, ``rl_target_kl``) and the trained run's
    reward kind (``FinetuneConfig.reward`` overrides it) computed by
    Dif-VAR' (plus the current-sound term if configured); goals come from D's sounds when the
    simulator knows what the user said (lines 11-24). No simulator reward, no labels.
@@ -24,6 +25,26 @@ from difvar.representation.user_pairs import UserPairs
 from difvar.utils import PathLike, read_json, write_json
 
 FINETUNE_REP_DIR = "rep-finetune"
+
+
+def finetune_rl_config(rl: RLConfig, cfg: FinetuneConfig, **update: Any) -> RLConfig:
+    """The RL config of Alg. 1's self-supervised PPO: the trained run's, with the fine-tuning
+    budget, seed, envs and reward (``cfg.reward`` or the run's own), and the fine-tuning PPO
+    step size (``cfg.rl_learning_rate``, ``cfg.rl_target_kl``). ``update`` sets more fields."""
+    ppo = rl.ppo.model_copy(
+        update={"learning_rate": cfg.rl_learning_rate, "target_kl": cfg.rl_target_kl}
+    )
+    return rl.model_copy(
+        update={
+            "steps": cfg.rl_steps,
+            "reward": cfg.reward or rl.reward,
+            "n_envs": cfg.n_envs,
+            "seed": cfg.seed,
+            "device": cfg.device,
+            "ppo": ppo,
+            **update,
+        }
+    )
 
 
 def user_pair_data(pairs: UserPairs, n_intents: int) -> PairData:
@@ -137,15 +158,7 @@ def finetune_difvar(
     if goal_sounds is not None:
         overrides["goal_sounds"] = goal_sounds
         np.savez(out / "goal_sounds.npz", features=goal_sounds[0], labels=goal_sounds[1])
-    rl_cfg = rl.model_copy(
-        update={
-            "steps": cfg.rl_steps,
-            "reward": reward,
-            "n_envs": cfg.n_envs,
-            "seed": cfg.seed,
-            "device": cfg.device,
-        }
-    )
+    rl_cfg = finetune_rl_config(rl, cfg)
     return train_rl(
         rl_cfg,
         rep_path,

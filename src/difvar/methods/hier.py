@@ -46,7 +46,7 @@ from difvar.config import (
 )
 from difvar.envs import make_env
 from difvar.methods.base import Method, run_config
-from difvar.methods.finetune import finetune_representation
+from difvar.methods.finetune import finetune_representation, finetune_rl_config
 from difvar.methods.labels import difvar_finetune_labels, difvar_training_labels
 from difvar.methods.task_rl import count_parameters, run_ppo
 from difvar.representation import load_representation
@@ -55,7 +55,7 @@ from difvar.representation.user_pairs import UserPairs
 from difvar.rl.evaluate import run_episodes, summarize
 from difvar.rl.policy import extractor_kwargs
 from difvar.rl.reward import IntrinsicRewardVecEnv
-from difvar.rl.train import POLICY_FILE, REP_FILE, make_ppo
+from difvar.rl.train import POLICY_FILE, REP_FILE, continued_ppo_settings, make_ppo
 from difvar.rl.vec import make_vec_env
 from difvar.utils import PathLike, atomic_path, read_json, resolve_device, write_json
 
@@ -175,6 +175,7 @@ def hier_ppo(
         ent_coef=ppo.ent_coef,
         vf_coef=ppo.vf_coef,
         max_grad_norm=ppo.max_grad_norm,
+        target_kl=ppo.target_kl,
         policy_kwargs={
             **extractor_kwargs(ppo.extractor, features, ppo.keypoints),
             "net_arch": {"pi": [hidden], "vf": [hidden]},
@@ -261,6 +262,7 @@ class DifVarHier(Method):
                 init_policy=init_from / POLICIES_DIR / f"pi{j}" / POLICY_FILE
                 if init_from is not None
                 else None,
+                custom_objects=continued_ppo_settings(sub.ppo) if init_from is not None else None,
                 domain=domain,
                 progress=progress,
                 extra_run_info={"intents": group},
@@ -400,15 +402,7 @@ class DifVarHier(Method):
         for name in (HIER_CONFIG_FILE,):
             if (run / name).is_file():
                 shutil.copyfile(run / name, out / name)
-        rl_ft = rl.model_copy(
-            update={
-                "steps": cfg.rl_steps,
-                "reward": reward,
-                "n_envs": cfg.n_envs,
-                "seed": cfg.seed,
-                "device": cfg.device,
-            }
-        )
+        rl_ft = finetune_rl_config(rl, cfg, reward=reward)
         save_config(rl_ft, out / "config.yaml")
         overrides = {"goal_sounds": goal_sounds} if goal_sounds is not None else None
         if goal_sounds is not None:

@@ -474,6 +474,7 @@ def make_aux_ppo(
         ent_coef=ppo.ent_coef,
         vf_coef=ppo.vf_coef,
         max_grad_norm=ppo.max_grad_norm,
+        target_kl=ppo.target_kl,
         policy_kwargs={
             "features_extractor_class": TaskFeatures,
             "features_extractor_kwargs": fe_kwargs,

@@ -40,7 +40,7 @@ from difvar.config import (
 )
 from difvar.methods.base import run_config
 from difvar.methods.difvar_flat import DifVarFlat
-from difvar.methods.finetune import FINETUNE_REP_DIR, old_training_pairs
+from difvar.methods.finetune import FINETUNE_REP_DIR, finetune_rl_config, old_training_pairs
 from difvar.methods.labels import var_labels
 from difvar.representation import PairData, load_pairs, load_representation
 from difvar.representation.losses import empty_bce_loss, triplet_loss
@@ -350,16 +350,7 @@ class VAR(DifVarFlat):
         if goal_sounds is not None:
             overrides["goal_sounds"] = goal_sounds
             np.savez(out / "goal_sounds.npz", features=goal_sounds[0], labels=goal_sounds[1])
-        rl_cfg = rl.model_copy(
-            update={
-                "steps": cfg.rl_steps,
-                "reward": reward,
-                "n_envs": cfg.n_envs,
-                "seed": cfg.seed,
-                "device": cfg.device,
-                "method": self.name,
-            }
-        )
+        rl_cfg = finetune_rl_config(rl, cfg, reward=reward, method=self.name)
         return train_rl(
             rl_cfg,
             rep_out / REP_FILE,

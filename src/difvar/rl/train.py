@@ -21,7 +21,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
-from difvar.config import RLConfig, save_config
+from difvar.config import PPOConfig, RLConfig, save_config
 from difvar.representation import load_representation
 from difvar.rl.policy import extractor_kwargs
 from difvar.rl.reward import IntrinsicRewardVecEnv
@@ -94,6 +94,16 @@ def latest_checkpoint(run_dir: Path) -> Path | None:
     return ck[-1] if ck else None
 
 
+def continued_ppo_settings(ppo: PPOConfig) -> dict[str, Any]:
+    """Settings that replace a loaded policy's own when training continues from it.
+
+    SB3 restores a saved PPO with the hyper-parameters it was trained with; fine-tuning
+    (Alg. 1) continues it with ``ppo.learning_rate`` and ``ppo.target_kl`` instead (pass the
+    result as ``custom_objects`` to ``PPO.load``).
+    """
+    return {"learning_rate": ppo.learning_rate, "target_kl": ppo.target_kl}
+
+
 def make_ppo(cfg: RLConfig, venv: VecEnv, run_dir: Path, device: str) -> PPO:
     """A fresh SB3 PPO with the multi-input CNN policy."""
     ppo = cfg.ppo
@@ -110,6 +120,7 @@ def make_ppo(cfg: RLConfig, venv: VecEnv, run_dir: Path, device: str) -> PPO:
         ent_coef=ppo.ent_coef,
         vf_coef=ppo.vf_coef,
         max_grad_norm=ppo.max_grad_norm,
+        target_kl=ppo.target_kl,
         policy_kwargs={
             **extractor_kwargs(
                 ppo.extractor,
@@ -195,7 +206,13 @@ def train_rl(
     if resume is not None:
         model = PPO.load(resume, env=venv, device=device, tensorboard_log=str(run / "tb"))
     elif init_policy is not None:
-        model = PPO.load(init_policy, env=venv, device=device, tensorboard_log=str(run / "tb"))
+        model = PPO.load(
+            init_policy,
+            env=venv,
+            device=device,
+            custom_objects=continued_ppo_settings(cfg.ppo),
+            tensorboard_log=str(run / "tb"),
+        )
         model.num_timesteps = 0
     else:
         model = make_ppo(cfg, venv, run, device)
