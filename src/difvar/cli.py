@@ -203,6 +203,10 @@ def finetune(
     reward: Annotated[
         str | None, typer.Option(help="i, i+, ic, ic+ (default: the trained run's)")
     ] = None,
+    rl_lr: Annotated[float, typer.Option(help="PPO learning rate of the RL fine-tuning")] = 1e-4,
+    rl_target_kl: Annotated[
+        float, typer.Option(help="PPO target_kl of the RL fine-tuning (early stop of an update)")
+    ] = 0.02,
     skip_bad: Annotated[
         bool, typer.Option(help="leave out unusable files (listed) instead of stopping")
     ] = False,
@@ -234,6 +238,8 @@ def finetune(
         rep_epochs=rep_epochs,
         domain=domain,
         reward=reward,
+        rl_learning_rate=rl_lr,
+        rl_target_kl=rl_target_kl,
         seed=seed,
     )  # type: ignore[arg-type]
     goals = goal_sounds_from_key(pairs, user.names, user.sounds) if pairs.is_dir() else None
