@@ -56,22 +56,59 @@ def test_observation_and_info(env: D.DeskEnv) -> None:
 
 def test_light_tasks_start_opposite_and_alarm_rings(env: D.DeskEnv) -> None:
     for seed in range(4):
-        env.reset(seed=seed, options={"intent": D.INTENT_LIGHT_ON})
-        assert not env.bulb_on and not env.muted
+        _, info = env.reset(seed=seed, options={"intent": D.INTENT_LIGHT_ON})
+        assert not env.bulb_on and not env.muted and env.bulb_in_view()
+        assert info["intent"] == D.INTENT_LIGHT_OFF  # the view shows the opposite of the goal
         _, info = env.reset(seed=seed, options={"intent": D.INTENT_LIGHT_OFF})
         assert env.bulb_on and not info["is_success"]
-        assert info["intent"] == env.empty_intent  # nothing changed yet: no sound
+        assert info["intent"] == D.INTENT_LIGHT_ON
 
 
-def test_exploration_is_balanced_and_sounds_match(env: D.DeskEnv) -> None:
+def _hide(env: D.DeskEnv, in_view, seed: int = 0) -> None:
+    """Move the arm near the cabinet until ``in_view()`` is False."""
+    rng = np.random.default_rng(seed)
+    for _ in range(500):
+        env._tip = env._free_start(rng, D.NEAR_CABINET_LO, D.WS_HI)
+        env._sync(full=True)
+        if not in_view():
+            return
+    pytest.fail("the arm never hid the part")
+
+
+def test_view_intent_is_what_the_camera_shows(env_sounds: str) -> None:
+    e = make_env("desk", sounds=env_sounds, domain="original")
+    e.reset(seed=0, options={"intent": D.INTENT_MUTE})
+    e._muted = True
+    e._sync()
+    assert e.led_in_view() and e._view_intent() == D.INTENT_MUTE
+    _hide(e, e.led_in_view)  # the red LED hidden by the arm: the bulb decides
+    assert e._view_intent() == (D.INTENT_LIGHT_ON if e.bulb_on else D.INTENT_LIGHT_OFF)
+    e.close()
+    e = make_env("desk", sounds=env_sounds, domain="unseen")
+    e.reset(seed=0, options={"intent": D.INTENT_LIGHT_ON})
+    _hide(e, e.bulb_in_view)  # bulb hidden, alarm ringing: nothing shown
+    assert e._view_intent() == e.empty_intent
+    e.close()
+
+
+@pytest.mark.parametrize("domain", ["original", "unseen"])
+def test_exploration_is_balanced_and_sounds_match(env_sounds: str, domain: str) -> None:
+    e = make_env("desk", sounds=env_sounds, domain=domain)
     rng = np.random.default_rng(0)
-    env.reset(seed=0)
-    counts = np.zeros(env.n_intents + 1, int)
+    e.reset(seed=0)
+    counts = np.zeros(e.n_intents + 1, int)
+    clock_hidden = 0
     for _ in range(150):
-        _, info = env.exploration_step(rng)
+        _, info = e.exploration_step(rng)
         counts[info["intent"]] += 1
-        assert bool(info["sound"].any()) == (info["intent"] != env.empty_intent)
-    assert counts.min() >= 15, counts
+        clock_hidden += not e.led_in_view()
+        assert bool(info["sound"].any()) == (info["intent"] != e.empty_intent)
+        assert info["intent"] == e._view_intent()
+    e.close()
+    assert counts[:4].min() >= 15, counts
+    # The arm hides the bulb in the unseen layout only; the clock is hidden in both.
+    assert counts[4] >= (10 if domain == "unseen" else 0), counts
+    assert clock_hidden >= 3
 
 
 def test_pressing_the_button_mutes_the_alarm(env: D.DeskEnv) -> None:
@@ -167,4 +204,5 @@ def test_collect_pairs(env_sounds: str, tmp_path: Path) -> None:
     )
     data = load_pairs(path)
     assert len(data) == 40 and data.images.shape[1:] == (3, 64, 64)
-    assert data.n_intents == 4 and (data.intents == 4).any()
+    assert data.n_intents == 4 and len(np.unique(data.intents[~data.empty])) == 4
+    assert (data.empty == (data.intents == 4)).all()

@@ -3,8 +3,9 @@
 * :func:`lowpoly_panda_urdf` keeps the stock Franka Panda kinematics (joints, limits, the
   prismatic fingers and the ``panda_grasptarget`` frame) and replaces every link's visual by one
   primitive fitted to the link's collision mesh: the stock meshes cost ~20 ms per TinyRenderer
-  frame, the primitives a fraction of a millisecond. Collisions are dropped: the Desk arm is
-  kinematic (its interactions are computed geometrically, see :mod:`difvar.envs.desk`).
+  frame, the primitives a fraction of a millisecond. Each primitive is also the link's collision
+  shape, for ray tests only (does the arm hide the bulb?): the Desk arm is kinematic and nothing
+  steps its physics (its interactions are computed geometrically, see :mod:`difvar.envs.desk`).
 * :func:`lowpoly_kuka_gripper_urdf` is the low-poly Kuka of :mod:`difvar.envs.assets` with a
   two-finger gripper whose fingers are prismatic joints with box collisions, so that a grasp can
   be checked against the objects' real geometry (Row-real).
@@ -12,6 +13,7 @@
 
 from __future__ import annotations
 
+import copy
 import functools
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -70,12 +72,18 @@ def _add_visual(
     g.append(geom)
     mat = ET.SubElement(vis, "material", name=f"lp_{name}")
     ET.SubElement(mat, "color", rgba=" ".join(f"{c:.3f}" for c in rgba))
+    # The same primitive as a collision shape: ray tests (what the camera sees) hit the arm.
+    # Nothing in difvar steps the physics of the kinematic arm, so it never collides.
+    col = ET.SubElement(link, "collision")
+    ET.SubElement(col, "origin", xyz=xyz, rpy=rpy)
+    ET.SubElement(col, "geometry").append(copy.deepcopy(geom))
 
 
 @functools.lru_cache(maxsize=2)
 def lowpoly_panda_urdf() -> str:
-    """Path of a Franka Panda URDF with one primitive visual per link and no collisions."""
-    out = _cache_dir() / "panda_lowpoly_v2.urdf"
+    """Path of a Franka Panda URDF with one primitive per link, as visual and as collision (for
+    ray tests; the arm is kinematic)."""
+    out = _cache_dir() / "panda_lowpoly_v3.urdf"
     if out.is_file():
         return str(out)
     src_dir = Path(pybullet_data.getDataPath()) / "franka_panda"

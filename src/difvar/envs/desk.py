@@ -29,9 +29,15 @@ ringing, LED green, and a press latches it muted, LED red); the pill case lifted
 robot only. The pill case starts on the desk or inside the closed drawer (then the drawer must
 be opened first).
 
-Current sound S_t, CALVIN's tasks being state changes: the intent whose effect the camera shows,
-in priority order (1) the pill case lifted, (2) the LED red, (3) the bulb lit though it was off
-at the start of the episode (activate) or dark though it was lit (deactivate); otherwise none.
+Current sound S_t: the intent whose effect the camera shows, in priority order (1) the pill case
+lifted, (2) the LED red and in view, (3) the bulb in view: lit = "activate", dark =
+"deactivate"; otherwise (the arm hides the bulb) none. The view, not the episode's history,
+decides (as in Home and the authors' iTHOR code): one image cannot show a *change*, and labels
+that depend on the bulb at the start made the empty head unlearnable and let PPO earn the
+"deactivate" reward by hiding the lit bulb behind the gripper (README, "Desk labels"). Each
+light task starts in the opposite state, so its goal's view appears only once it is reached.
+"In view": at least half of a few points on the bulb (the LED) are not hidden by the arm or
+the pill case (ray tests against the arm's primitives).
 
 Unseen domain: another desk (colours, cabinet, floor and wall), the drawer, button, switch,
 light bulb and alarm clock (LED) in other places, and another pill case (shape and colours).
@@ -128,6 +134,10 @@ WS_HI = np.array([0.66, 0.36, 0.30])
 START_LO = np.array([0.42, -0.30, 0.10])
 START_HI = np.array([0.62, 0.30, 0.25])
 SAFE_Z = 0.08  # the scripted solver travels at this height
+# Pair collection (exploration_step): where the arm can hide the bulb or the alarm clock.
+NEAR_CABINET_LO = np.array([0.52, -0.36, 0.12])
+EXPLORE_NEAR_CABINET = 0.35
+EXPLORE_TRIES = 12
 PANDA_REST = [0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785]
 IK_TOLERANCE = 0.002
 IK_MAX_PASSES = 4
@@ -558,7 +568,6 @@ class DeskEnv(CommandEnv):
         self._case_rest_bottom = 0.0
         self._case_offset = 0.0  # tip z - case bottom while held
         self._muted = False
-        self._bulb_start = False
         super().__init__(
             sounds=sounds,
             domain=domain,
@@ -584,6 +593,10 @@ class DeskEnv(CommandEnv):
         self._button_q = 0.0
         self._bulb_link = joints["bulb_joint"]
         self._led_link = joints["led_joint"]
+        self._bulb_points = self._probe_points(self._bulb_link, (0.0, 0.6 * BULB_RADIUS))
+        self._led_points = self._probe_points(
+            self._led_link, (0.0, 0.35 * LED_SIZE[1], 0.3 * LED_SIZE[2])
+        )
         self.case = c.loadURDF(str(pill_case_urdf(lo)), useFixedBase=False)
         self.robot = c.loadURDF(lowpoly_panda_urdf(), useFixedBase=True)
         names = {
@@ -598,6 +611,37 @@ class DeskEnv(CommandEnv):
         self._bulb_shown: bool | None = None
         self._ik_goal: np.ndarray | None = None
         self._led_shown: bool | None = None
+
+    def _probe_points(self, link: int, offsets: tuple[float, ...]) -> np.ndarray:
+        """Points on a fixed desk part for the visibility test, ``(K, 3)`` m: the link's centre
+        and the centre moved by each offset along world y and z (both signs)."""
+        centre = np.asarray(self.client.getLinkState(self.desk, link)[0], dtype=np.float64)
+        pts = [centre]
+        for d in offsets[1:]:
+            for axis in (1, 2):
+                for sign in (-1.0, 1.0):
+                    q = centre.copy()
+                    q[axis] += sign * d
+                    pts.append(q)
+        return np.stack(pts)
+
+    def _in_view(self, points: np.ndarray) -> bool:
+        """Whether at least half of ``points`` are hidden neither by the arm nor by the pill
+        case, seen from the camera (ray tests; rays stop 1 cm short of each point)."""
+        eye = np.asarray(self._current_camera().eye, dtype=np.float64)
+        d = points - eye
+        ends = points - 0.01 * d / np.linalg.norm(d, axis=1, keepdims=True)
+        hits = self.client.rayTestBatch([eye.tolist()] * len(points), ends.tolist())
+        hidden = sum(h[0] in (self.robot, self.case) for h in hits)
+        return 2 * hidden <= len(points)
+
+    def bulb_in_view(self) -> bool:
+        """Whether the camera sees the light bulb (not hidden by the arm or the pill case)."""
+        return self._in_view(self._bulb_points)
+
+    def led_in_view(self) -> bool:
+        """Whether the camera sees the alarm clock's LED."""
+        return self._in_view(self._led_points)
 
     # ----------------------------------------------------------------- state helpers
     @property
@@ -766,7 +810,6 @@ class DeskEnv(CommandEnv):
         else:
             on = bool(rng.random() < 0.5)
         self._set_switch(on, rng)
-        self._bulb_start = on
         in_drawer = bool(rng.random() < 0.5)
         self._sliders["drawer"].q = (
             0.0 if in_drawer or rng.random() < 0.5 else float(rng.uniform(0, DRAWER_MAX_OPEN))
@@ -1031,9 +1074,9 @@ class DeskEnv(CommandEnv):
     def _view_intent(self) -> int:
         if self.case_lifted():
             return INTENT_PICK
-        if self._muted:
+        if self._muted and self.led_in_view():
             return INTENT_MUTE
-        if self.bulb_on != self._bulb_start:
+        if self.bulb_in_view():
             return INTENT_LIGHT_ON if self.bulb_on else INTENT_LIGHT_OFF
         return self.empty_intent
 
@@ -1161,10 +1204,16 @@ class DeskEnv(CommandEnv):
     def exploration_step(
         self, rng: np.random.Generator
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-        """Teleport to a random state whose view intent is uniform over the 4 intents + empty.
+        """Teleport to a random state whose view intent is near-uniform over the 4 intents + empty.
 
-        The arm goes anywhere; the drawer, door, switch and pill case are re-placed; the episode's
-        "bulb at the start" is re-drawn so that a bulb change is shown for the light intents.
+        The drawer, door, switch and pill case are re-placed. The arm goes anywhere in its
+        workspace, or, with probability ``EXPLORE_NEAR_CABINET``, near the cabinet, where it can
+        hide the bulb or the alarm clock: those views must be in the data, or the encoder reads
+        a hidden clock as anything (PPO found that). For a light intent or "mute" the arm is
+        re-drawn (up to ``EXPLORE_TRIES`` times) until the bulb (the LED) is in view; for the
+        empty view, until the bulb is hidden, else (the arm seldom can) until the clock is
+        hidden, a view of a light intent. The label is what the final view shows
+        (:meth:`_view_intent`).
         """
         label = int(rng.integers(self.n_intents + 1))
         self._held = None
@@ -1178,25 +1227,30 @@ class DeskEnv(CommandEnv):
             else (0.0 if in_drawer else DRAWER_MAX_OPEN)
         )
         self._place_case(in_drawer, rng)
-        # Priority: pick > mute > light change. Lower-priority effects are random under a
-        # higher-priority one, absent under a lower one.
-        start = bool(rng.random() < 0.5)
-        if label == INTENT_LIGHT_ON:
-            start, now, muted = False, True, False
-        elif label == INTENT_LIGHT_OFF:
-            start, now, muted = True, False, False
-        elif label == self.empty_intent:
-            now, muted = start, False
-        else:
-            now = bool(rng.random() < 0.5)
-            muted = label == INTENT_MUTE or bool(rng.random() < 0.5)
-        self._bulb_start = start
-        self._set_switch(now, rng)
-        self._muted = muted
-        self._tip = self._free_start(rng, WS_LO, WS_HI)
+        lit = {INTENT_LIGHT_ON: True, INTENT_LIGHT_OFF: False}.get(label, bool(rng.random() < 0.5))
+        self._set_switch(lit, rng)
+        self._muted = label == INTENT_MUTE or (label == INTENT_PICK and bool(rng.random() < 0.5))
         if label == INTENT_PICK or rng.random() < 0.1:
             self._hold_case_at(rng, lifted=label == INTENT_PICK)
-        self._sync(full=True)
+            self._sync(full=True)
+            return self._observe()
+        wishes: dict[int, tuple[Any, ...]] = {
+            INTENT_LIGHT_ON: (self.bulb_in_view,),
+            INTENT_LIGHT_OFF: (self.bulb_in_view,),
+            INTENT_MUTE: (self.led_in_view,),
+            # Empty: the bulb hidden; where the arm cannot hide it, the clock hidden instead.
+            self.empty_intent: (
+                lambda: not self.bulb_in_view(),
+                lambda: not self.led_in_view(),
+            ),
+        }
+        for wish in wishes[label]:
+            for _ in range(EXPLORE_TRIES):
+                near = wish is not self.bulb_in_view and rng.random() < EXPLORE_NEAR_CABINET
+                self._tip = self._free_start(rng, NEAR_CABINET_LO if near else WS_LO, WS_HI)
+                self._sync(full=True)
+                if wish():
+                    return self._observe()
         return self._observe()
 
     def _hold_case_at(self, rng: np.random.Generator, lifted: bool) -> None:
