@@ -34,7 +34,8 @@ lifted, (2) the LED red and in view, (3) the bulb in view: lit = "activate", dar
 "deactivate"; otherwise (the arm hides the bulb) none. The view, not the episode's history,
 decides (as in Home and the authors' iTHOR code): one image cannot show a *change*, and labels
 that depend on the bulb at the start made the empty head unlearnable and let PPO earn the
-"deactivate" reward by hiding the lit bulb behind the gripper (README, "Desk labels"). Each
+"deactivate" and "mute" rewards by hiding the alarm clock behind the gripper (README, "Desk
+labels"). Each
 light task starts in the opposite state, so its goal's view appears only once it is reached.
 "In view": at least half of a few points on the bulb (the LED) are not hidden by the arm or
 the pill case (ray tests against the arm's primitives).
@@ -593,9 +594,9 @@ class DeskEnv(CommandEnv):
         self._button_q = 0.0
         self._bulb_link = joints["bulb_joint"]
         self._led_link = joints["led_joint"]
-        self._bulb_points = self._probe_points(self._bulb_link, (0.0, 0.6 * BULB_RADIUS))
+        self._bulb_points = self._probe_points(self._bulb_link, (0.6 * BULB_RADIUS,))
         self._led_points = self._probe_points(
-            self._led_link, (0.0, 0.35 * LED_SIZE[1], 0.3 * LED_SIZE[2])
+            self._led_link, (0.35 * LED_SIZE[1], 0.3 * LED_SIZE[2])
         )
         self.case = c.loadURDF(str(pill_case_urdf(lo)), useFixedBase=False)
         self.robot = c.loadURDF(lowpoly_panda_urdf(), useFixedBase=True)
@@ -614,10 +615,10 @@ class DeskEnv(CommandEnv):
 
     def _probe_points(self, link: int, offsets: tuple[float, ...]) -> np.ndarray:
         """Points on a fixed desk part for the visibility test, ``(K, 3)`` m: the link's centre
-        and the centre moved by each offset along world y and z (both signs)."""
+        and the centre moved by each offset (m) along world y and z, both signs."""
         centre = np.asarray(self.client.getLinkState(self.desk, link)[0], dtype=np.float64)
         pts = [centre]
-        for d in offsets[1:]:
+        for d in offsets:
             for axis in (1, 2):
                 for sign in (-1.0, 1.0):
                     q = centre.copy()
