@@ -1247,7 +1247,7 @@ class DeskEnv(CommandEnv):
         }
         for wish in wishes[label]:
             for _ in range(EXPLORE_TRIES):
-                near = wish is not self.bulb_in_view and rng.random() < EXPLORE_NEAR_CABINET
+                near = rng.random() < EXPLORE_NEAR_CABINET
                 self._tip = self._free_start(rng, NEAR_CABINET_LO if near else WS_LO, WS_HI)
                 self._sync(full=True)
                 if wish():

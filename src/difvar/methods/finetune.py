@@ -152,7 +152,6 @@ def finetune_difvar(
     run, out = Path(run_dir), Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     rl = run_config(run)
-    reward = cfg.reward or rl.reward
     rep_path, _ = finetune_representation(run, pairs, out, cfg, progress)
     overrides: dict[str, Any] = {}
     if goal_sounds is not None:
@@ -169,6 +168,6 @@ def finetune_difvar(
         progress=progress,
         extra_run_info={
             "finetuned_from": str(run),
-            "label_usage": difvar_finetune_labels(len(pairs), cfg.rl_steps, reward),
+            "label_usage": difvar_finetune_labels(len(pairs), cfg.rl_steps, rl_cfg.reward),
         },
     )

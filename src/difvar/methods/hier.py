@@ -393,7 +393,6 @@ class DifVarHier(Method):
         run, out = Path(run_dir), Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         rl = run_config(run)
-        reward = cfg.reward or rl.reward
         sizes = read_json(run / HIER_FILE)
         new_rep, _ = finetune_representation(run, pairs, out, cfg, progress)
         with atomic_path(out / REP_FILE, suffix=".pt") as tmp:
@@ -402,7 +401,7 @@ class DifVarHier(Method):
         for name in (HIER_CONFIG_FILE,):
             if (run / name).is_file():
                 shutil.copyfile(run / name, out / name)
-        rl_ft = finetune_rl_config(rl, cfg, reward=reward)
+        rl_ft = finetune_rl_config(rl, cfg)
         save_config(rl_ft, out / "config.yaml")
         overrides = {"goal_sounds": goal_sounds} if goal_sounds is not None else None
         if goal_sounds is not None:
@@ -421,7 +420,7 @@ class DifVarHier(Method):
         )
         info = self._run_info(rl_ft, cfg.domain, subs, sizes, time.time() - t0)
         info["finetuned_from"] = str(run)
-        info["label_usage"] = difvar_finetune_labels(len(pairs), info["steps"], reward)
+        info["label_usage"] = difvar_finetune_labels(len(pairs), info["steps"], rl_ft.reward)
         write_json(out / "run.json", info)
         return info
 

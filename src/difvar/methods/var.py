@@ -322,7 +322,6 @@ class VAR(DifVarFlat):
         save_config(self.var, out / VAR_CONFIG_FILE)
         idx, labels_used = self.select_triplets(pairs, cfg.seed)
         rl = run_config(run)
-        reward = cfg.reward or rl.reward
         old, old_source = old_training_pairs(run, rl, cfg.old_pairs, cfg.seed)
         t0 = time.time()
         model, history = self.finetune_representation(
@@ -350,7 +349,7 @@ class VAR(DifVarFlat):
         if goal_sounds is not None:
             overrides["goal_sounds"] = goal_sounds
             np.savez(out / "goal_sounds.npz", features=goal_sounds[0], labels=goal_sounds[1])
-        rl_cfg = finetune_rl_config(rl, cfg, reward=reward, method=self.name)
+        rl_cfg = finetune_rl_config(rl, cfg, method=self.name)
         return train_rl(
             rl_cfg,
             rep_out / REP_FILE,
@@ -361,6 +360,6 @@ class VAR(DifVarFlat):
             progress=progress,
             extra_run_info={
                 "finetuned_from": str(run),
-                "label_usage": var_labels(n_trip, n_empty, cfg.rl_steps, reward),
+                "label_usage": var_labels(n_trip, n_empty, cfg.rl_steps, rl_cfg.reward),
             },
         )
