@@ -3,6 +3,7 @@
 Run on a quiet machine (nothing else training: there are only 2 cores):
 
     python benchmarks/throughput.py [--rep DIR] [--ppo-steps 20000]
+                                    [--ppo-envs row desk home] [--extractors keypoints features]
 
 Writes ``benchmarks/results/throughput.json``. Without ``--rep``, an untrained Dif-VAR of the
 default size is used (speed does not depend on the weights).
@@ -66,9 +67,24 @@ def vec_reward_steps_per_s(model: DifVAR, n_envs: int, steps: int) -> float:
     return (steps // n_envs) * n_envs / dt
 
 
-def ppo_steps_per_s(rep_path: Path, n_envs: int, steps: int) -> float:
-    """End-to-end PPO training steps per second (rollouts + reward + updates)."""
-    cfg = RLConfig(steps=steps, n_envs=n_envs, ppo=PPOConfig())
+def ppo_steps_per_s(
+    rep_path: Path, n_envs: int, steps: int, env: str = "row", extractor: str = "keypoints"
+) -> float:
+    """End-to-end PPO training steps per second (rollouts + reward + updates).
+
+    Speed does not depend on the weights, so one Dif-VAR checkpoint serves every env.
+    """
+    from difvar.pipeline import default_sounds
+
+    sounds = default_sounds(env)
+    ensure_corpus(sounds)
+    cfg = RLConfig(
+        env=env,
+        sounds=sounds,
+        steps=steps,
+        n_envs=n_envs,
+        ppo=PPOConfig(extractor=extractor),  # type: ignore[arg-type]
+    )
     with tempfile.TemporaryDirectory() as tmp:
         venv = build_policy_env(cfg, rep_path)
         model = make_ppo(cfg, venv, Path(tmp), "cpu")
@@ -132,6 +148,10 @@ def main() -> None:
     ap.add_argument("--env-steps", type=int, default=3000)
     ap.add_argument("--ppo-steps", type=int, default=16384)
     ap.add_argument("--n-envs", type=int, default=RLConfig().n_envs)
+    ap.add_argument("--ppo-envs", nargs="+", default=["row"], help="envs for PPO steps/s")
+    ap.add_argument(
+        "--extractors", nargs="+", default=["keypoints", "features"], help="policy extractors"
+    )
     ap.add_argument("--out", type=Path, default=RESULTS / "throughput.json")
     args = ap.parse_args()
     ensure_corpus("wordset")
@@ -150,7 +170,13 @@ def main() -> None:
             f"env_reward_steps_per_s_{args.n_envs}proc": vec_reward_steps_per_s(
                 model, args.n_envs, args.env_steps * 2
             ),
-            "ppo_train_steps_per_s": ppo_steps_per_s(rep_path, args.n_envs, args.ppo_steps),
+            **{
+                f"ppo_train_steps_per_s_{env}_{ex}": ppo_steps_per_s(
+                    rep_path, args.n_envs, args.ppo_steps, env, ex
+                )
+                for env in args.ppo_envs
+                for ex in args.extractors
+            },
             **ms_per_action(model, rep_path),
         }
     res = {k: round(v, 2) if isinstance(v, float) else v for k, v in res.items()}

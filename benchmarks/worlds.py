@@ -1,14 +1,24 @@
-"""Dif-VAR (F) in the other worlds, before and after fine-tuning by a (simulated) non-expert.
+"""A world learns: pairs -> Dif-VAR -> PPO with a learning curve -> both test settings -> Alg. 1.
 
-    python benchmarks/worlds.py --env desk [--steps 150000] [--labels 0,50,150,300]
-                                [--ft-rl-steps 30000] [--pairs 8000] [--rep-epochs 8]
+    python benchmarks/worlds.py --env home --steps 500000 [--eval-every 100000]
+        [--extractor features] [--run checkpoints/home-fsc] [--pairs 8000] [--rep-epochs 30]
+        [--labels 0,50,150,300 --ft-rl-steps 30000] [--episodes-per-intent 50]
 
-For one env: collects pairs, trains Dif-VAR and a flat PPO policy in the original domain
-(``difvar.experiments.finetune.train_base``), evaluates it in the original domain, then runs
-the fine-tuning experiment (``difvar experiment finetune``: K user pairs from the unseen domain,
-Alg. 1, evaluation in the unseen domain; K = 0 is the policy before fine-tuning). Resumable:
-rerun the same command and finished stages are kept. Prints and writes
-``benchmarks/results/worlds_<env>.json``; the run folder is ``runs/worlds-<env>/``.
+Stages, each kept when done, so the same command resumes (also in a later session: the run
+folder ``--run`` is small enough to commit — Dif-VAR ``rep/rep.pt``, the policy with its
+optimizer state in ``policy/checkpoints/``, the config and the step count — while the pairs
+file, which only Dif-VAR training and D_old need, lives in ``runs/worlds-<env>/``):
+
+1. collect ``--pairs`` pairs in the original place (training voices) and train Dif-VAR;
+2. PPO (``difvar-flat``, ``--extractor``) in steps of ``--eval-every``; after each, success in
+   the original place with unseen voices (``--curve-episodes`` per intent) -> the curve;
+3. at the end, both of the paper's settings with ``--episodes-per-intent``: Table 1 (original
+   place, unseen voices) and Table 3's "before" (unseen place, unseen voices);
+4. with ``--labels``: the fine-tuning experiment (``difvar experiment finetune``) in the unseen
+   place, before and after K user pairs.
+
+Writes ``benchmarks/results/worlds_<env>.json``, merges the world's entry into
+``benchmarks/results/worlds.json`` and plots every world's curve into ``worlds.png``.
 """
 
 from __future__ import annotations
@@ -18,16 +28,68 @@ import json
 import os
 import time
 from pathlib import Path
+from typing import Any
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from difvar.config import EvalConfig, FinetuneConfig  # noqa: E402
-from difvar.experiments.finetune import finetune_experiment, train_base  # noqa: E402
+from difvar.config import (  # noqa: E402
+    CollectConfig,
+    EvalConfig,
+    FinetuneConfig,
+    PPOConfig,
+    RepTrainConfig,
+    RLConfig,
+)
+from difvar.experiments.finetune import finetune_experiment  # noqa: E402
 from difvar.methods import get_method  # noqa: E402
-from difvar.utils import read_json, write_json  # noqa: E402
+from difvar.pipeline import collect, default_sounds, train_rep  # noqa: E402
+from difvar.utils import atomic_path, read_json, write_json  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
+METHOD = "difvar-flat"
+
+
+def prune_checkpoints(policy: Path) -> None:
+    """Keep only the newest PPO checkpoint (the one a resume needs), so the folder stays small."""
+    cks = sorted(
+        (policy / "checkpoints").glob("ppo_*_steps.zip"), key=lambda p: int(p.stem.split("_")[1])
+    )
+    for ck in cks[:-1]:
+        ck.unlink()
+
+
+def evaluate(policy: Path, domain: str, episodes: int, seeds: int = 1) -> dict[str, Any]:
+    cfg = EvalConfig(domain=domain, voices="unseen", episodes_per_intent=episodes, seeds=seeds)  # type: ignore[arg-type]
+    return get_method(METHOD).evaluate(policy, cfg, progress=False)
+
+
+def plot_worlds(results: dict[str, Any], path: Path) -> None:
+    """Success (original place, unseen voices) vs PPO steps, one line per world."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    for name, entry in sorted(results.items()):
+        curve = entry.get("curve") or []
+        if curve:
+            ax.plot(
+                [p["steps"] for p in curve],
+                [100 * p["success"] for p in curve],
+                marker="o",
+                label=f"{name} ({entry.get('extractor')})",
+            )
+    ax.set_xlabel("PPO steps")
+    ax.set_ylabel("success, original place, unseen voices (%)")
+    ax.set_ylim(0, 100)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=110)
+    plt.close(fig)
 
 
 def main() -> None:
@@ -35,79 +97,159 @@ def main() -> None:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     ap.add_argument("--env", required=True, help="desk, home, row-real or row")
-    ap.add_argument("--steps", type=int, default=150_000, help="PPO steps of the base policy")
+    ap.add_argument("--steps", type=int, default=500_000, help="PPO steps of the base policy")
+    ap.add_argument("--eval-every", type=int, default=100_000, help="PPO steps between points")
+    ap.add_argument("--curve-episodes", type=int, default=20, help="episodes/intent per point")
+    ap.add_argument("--extractor", default="features", help="features, keypoints or nature")
+    ap.add_argument("--n-envs", type=int, default=8)
     ap.add_argument("--pairs", type=int, default=8_000, help="Dif-VAR training pairs")
     ap.add_argument("--rep-epochs", type=int, default=30)
     ap.add_argument("--reward", default="ic+", help="base RL reward: i, ic, i+, ic+")
-    ap.add_argument("--labels", default="0,50,150,300", help="label budgets (user pairs)")
+    ap.add_argument("--labels", default="", help="label budgets, e.g. 0,50,150,300")
     ap.add_argument("--ft-rl-steps", type=int, default=30_000, help="RL steps per budget")
-    ap.add_argument(
-        "--ft-reward", default=None, help="fine-tuning reward (default: the base run's)"
-    )
     ap.add_argument("--old-pairs", type=int, default=2_000)
-    ap.add_argument("--episodes-per-intent", type=int, default=25)
-    ap.add_argument("--run", type=Path, default=None, help="default runs/worlds-<env>")
+    ap.add_argument("--episodes-per-intent", type=int, default=50)
+    ap.add_argument("--run", type=Path, default=None, help="default checkpoints/<env>-<sounds>")
     args = ap.parse_args()
-    run = args.run or ROOT / "runs" / f"worlds-{args.env}"
+    sounds = default_sounds(args.env)
+    run = args.run or ROOT / "checkpoints" / f"{args.env}-{sounds}"
+    work = ROOT / "runs" / f"worlds-{args.env}"
+    work.mkdir(parents=True, exist_ok=True)
+    run.mkdir(parents=True, exist_ok=True)
     t0 = time.time()
-    policy = train_base(
-        args.env, run / "base", args.steps, args.pairs, args.rep_epochs, args.reward
-    )
-    t_base = time.time() - t0
-    method = get_method("difvar-flat")
-    ev_path = policy / "eval-original.json"
-    trained = read_json(policy / "run.json").get("steps")
-    ev_orig = read_json(ev_path) if ev_path.is_file() else None
-    if ev_orig is None or ev_orig.get("steps") != trained:  # missing or older than the policy
-        ev_orig = method.evaluate(
-            policy, EvalConfig(domain="original", episodes_per_intent=args.episodes_per_intent)
-        )
+
+    rep = run / "rep"
+    if not (rep / "rep.pt").is_file():
+        pairs = work / "pairs.h5"
+        if not pairs.is_file():
+            print(f"collecting {args.pairs} pairs in {args.env} -> {pairs}", flush=True)
+            collect(CollectConfig(env=args.env, sounds=sounds, n=args.pairs), pairs)
+        print(f"training Dif-VAR ({args.rep_epochs} epochs) -> {rep}", flush=True)
+        train_rep(pairs, rep, RepTrainConfig(epochs=args.rep_epochs), sounds)
+        (rep / "last.pt").unlink(missing_ok=True)  # the training checkpoint; rep.pt is the result
+    t_rep = time.time() - t0
+
+    policy = run / "policy"
+    curve_path = run / "curve.json"
+    curve: list[dict[str, Any]] = read_json(curve_path)["points"] if curve_path.is_file() else []
+    cfg = RLConfig(
+        env=args.env,
+        sounds=sounds,
+        method=METHOD,
+        steps=args.steps,
+        n_envs=args.n_envs,
+        reward=args.reward,
+        ppo=PPOConfig(extractor=args.extractor),
+        checkpoint_every=args.eval_every,
+    )  # type: ignore[arg-type]
+    done = {p["steps"] for p in curve}
+    target = args.eval_every
+    while target <= args.steps:
+        if target not in done:
+            t = time.time()
+            info = get_method(METHOD).train(
+                cfg.model_copy(update={"steps": target}), policy, rep=rep
+            )
+            prune_checkpoints(policy)
+            ev = evaluate(policy, "original", args.curve_episodes)
+            curve.append(
+                {
+                    "steps": int(info["steps"]),
+                    "success": ev["success_rate"],
+                    "per_intent": ev["per_intent"],
+                    "train_success": info.get("final_train_success_rate"),
+                    "steps_per_second": info.get("steps_per_second"),
+                    "wall_seconds": round(time.time() - t, 1),
+                }
+            )
+            write_json(curve_path, {"setting": "original place, unseen voices", "points": curve})
+            print(json.dumps(curve[-1]), flush=True)
+        target += args.eval_every
+
+    final: dict[str, dict[str, Any]] = {}
+    steps_now = int(read_json(policy / "run.json")["steps"])
+    for domain in ("original", "unseen"):
+        path = policy / f"eval-{domain}.json"
+        ev = read_json(path) if path.is_file() else None
+        if (
+            ev is None
+            or ev.get("steps") != steps_now
+            or ev.get("episodes_per_intent") != (args.episodes_per_intent)
+        ):
+            ev = evaluate(policy, domain, args.episodes_per_intent)
+        final[domain] = ev
+
+    after: dict[str, Any] = {}
     labels = sorted({int(x) for x in args.labels.split(",") if x.strip()})
-    t1 = time.time()
-    res = finetune_experiment(
-        policy,
-        run / "finetune",
-        labels,
-        rl_steps=args.ft_rl_steps,
-        episodes_per_intent=args.episodes_per_intent,
-        finetune=FinetuneConfig(old_pairs=args.old_pairs, reward=args.ft_reward),  # type: ignore[arg-type]
-    )
-    info = read_json(policy / "run.json")
-    out = {
-        "env": args.env,
-        "sounds": info.get("sounds"),
-        "method": "difvar-flat",
-        "pairs": args.pairs,
-        "rep_metrics": read_json(run / "base" / "rep" / "rep-metrics.json"),
-        "base_rl_steps": info.get("steps"),
-        "base_reward": args.reward,
-        "base_rl_wall_seconds": info.get("wall_seconds"),
-        "base_rl_steps_per_second": info.get("steps_per_second"),
-        "success_original": ev_orig["success_rate"],
-        "per_intent_original": ev_orig["per_intent"],
-        "finetune_rl_steps_per_budget": args.ft_rl_steps,
-        "finetune_reward": args.ft_reward,
-        "unseen": [
-            {
-                "labels": c["labels"],
+    if labels:
+        res = finetune_experiment(
+            policy,
+            work / "finetune",
+            labels,
+            rl_steps=args.ft_rl_steps,
+            episodes_per_intent=args.episodes_per_intent,
+            finetune=FinetuneConfig(old_pairs=args.old_pairs),
+        )
+        for c in res["cells"].values():
+            after[str(c["labels"])] = {
                 "success_rate": c["success_rate"],
                 "per_intent": c["per_intent"],
                 "label_usage": c["label_usage"],
                 "wall_seconds": c["wall_seconds"],
             }
-            for c in sorted(res["cells"].values(), key=lambda c: c["labels"])
-        ],
+        write_json(run / "finetune.json", res)
+
+    info = read_json(policy / "run.json")
+    entry = {
+        "env": args.env,
+        "sounds": sounds,
+        "method": METHOD,
+        "extractor": args.extractor,
+        "reward": args.reward,
+        "steps": steps_now,
+        "pairs": args.pairs,
+        "rep_metrics": read_json(rep / "rep-metrics.json"),
+        "ppo_wall_seconds": info.get("wall_seconds"),
+        "ppo_steps_per_second": info.get("steps_per_second"),
+        "success_original_place_unseen_voices": final["original"]["success_rate"],
+        "per_intent_original_place_unseen_voices": final["original"]["per_intent"],
+        "success_unseen_place_before": final["unseen"]["success_rate"],
+        "per_intent_unseen_place_before": final["unseen"]["per_intent"],
+        "success_unseen_place_after": {k: v["success_rate"] for k, v in after.items() if k != "0"},
+        "finetune_cells": after,
+        "finetune_rl_steps_per_budget": args.ft_rl_steps if labels else None,
         "episodes_per_intent": args.episodes_per_intent,
-        "wall_seconds_this_call": {
-            "base": round(t_base, 1),
-            "finetune": round(time.time() - t1, 1),
-        },
-        "note": "deterministic policy; the unseen domain of each env (README, Worlds); "
-        "fine-tuning = Alg. 1 with a simulated non-expert (difvar collect-user-pairs)",
+        "curve": curve,
+        "run": str(run.relative_to(ROOT)) if run.is_relative_to(ROOT) else str(run),
+        "machine": "2-core CPU (developer machine), shared with other jobs",
+        "note": "greedy actions; eval-original = original place with unseen voices (Table 1), "
+        "eval-unseen = unseen place with unseen voices (Table 3 before)",
     }
+    learn = RESULTS / "learnability.json"
+    if learn.is_file() and args.env in read_json(learn):
+        entry["learnability"] = read_json(learn)[args.env]
     RESULTS.mkdir(parents=True, exist_ok=True)
-    write_json(RESULTS / f"worlds_{args.env}.json", out)
-    print(json.dumps({k: out[k] for k in ("env", "base_rl_steps", "success_original", "unseen")}))
+    write_json(RESULTS / f"worlds_{args.env}.json", entry)
+    allp = RESULTS / "worlds.json"
+    every = read_json(allp) if allp.is_file() else {}
+    every[args.env] = entry
+    write_json(allp, every)
+    plot_worlds(every, RESULTS / "worlds.png")
+    print(
+        json.dumps(
+            {
+                k: entry[k]
+                for k in (
+                    "env",
+                    "steps",
+                    "success_original_place_unseen_voices",
+                    "success_unseen_place_before",
+                    "success_unseen_place_after",
+                )
+            }
+        )
+        + f"  ({time.time() - t0:.0f} s; Dif-VAR {t_rep:.0f} s)"
+    )
 
 
 if __name__ == "__main__":

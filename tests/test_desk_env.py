@@ -206,3 +206,29 @@ def test_collect_pairs(env_sounds: str, tmp_path: Path) -> None:
     assert len(data) == 40 and data.images.shape[1:] == (3, 64, 64)
     assert data.n_intents == 4 and len(np.unique(data.intents[~data.empty])) == 4
     assert (data.empty == (data.intents == 4)).all()
+
+
+def test_some_episodes_start_near_a_task_object(env_sounds: str) -> None:
+    """start_near_task: that share of starts lies within START_NEAR_STEPS moves of where the
+    solver approaches some task's object (any task, independent of the goal); 0 turns it off."""
+
+    def solver_steps(e: D.DeskEnv, limit: int = 60) -> int:
+        for t in range(limit):
+            _, _, _, _, info = e.step(e.oracle_action())
+            if info["is_success"]:
+                return t + 1
+        return limit
+
+    steps = {}
+    for p in (0.0, 1.0):
+        e = make_env("desk", sounds=env_sounds, start_near_task=p)
+        steps[p] = []
+        for ep in range(8):
+            # goal fixed to "mute": a near start is near the button in about 1 of 4 episodes
+            e.reset(seed=400 + ep, options={"intent": D.INTENT_MUTE})
+            steps[p].append(solver_steps(e))
+        e.close()
+    assert max(steps[1.0] + steps[0.0]) < 60  # the solver still succeeds from every start
+    assert min(steps[1.0]) <= 4 < min(steps[0.0])  # some near starts are a few moves from it
+    with pytest.raises(ValueError, match="start_near_task"):
+        make_env("desk", sounds=env_sounds, start_near_task=1.5)

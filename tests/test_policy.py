@@ -3,7 +3,15 @@ import numpy as np
 import pytest
 import torch
 
-from difvar.rl.policy import KeypointExtractor, SpatialSoftArgmax, extractor_kwargs
+from difvar.config import PPOConfig
+from difvar.rl.policy import (
+    ImageFeatureExtractor,
+    KeypointExtractor,
+    SpatialSoftArgmax,
+    extractor_kwargs,
+    extractor_width,
+    uses_image_features,
+)
 
 
 def _space(size: int = 64) -> gym.spaces.Dict:
@@ -58,3 +66,44 @@ def test_extractor_kwargs_names_the_choices() -> None:
     }
     with pytest.raises(ValueError, match="keypoints"):
         extractor_kwargs("resnet", 64, 32)
+
+
+def _feature_space(h_dim: int = 16) -> gym.spaces.Dict:
+    return gym.spaces.Dict(
+        {
+            "h_image": gym.spaces.Box(0, np.inf, (h_dim,), np.float32),
+            "robot": gym.spaces.Box(-1, 1, (2,), np.float32),
+            "v_image": gym.spaces.Box(-1, 1, (4,), np.float32),
+            "v_goal": gym.spaces.Box(-1, 1, (4,), np.float32),
+        }
+    )
+
+
+def test_image_feature_extractor_normalises_h_and_reads_every_vector() -> None:
+    space = _feature_space()
+    ex = ImageFeatureExtractor(space, width=8)
+    assert ex.features_dim == 8
+    rng = np.random.default_rng(0)
+    obs = {k: torch.as_tensor(rng.random((3, *space[k].shape), dtype=np.float32)) for k in space}
+    out = ex(obs)
+    assert out.shape == (3, 8) and (out >= 0).all()
+    # h^I is layer-normalised: scaling it leaves the output unchanged
+    scaled = {**obs, "h_image": obs["h_image"] * 50.0}
+    torch.testing.assert_close(ex(scaled), out, atol=1e-4, rtol=1e-4)
+    # the goal embedding reaches the output (a policy that ignored v^S_g could not follow commands)
+    moved = {**obs, "v_goal": -obs["v_goal"]}
+    assert not torch.allclose(ex(moved), out)
+    out.sum().backward()
+    assert all(p.grad is not None for p in ex.parameters())
+    with pytest.raises(ValueError, match="h_image"):
+        ImageFeatureExtractor(_space())
+
+
+def test_features_extractor_is_configured_by_ppo_config() -> None:
+    ppo = PPOConfig(extractor="features", features_width=96)
+    assert uses_image_features(ppo.extractor) and not uses_image_features("keypoints")
+    assert extractor_width(ppo) == 96
+    kw = extractor_kwargs("features", extractor_width(ppo), ppo.keypoints)
+    assert kw["features_extractor_class"] is ImageFeatureExtractor
+    assert kw["features_extractor_kwargs"] == {"width": 96}
+    assert extractor_width(PPOConfig(extractor="keypoints", appearance_dim=48)) == 48

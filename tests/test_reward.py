@@ -84,3 +84,31 @@ def test_unknown_reward_names_the_choices(tiny_rep: Path) -> None:
     with pytest.raises(ValueError, match="ic\\+"):
         IntrinsicRewardVecEnv(venv, model, reward="sparse")
     venv.close()
+
+
+def test_image_features_replace_the_image_and_match_the_encoder(tiny_rep: Path) -> None:
+    """With image_features the policy sees h^I (from the same pass as v^I), not the image."""
+    model = load_representation(tiny_rep)
+    venv = make_vec_env("row", 2, seed=3, kind="dummy", env_kwargs={"episode_length": 2})
+    env = IntrinsicRewardVecEnv(venv, model, reward="ic+", image_features=True)
+    assert set(env.observation_space.spaces) == {"h_image", "robot", "v_image", "v_goal"}
+    obs = env.reset()
+    for _ in range(2):
+        images = np.stack([e.camera_image() for e in venv.envs])
+        obs, _, dones, infos = env.step(np.array([1, 2]))
+        if dones.all():  # the terminal observation carries the final view's features
+            images = np.stack([i["terminal_observation"]["image"] for i in infos])
+            term = infos[0]["terminal_observation"]
+            assert set(term) == {"h_image", "robot", "v_image", "v_goal"}
+            with torch.inference_mode():
+                h, v = model.embed_images_with_features(torch.as_tensor(images[:1]))
+            np.testing.assert_allclose(term["h_image"], h[0].numpy(), atol=1e-5)
+            np.testing.assert_allclose(term["v_image"], v[0].numpy(), atol=1e-5)
+        else:
+            with torch.inference_mode():
+                h, v = model.embed_images_with_features(torch.as_tensor(images))
+            np.testing.assert_allclose(obs["h_image"], h.numpy(), atol=1e-5)
+            np.testing.assert_allclose(obs["v_image"], v.numpy(), atol=1e-5)
+            np.testing.assert_allclose(obs["v_image"], _embed(model, images=images), atol=1e-5)
+        assert obs["h_image"].shape == (2, model.feature_dim)
+    env.close()

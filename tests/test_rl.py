@@ -34,3 +34,44 @@ def test_train_resume_and_evaluate(tiny_rep: Path, tmp_path: Path) -> None:
         saved["domain"] == "unseen" and saved["env"] == "row" and saved["method"] == "difvar-flat"
     )
     assert saved["label_usage"]["pairs"] > 0
+
+
+def test_features_policy_trains_resumes_and_evaluates(tiny_rep: Path, tmp_path: Path) -> None:
+    """The ``features`` policy (MLP on h^I) end to end: train, resume, evaluate both settings."""
+    from difvar.representation import load_representation
+
+    method = get_method("difvar-flat")
+    cfg = RLConfig(
+        steps=64,
+        n_envs=2,
+        vec_env="dummy",
+        checkpoint_every=64,
+        ppo=PPOConfig(extractor="features", n_steps=32, batch_size=32, n_epochs=1),
+    )
+    run = tmp_path / "run"
+    assert method.train(cfg, run, rep=tiny_rep, progress=False)["steps"] >= 64
+    assert (
+        method.train(cfg.model_copy(update={"steps": 128}), run, rep=tiny_rep, progress=False)[
+            "steps"
+        ]
+        >= 128
+    )
+    from stable_baselines3 import PPO
+
+    policy = PPO.load(run / "policy.zip")
+    assert "h_image" in policy.observation_space.spaces
+    assert "image" not in policy.observation_space.spaces
+    h_dim = load_representation(tiny_rep).feature_dim
+    assert policy.observation_space["h_image"].shape == (h_dim,)
+    table1 = method.evaluate(
+        run, EvalConfig(domain="original", episodes_per_intent=1, seeds=1), progress=False
+    )
+    assert table1["domain"] == "original" and table1["voices"] == "unseen"
+    assert (run / "eval-original.json").is_file()
+    train_voices = method.evaluate(
+        run,
+        EvalConfig(domain="original", voices="train", episodes_per_intent=1, seeds=1),
+        progress=False,
+    )
+    assert train_voices["voices"] == "train"
+    assert (run / "eval-original-train-voices.json").is_file()

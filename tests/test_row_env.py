@@ -124,3 +124,27 @@ def test_a_move_out_of_the_workspace_is_a_no_op(env: RowEnv) -> None:
     np.testing.assert_allclose(env._tip, edge)
     env.step(1)
     np.testing.assert_allclose(env._tip, edge + [env.action_step[0], 0.0])
+
+
+def test_place_and_voices_are_separate_choices(wordset) -> None:
+    """domain picks the place, voices the speakers; voices default to the domain's own."""
+    from difvar.envs import default_voices, make_env
+
+    assert default_voices("original") == "train" and default_voices("unseen") == "unseen"
+    banks = {}
+    for domain, voices in [("original", None), ("original", "unseen"), ("unseen", "train")]:
+        env = make_env("row", domain=domain, voices=voices)
+        banks[(domain, voices)] = env.bank
+        assert env.voices == (voices or default_voices(domain))
+        env.close()
+    train = make_env("row", domain="original").bank
+    unseen = make_env("row", domain="unseen").bank
+    assert banks[("original", None)] is train
+    assert banks[("original", "unseen")] is unseen  # Table 1: original place, unseen voices
+    assert banks[("unseen", "train")] is train
+    assert train.split == "train" and unseen.split == "unseen"
+    assert not set(train.speakers) & set(unseen.speakers)
+    import pytest
+
+    with pytest.raises(ValueError, match="voices"):
+        make_env("row", voices="nobody")

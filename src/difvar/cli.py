@@ -146,7 +146,12 @@ def train_rl(
 @app.command()
 def evaluate(
     run: Annotated[Path, typer.Option(help="run folder from `difvar train-rl`")],
-    domain: str = "unseen",
+    domain: Annotated[
+        str, typer.Option(help="the place: original (training visuals) or unseen")
+    ] = "unseen",
+    voices: Annotated[
+        str, typer.Option(help="who speaks the commands: unseen (the paper's test) or train")
+    ] = "unseen",
     episodes_per_intent: int = 50,
     seeds: int = 3,
     method: Annotated[str | None, typer.Option(help="default: the run's method")] = None,
@@ -154,7 +159,7 @@ def evaluate(
         bool, typer.Option(help="sample actions instead of the policy's mode")
     ] = False,
 ) -> None:
-    """Success rate per intent; writes RUN/eval-<domain>.json."""
+    """Success rate per intent; writes RUN/eval-<domain>[-train-voices].json."""
     from difvar.config import EvalConfig
     from difvar.methods import get_method
     from difvar.methods.base import eval_file_name, run_config
@@ -170,6 +175,7 @@ def evaluate(
         run,
         EvalConfig(
             domain=domain,
+            voices=voices,
             episodes_per_intent=episodes_per_intent,
             seeds=seeds,
             deterministic=not stochastic,
@@ -178,13 +184,14 @@ def evaluate(
     table = Table(
         "intent",
         "success rate",
-        title=f"{name} on {res['env']} ({domain}), {res['episodes']} episodes",
+        title=f"{name} on {res['env']} ({domain} place, {voices} voices), "
+        f"{res['episodes']} episodes",
     )
     for k, v in res["per_intent"].items():
         table.add_row(k, f"{v:.1%}")
     table.add_row("[bold]all", f"[bold]{res['success_rate']:.1%}")
     console.print(table)
-    console.print(f"wrote {run / eval_file_name(domain, not stochastic)}")
+    console.print(f"wrote {run / eval_file_name(domain, not stochastic, voices)}")
 
 
 @app.command()
@@ -274,7 +281,7 @@ def demo(
     pairs: int = 12_000,
     rep_epochs: int = 10,
     rl_steps: int = 250_000,
-    n_envs: int = 4,
+    n_envs: int = 8,
 ) -> None:
     """The main job: sounds -> pairs -> Dif-VAR -> PPO -> success on unseen speakers."""
     from difvar.pipeline import DemoBudget, run_demo

@@ -106,13 +106,17 @@ class PPOConfig(StrictModel):
         "(FinetuneConfig.rl_target_kl)",
     )
     features_dim: int = Field(128, description="NatureCNN output (extractor 'nature')")
-    extractor: Literal["nature", "keypoints"] = Field(
+    extractor: Literal["nature", "keypoints", "features"] = Field(
         "keypoints",
-        description="image features: SB3 NatureCNN, or a CNN with spatial soft-argmax keypoints "
-        "(difvar.rl.policy)",
+        description="image features: SB3 NatureCNN, a CNN with spatial soft-argmax keypoints, "
+        "or an MLP layer on the frozen Dif-VAR image features h^I (difvar.rl.policy)",
     )
     keypoints: int = Field(32, description="soft-argmax maps of the keypoints extractor")
     appearance_dim: int = Field(64, description="keypoints extractor: pooled appearance vector")
+    features_width: int = Field(
+        256, description="features extractor: width of its layer on [h^I, v^I, v^S_g, M]"
+    )
+    head_width: int = Field(128, description="hidden layer of the pi and vf heads")
 
 
 class RLConfig(StrictModel):
@@ -180,7 +184,14 @@ class FinetuneConfig(StrictModel):
 class EvalConfig(StrictModel):
     """Evaluation: success rate per intent and per domain."""
 
-    domain: Literal["original", "unseen"] = "unseen"
+    domain: Literal["original", "unseen"] = Field(
+        "unseen", description="the place: original (the training visuals) or unseen (a new one)"
+    )
+    voices: Literal["train", "unseen"] = Field(
+        "unseen",
+        description="who speaks the goal commands: training or unseen speakers (Table 1 = "
+        "original place, unseen voices; Table 3 = unseen place, unseen voices)",
+    )
     episodes_per_intent: int = 50
     seeds: int = 3
     deterministic: bool = True

@@ -10,7 +10,7 @@ from typing import Any
 from rich.console import Console
 
 from difvar.audio import SoundBank, ensure_corpus
-from difvar.config import CollectConfig, EvalConfig, RepTrainConfig, RLConfig
+from difvar.config import CollectConfig, EvalConfig, PPOConfig, RepTrainConfig, RLConfig
 from difvar.envs import make_env
 from difvar.methods import get_method
 from difvar.representation import collect_pairs, load_pairs, save_pairs, train_representation
@@ -67,7 +67,8 @@ class DemoBudget:
     pairs: int = 12_000
     rep_epochs: int = 10
     rl_steps: int = 250_000
-    n_envs: int = 4
+    n_envs: int = 8
+    extractor: str = "features"  # MLP on the frozen Dif-VAR image features: ~2x PPO steps/s
     episodes_per_intent: int = 50
     seeds: int = 1
 
@@ -105,7 +106,13 @@ def run_demo(
     con.rule(f"[bold]4/5 PPO with the intrinsic reward, {b.rl_steps} steps")
     t = time.time()
     method = get_method("difvar-flat")
-    rl_cfg = RLConfig(env="row", sounds="wordset", steps=b.rl_steps, n_envs=b.n_envs)
+    rl_cfg = RLConfig(
+        env="row",
+        sounds="wordset",
+        steps=b.rl_steps,
+        n_envs=b.n_envs,
+        ppo=PPOConfig(extractor=b.extractor),  # type: ignore[arg-type]
+    )
     method.train(rl_cfg, out / "policy", rep=out / "rep", progress=progress)
     times["train_rl"] = time.time() - t
 

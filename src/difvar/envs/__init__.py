@@ -6,7 +6,7 @@ from typing import Any
 
 import gymnasium as gym
 
-from difvar.envs.base import DOMAINS, Camera, CommandEnv, load_bank
+from difvar.envs.base import DOMAINS, VOICES, Camera, CommandEnv, default_voices, load_bank
 from difvar.envs.row import RowEnv
 
 ENVS: dict[str, str] = {
@@ -44,11 +44,13 @@ def make_env(name: str, **kwargs: Any) -> CommandEnv:
 
 __all__ = [
     "DOMAINS",
+    "VOICES",
     "ENVS",
     "GYM_IDS",
     "Camera",
     "CommandEnv",
     "RowEnv",
+    "default_voices",
     "env_class",
     "load_bank",
     "make_env",

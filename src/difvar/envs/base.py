@@ -29,6 +29,15 @@ from difvar.audio.bank import SoundBank
 from difvar.audio.corpora import corpus_dir
 
 DOMAINS = ("original", "unseen")
+VOICES = ("train", "unseen")
+
+
+def default_voices(domain: str) -> str:
+    """The voices a domain uses unless told otherwise: training speakers in the original place,
+    unseen speakers in the unseen one (the paper's Table 3 setting)."""
+    return "train" if domain == "original" else "unseen"
+
+
 MFCC_BOUND = 1e4  # |MFCC| of audio in [-1, 1] stays far below this
 
 
@@ -38,21 +47,28 @@ def _cached_bank(root: str, split: str, intents: tuple[str, ...] | None) -> Soun
 
 
 def load_bank(
-    sounds: str, domain: str, sounds_dir: str | Path | None = None, intents: list[str] | None = None
+    sounds: str,
+    domain: str,
+    sounds_dir: str | Path | None = None,
+    intents: list[str] | None = None,
+    voices: str | None = None,
 ) -> SoundBank:
-    """The goal/trigger sounds of a domain: ``train`` speakers for original, ``unseen`` otherwise.
+    """The goal/trigger sounds: the ``voices`` split (``train`` or ``unseen`` speakers).
 
-    Banks are cached per process (env workers share one copy per corpus and split).
+    ``voices=None`` takes the domain's own (:func:`default_voices`). Banks are cached per
+    process (env workers share one copy per corpus and split).
     """
     if domain not in DOMAINS:
         raise ValueError(f"domain must be one of {DOMAINS}, got {domain!r}")
+    voices = voices or default_voices(domain)
+    if voices not in VOICES:
+        raise ValueError(f"voices must be one of {VOICES}, got {voices!r}")
     root = Path(sounds_dir) if sounds_dir is not None else corpus_dir(sounds)
     if not (root / "manifest.csv").is_file():
         raise FileNotFoundError(
             f"{root}: sound set {sounds!r} not built; run `difvar sounds build {sounds}`"
         )
-    split = "train" if domain == "original" else "unseen"
-    return _cached_bank(str(root.resolve()), split, tuple(intents) if intents else None)
+    return _cached_bank(str(root.resolve()), voices, tuple(intents) if intents else None)
 
 
 @dataclass(frozen=True)
@@ -91,7 +107,10 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
 
     Args:
         sounds: corpus name (``difvar sounds build NAME``) whose intents map onto the env's.
-        domain: ``original`` (training speakers / visuals) or ``unseen``.
+        domain: the place: ``original`` (the training visuals) or ``unseen`` (the new place).
+        voices: who speaks the goal commands and current sounds: ``train`` or ``unseen``
+            speakers; ``None`` = the domain's own (:func:`default_voices`). Table 1 evaluates
+            ``domain="original", voices="unseen"``; Table 3 ``domain="unseen"``.
         image_size: camera resolution ``H = W`` in pixels.
         episode_length: steps per episode ``T`` (truncation).
         goal_intent: fix the goal intent of every episode (evaluation per intent); ``None`` = random.
@@ -118,16 +137,18 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
         render_mode: str | None = "rgb_array",
         render_size: int = 256,
         goal_sounds: tuple[np.ndarray, np.ndarray] | None = None,
+        voices: str | None = None,
     ) -> None:
         super().__init__()
         if domain not in DOMAINS:
             raise ValueError(f"domain must be one of {DOMAINS}, got {domain!r}")
         self.domain = domain
+        self.voices = voices or default_voices(domain)
         self.image_size = int(image_size)
         self.episode_length = int(episode_length)
         self.render_mode = render_mode
         self.render_size = render_size
-        self.bank = load_bank(sounds, domain, sounds_dir, sound_intents)
+        self.bank = load_bank(sounds, domain, sounds_dir, sound_intents, self.voices)
         self.sounds = sounds
         if self.bank.n_intents < self.n_intents:
             raise ValueError(

@@ -135,6 +135,11 @@ WS_HI = np.array([0.66, 0.36, 0.30])
 START_LO = np.array([0.42, -0.30, 0.10])
 START_HI = np.array([0.62, 0.30, 0.25])
 SAFE_Z = 0.08  # the scripted solver travels at this height
+# Start-state distribution: with this probability an episode starts near a task object (the
+# switch, the button, the pill case or the drawer knob, one drawn at random, not the goal's),
+# within START_NEAR_STEPS action steps of where the solver would approach it, and above it.
+START_NEAR_TASK = 0.5
+START_NEAR_STEPS = 2
 # Pair collection (exploration_step): where the arm can hide the bulb or the alarm clock.
 NEAR_CABINET_LO = np.array([0.52, -0.36, 0.12])
 EXPLORE_NEAR_CABINET = 0.35
@@ -532,6 +537,9 @@ class DeskEnv(CommandEnv):
     Args:
         action_step: fingertip displacement per move action (m).
         camera: override the static camera.
+        start_near_task: probability that an episode starts near a task object (any of them,
+            drawn at random; see ``START_NEAR_TASK``), else anywhere over the desk. Training and
+            evaluation use the same distribution.
     """
 
     intent_names = (
@@ -550,8 +558,12 @@ class DeskEnv(CommandEnv):
         episode_length: int = 100,
         action_step: float = 0.03,
         camera: Camera | None = None,
+        start_near_task: float = START_NEAR_TASK,
         **kwargs: Any,
     ) -> None:
+        if not 0.0 <= start_near_task <= 1.0:
+            raise ValueError(f"start_near_task must be in [0, 1], got {start_near_task}")
+        self.start_near_task = float(start_near_task)
         if domain not in LAYOUTS:
             raise ValueError(f"domain must be one of {tuple(LAYOUTS)}, got {domain!r}")
         self.layout = LAYOUTS[domain]
@@ -817,7 +829,26 @@ class DeskEnv(CommandEnv):
         )
         self._place_case(in_drawer, rng)
         self._tip = self._free_start(rng)
+        if rng.random() < self.start_near_task:
+            self._tip = self._start_near(int(rng.integers(self.n_intents)), rng)
         self._sync(full=True)
+
+    def _start_near(self, task: int, rng: np.random.Generator) -> np.ndarray:
+        """A fingertip start within ``START_NEAR_STEPS`` steps of where the solver would first
+        approach ``task``'s object (drawn independently of the episode's goal), never below
+        that point, lifted above anything under the fingers."""
+        goal, opening = self._goal, self._opening
+        self._goal, self._opening = task, 0.0  # the approach point, not "close the fingers"
+        try:
+            _, target = self._plan()
+        finally:
+            self._goal, self._opening = goal, opening
+        offset = rng.integers(-START_NEAR_STEPS, START_NEAR_STEPS + 1, size=3).astype(float)
+        offset[2] = abs(offset[2])
+        if rng.random() < 0.5:
+            self._opening = 0.0
+        tip = np.clip(target + offset * self.action_step, WS_LO, WS_HI)
+        return self._free_start(rng, tip, tip)
 
     def _set_switch(self, on: bool, rng: np.random.Generator) -> None:
         margin = 0.01

@@ -190,6 +190,7 @@ class ANR(TaskRLMethod):
             domain or env_kwargs.get("domain", "original"),
             env_kwargs.get("sounds_dir"),
             env_kwargs.get("sound_intents"),
+            env_kwargs.get("voices") if domain is None else None,
         )
 
     def fit_nlu(

@@ -62,13 +62,17 @@ class Method(abc.ABC):
         run = Path(run_dir)
         result = self.evaluate_run(run, cfg, progress)
         result.setdefault("label_usage", label_usage_of(run))
-        write_json(run / eval_file_name(cfg.domain, cfg.deterministic), result)
+        write_json(run / eval_file_name(cfg.domain, cfg.deterministic, cfg.voices), result)
         return result
 
 
-def eval_file_name(domain: str, deterministic: bool = True) -> str:
-    """``eval-<domain>.json`` (``eval-<domain>-stochastic.json`` for sampled actions)."""
-    return f"eval-{domain}.json" if deterministic else f"eval-{domain}-stochastic.json"
+def eval_file_name(domain: str, deterministic: bool = True, voices: str = "unseen") -> str:
+    """``eval-<domain>.json``: the place ``domain`` with unseen voices (the paper's test).
+
+    ``-train-voices`` is added for training speakers, ``-stochastic`` for sampled actions.
+    """
+    voice_part = "" if voices == "unseen" else f"-{voices}-voices"
+    return f"eval-{domain}{voice_part}{'' if deterministic else '-stochastic'}.json"
 
 
 def run_config(run_dir: Path) -> RLConfig:

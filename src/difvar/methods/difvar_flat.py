@@ -18,6 +18,7 @@ from difvar.methods.labels import difvar_training_labels
 from difvar.representation import load_representation
 from difvar.representation.user_pairs import UserPairs
 from difvar.rl.evaluate import run_episodes, summarize
+from difvar.rl.policy import uses_image_features
 from difvar.rl.reward import IntrinsicRewardVecEnv
 from difvar.rl.train import POLICY_FILE, REP_FILE, train_rl
 from difvar.rl.vec import make_vec_env
@@ -90,13 +91,16 @@ class DifVarFlat(Method):
                     env_kwargs={
                         "sounds": rl.sounds,
                         "domain": cfg.domain,
+                        "voices": cfg.voices,
                         "image_size": rl.image_size,
                         **rl.env_kwargs,
                     },
                     per_env_kwargs=[{"goal_intent": i} for i in range(n_intents)],
                 )
                 names = names or list(venv.get_attr("intent_names", [0])[0])
-                wrapped = IntrinsicRewardVecEnv(venv, rep, rl.reward, device)
+                wrapped = IntrinsicRewardVecEnv(
+                    venv, rep, rl.reward, device, uses_image_features(rl.ppo.extractor)
+                )
                 with torch.inference_mode():
                     res = run_episodes(
                         wrapped,

@@ -53,7 +53,7 @@ from difvar.representation import load_representation
 from difvar.representation.model import DifVAR
 from difvar.representation.user_pairs import UserPairs
 from difvar.rl.evaluate import run_episodes, summarize
-from difvar.rl.policy import extractor_kwargs
+from difvar.rl.policy import extractor_kwargs, uses_image_features
 from difvar.rl.reward import IntrinsicRewardVecEnv
 from difvar.rl.train import POLICY_FILE, REP_FILE, continued_ppo_settings, make_ppo
 from difvar.rl.vec import make_vec_env
@@ -230,7 +230,9 @@ class DifVarHier(Method):
             DifVarHier._env_kwargs(rl, domain, overrides),
             [{"goal_intent": group[i % len(group)]} for i in range(rl.n_envs)],
         )
-        return IntrinsicRewardVecEnv(venv, rep, rl.reward, device)
+        return IntrinsicRewardVecEnv(
+            venv, rep, rl.reward, device, uses_image_features(rl.ppo.extractor)
+        )
 
     def _train_policies(
         self,
@@ -464,11 +466,13 @@ class DifVarHier(Method):
                     n_intents,
                     seed=cfg.seed + 1000 * s,
                     kind="dummy",
-                    env_kwargs=self._env_kwargs(rl, cfg.domain),
+                    env_kwargs=self._env_kwargs(rl, cfg.domain, {"voices": cfg.voices}),
                     per_env_kwargs=[{"goal_intent": i} for i in range(n_intents)],
                 )
                 names = list(venv.get_attr("intent_names", [0])[0])
-                wrapped = IntrinsicRewardVecEnv(venv, rep, rl.reward, device)
+                wrapped = IntrinsicRewardVecEnv(
+                    venv, rep, rl.reward, device, uses_image_features(rl.ppo.extractor)
+                )
                 res = run_episodes(wrapped, act, cfg.episodes_per_intent)
                 wrapped.close()
                 for i, flags in enumerate(res):

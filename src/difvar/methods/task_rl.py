@@ -812,7 +812,13 @@ class TaskRLMethod(Method):
         extra: dict[str, Any] = {}
         for s in range(cfg.seeds):
             venv, facts = self._venv(
-                run_dir, rl, cfg.domain, "test", per_intent=True, seed=cfg.seed + 1000 * s
+                run_dir,
+                rl,
+                cfg.domain,
+                "test",
+                overrides={"voices": cfg.voices},
+                per_intent=True,
+                seed=cfg.seed + 1000 * s,
             )
             names = list(venv.get_attr("intent_names", [0])[0])
             with torch.inference_mode():

@@ -130,6 +130,21 @@ class DifVAR(nn.Module):
         return z * (e >= 0.0).float().unsqueeze(1)  # sigmoid(e) >= 0.5  <=>  e >= 0
 
     @torch.no_grad()
+    def embed_images_with_features(self, image: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(N, 3, n, n)`` -> (h^I ``(N, hidden_dim)``, v^I ``(N, d)``) in one forward pass.
+
+        h^I is the image encoder's output, the features a ``features`` policy reads (the
+        frozen encoder the reward already runs; ``difvar.rl.policy``).
+        """
+        h, z, e = self.encode_image(image)
+        return h, z * (e >= 0.0).float().unsqueeze(1)
+
+    @property
+    def feature_dim(self) -> int:
+        """Size of h^I, the image features of :meth:`embed_images_with_features`."""
+        return self.cfg.hidden_dim
+
+    @torch.no_grad()
     def embed_sounds(self, mfcc: torch.Tensor) -> torch.Tensor:
         """v^S (Eq. 3): z^S for real sounds, the zero vector for S = 0. ``(N, d)``."""
         _, z = self.encode_sound(mfcc)

@@ -51,6 +51,7 @@ def summarize(
         "episodes_per_intent": cfg.episodes_per_intent,
         "seeds": cfg.seeds,
         "domain": cfg.domain,
+        "voices": cfg.voices,
         "env": env,
         "method": method,
         "deterministic": cfg.deterministic,

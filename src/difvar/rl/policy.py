@@ -7,6 +7,10 @@
   is "move to the n-th object", the policy needs *where* things are, which NatureCNN's
   flattened features give only after much training; a keypoint that fires on all four Row
   blocks is their centre, from which the n-th block is an affine function of the goal.
+* ``"features"``: :class:`ImageFeatureExtractor`, an MLP layer on ``[h^I_t, v^I_t, v^S_g, M_t]``
+  where h^I_t is the frozen Dif-VAR image encoder's output, computed once per step by the reward
+  wrapper (``IntrinsicRewardVecEnv(image_features=True)``). No convolution is trained by PPO, so
+  an update costs a fraction of the image extractors' and the rollout buffer holds vectors.
 """
 
 from __future__ import annotations
@@ -18,7 +22,15 @@ import torch
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, CombinedExtractor
 from torch import nn
 
-EXTRACTORS = ("nature", "keypoints")
+from difvar.config import PPOConfig
+
+EXTRACTORS = ("nature", "keypoints", "features")
+IMAGE_FEATURES_KEY = "h_image"
+
+
+def uses_image_features(extractor: str) -> bool:
+    """Whether policy ``extractor`` reads h^I (``h_image``) instead of the raw image."""
+    return extractor == "features"
 
 
 class SpatialSoftArgmax(nn.Module):
@@ -89,12 +101,57 @@ class KeypointExtractor(BaseFeaturesExtractor):
         return torch.cat(parts, dim=1)
 
 
+class ImageFeatureExtractor(BaseFeaturesExtractor):
+    """``[LayerNorm(h^I), v^I, v^S_g, M]`` -> Linear -> ReLU, ``(B, width)``.
+
+    h^I is post-ReLU and unnormalised (its scale depends on the Dif-VAR checkpoint), so it is
+    layer-normalised first; the unit vectors and the robot state are used as they are.
+
+    Args:
+        observation_space: Dict with ``h_image`` and any number of other flat Boxes.
+        width: output size.
+    """
+
+    def __init__(self, observation_space: gym.spaces.Dict, width: int = 256) -> None:
+        if IMAGE_FEATURES_KEY not in observation_space.spaces:
+            raise ValueError(
+                f"the 'features' extractor needs an {IMAGE_FEATURES_KEY!r} observation "
+                "(IntrinsicRewardVecEnv(image_features=True))"
+            )
+        super().__init__(observation_space, features_dim=width)
+        self.vector_keys = [k for k in observation_space.spaces if k != IMAGE_FEATURES_KEY]
+        h_dim = int(observation_space[IMAGE_FEATURES_KEY].shape[0])
+        vec_dim = sum(int(observation_space[k].shape[0]) for k in self.vector_keys)
+        self.norm = nn.LayerNorm(h_dim)
+        self.net = nn.Sequential(nn.Linear(h_dim + vec_dim, width), nn.ReLU())
+
+    def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
+        parts = [self.norm(observations[IMAGE_FEATURES_KEY].float())]
+        parts += [observations[k].flatten(1).float() for k in self.vector_keys]
+        return self.net(torch.cat(parts, dim=1))
+
+
+def extractor_width(ppo: PPOConfig) -> int:
+    """The free width of ``ppo.extractor`` as configured (see :func:`extractor_kwargs`)."""
+    return {
+        "nature": ppo.features_dim,
+        "keypoints": ppo.appearance_dim,
+        "features": ppo.features_width,
+    }[ppo.extractor]
+
+
 def extractor_kwargs(name: str, width: int, keypoints: int) -> dict[str, Any]:
     """SB3 ``policy_kwargs`` entries for extractor ``name`` (see :data:`EXTRACTORS`).
 
-    ``width`` is the extractor's free width: NatureCNN's output size, or the keypoints
-    extractor's appearance vector (the hierarchical policy sizes it to match parameter counts).
+    ``width`` is the extractor's free width: NatureCNN's output size, the keypoints
+    extractor's appearance vector, or the features extractor's layer (the hierarchical policy
+    sizes it to match parameter counts).
     """
+    if name == "features":
+        return {
+            "features_extractor_class": ImageFeatureExtractor,
+            "features_extractor_kwargs": {"width": width},
+        }
     if name == "nature":
         return {
             "features_extractor_class": CombinedExtractor,

@@ -44,16 +44,26 @@ SOUND_CACHE_SIZE = 50_000  # cached sound embeddings (32 floats each)
 class IntrinsicRewardVecEnv(VecEnvWrapper):
     """Adds ``v_image`` (v^I_t) and ``v_goal`` (v^S_g) to observations; reward from the model.
 
+    With ``image_features=True`` the policy's observation carries h^I_t (``h_image``, the
+    frozen Dif-VAR image encoder's output from the same forward pass that gives v^I_t) instead
+    of the raw image: ``{h_image, robot, v_image, v_goal}``, for the ``features`` policy.
+
     Args:
         venv: a VecEnv of :class:`difvar.envs.CommandEnv` (Dict observations with ``image``,
             ``robot``, ``sound``; infos with ``sound``).
         model: the frozen representation.
         reward: ``"i"`` (Eq. 4), ``"ic"`` (Eq. 5), or their rectified forms ``"i+"``, ``"ic+"``.
         device: torch device for the forward passes.
+        image_features: replace ``image`` by ``h_image`` in the policy's observation.
     """
 
     def __init__(
-        self, venv: VecEnv, model: RewardModel, reward: str = "ic", device: str = "cpu"
+        self,
+        venv: VecEnv,
+        model: RewardModel,
+        reward: str = "ic",
+        device: str = "cpu",
+        image_features: bool = False,
     ) -> None:
         if reward not in REWARDS:
             raise ValueError(
@@ -68,9 +78,19 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
                 "IntrinsicRewardVecEnv needs Dict observations with image, robot and sound"
             )
         d = int(model.embed_dim)
+        if image_features and not hasattr(model, "embed_images_with_features"):
+            raise ValueError(
+                f"{type(model).__name__} gives no image features; use an image policy extractor"
+            )
+        self.image_features = image_features
+        first = (
+            {"h_image": gym.spaces.Box(0.0, np.inf, (int(model.feature_dim),), np.float32)}  # type: ignore[attr-defined]
+            if image_features
+            else {"image": space["image"]}
+        )
         obs_space = gym.spaces.Dict(
             {
-                "image": space["image"],
+                **first,
                 "robot": space["robot"],
                 "v_image": gym.spaces.Box(-1.0, 1.0, (d,), np.float32),
                 "v_goal": gym.spaces.Box(-1.0, 1.0, (d,), np.float32),
@@ -87,11 +107,14 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         self._sound_cache: dict[bytes, np.ndarray] = {}
 
     # ------------------------------------------------------------------ model calls
-    def _embed_images(self, images: np.ndarray) -> np.ndarray:
+    def _embed_images(self, images: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """``(K, 3, n, n)`` uint8 -> (v^I ``(K, d)``, h^I ``(K, hidden)`` or None)."""
+        x = torch.as_tensor(images, device=self.device)
         with torch.inference_mode():
-            return (
-                self.model.embed_images(torch.as_tensor(images, device=self.device)).cpu().numpy()
-            )
+            if self.image_features:
+                h, v = self.model.embed_images_with_features(x)  # type: ignore[attr-defined]
+                return v.cpu().numpy(), h.cpu().numpy()
+            return self.model.embed_images(x).cpu().numpy(), None
 
     def _embed_sounds(self, sounds: np.ndarray) -> np.ndarray:
         """v^S for ``(K, l, m)`` MFCC; silence maps to 0 without a forward pass.
@@ -129,21 +152,24 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         return np.maximum(cos, 0.0) if self._rectify else cos
 
     def _policy_obs(
-        self, obs: dict[str, np.ndarray], v_image: np.ndarray, v_goal: np.ndarray
+        self,
+        image: np.ndarray,
+        h_image: np.ndarray | None,
+        robot: np.ndarray,
+        v_image: np.ndarray,
+        v_goal: np.ndarray,
     ) -> dict[str, np.ndarray]:
-        return {
-            "image": obs["image"],
-            "robot": obs["robot"],
-            "v_image": v_image,
-            "v_goal": v_goal.copy(),
-        }
+        """The policy's observation: raw image or its features h^I, then M, v^I, v^S_g."""
+        first = {"h_image": h_image} if self.image_features else {"image": image}
+        return {**first, "robot": robot, "v_image": v_image, "v_goal": v_goal.copy()}
 
     # ------------------------------------------------------------------ VecEnv API
     def reset(self) -> dict[str, np.ndarray]:  # type: ignore[override]
         obs = self.venv.reset()
         assert isinstance(obs, dict)
         self._goal_v = self._embed_sounds(obs["sound"])
-        return self._policy_obs(obs, self._embed_images(obs["image"]), self._goal_v)
+        v_image, h_image = self._embed_images(obs["image"])
+        return self._policy_obs(obs["image"], h_image, obs["robot"], v_image, self._goal_v)
 
     def step_wait(
         self,
@@ -156,8 +182,9 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         for i in done_idx:
             step_images[i] = infos[i]["terminal_observation"]["image"]
         images = np.concatenate([step_images, obs["image"][done_idx]])
-        v_images = self._embed_images(images)
+        v_images, h_images = self._embed_images(images)
         v_step, v_new = v_images[: self.num_envs], v_images[self.num_envs :]
+        h_step = None if h_images is None else h_images[: self.num_envs]
         sounds = [obs["sound"][done_idx]]
         if self._current_sound:
             sounds.insert(0, np.stack([info["sound"] for info in infos]))
@@ -170,15 +197,19 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
             v_goal_new = v_sounds
         for k, i in enumerate(done_idx):
             term = infos[i]["terminal_observation"]
-            infos[i]["terminal_observation"] = {
-                "image": term["image"],
-                "robot": term["robot"],
-                "v_image": v_step[i].copy(),
-                "v_goal": self._goal_v[i].copy(),
-            }
+            infos[i]["terminal_observation"] = self._policy_obs(
+                term["image"],
+                None if h_step is None else h_step[i].copy(),
+                term["robot"],
+                v_step[i].copy(),
+                self._goal_v[i],
+            )
             self._goal_v[i] = v_goal_new[k]
             v_step[i] = v_new[k]
+            if h_step is not None and h_images is not None:
+                h_step[i] = h_images[self.num_envs + k]
         for i, info in enumerate(infos):
             info["task_reward"] = float(task_reward[i])
             info["intrinsic_reward"] = float(reward[i])
-        return self._policy_obs(obs, v_step, self._goal_v), reward.astype(np.float32), dones, infos
+        policy_obs = self._policy_obs(obs["image"], h_step, obs["robot"], v_step, self._goal_v)
+        return policy_obs, reward.astype(np.float32), dones, infos

@@ -23,7 +23,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
 from difvar.config import PPOConfig, RLConfig, save_config
 from difvar.representation import load_representation
-from difvar.rl.policy import extractor_kwargs
+from difvar.rl.policy import extractor_kwargs, extractor_width, uses_image_features
 from difvar.rl.reward import IntrinsicRewardVecEnv
 from difvar.rl.vec import make_vec_env
 from difvar.utils import (
@@ -83,7 +83,11 @@ def build_policy_env(
     venv = make_vec_env(
         cfg.env, cfg.n_envs, cfg.seed, cfg.vec_env, {**kwargs, **(env_overrides or {})}
     )
-    return VecMonitor(IntrinsicRewardVecEnv(venv, model, cfg.reward, device))
+    return VecMonitor(
+        IntrinsicRewardVecEnv(
+            venv, model, cfg.reward, device, image_features=uses_image_features(cfg.ppo.extractor)
+        )
+    )
 
 
 def latest_checkpoint(run_dir: Path) -> Path | None:
@@ -122,12 +126,8 @@ def make_ppo(cfg: RLConfig, venv: VecEnv, run_dir: Path, device: str) -> PPO:
         max_grad_norm=ppo.max_grad_norm,
         target_kl=ppo.target_kl,
         policy_kwargs={
-            **extractor_kwargs(
-                ppo.extractor,
-                ppo.features_dim if ppo.extractor == "nature" else ppo.appearance_dim,
-                ppo.keypoints,
-            ),
-            "net_arch": {"pi": [128], "vf": [128]},
+            **extractor_kwargs(ppo.extractor, extractor_width(ppo), ppo.keypoints),
+            "net_arch": {"pi": [ppo.head_width], "vf": [ppo.head_width]},
         },
         tensorboard_log=str(run_dir / "tb"),
         seed=cfg.seed,
