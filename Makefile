@@ -4,7 +4,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 PIP := $(VENV)/bin/pip
 APT_PACKAGES := espeak-ng flite festival festvox-kallpc16k festvox-kdlpc16k festvox-us-slt-hts \
-                sox fluidsynth fluid-soundfont-gm timgm6mb-soundfont sound-theme-freedesktop lomiri-sounds scratch
+                sox fluidsynth fluid-soundfont-gm timgm6mb-soundfont sound-theme-freedesktop lomiri-sounds scratch chromium
 STAMP := $(VENV)/.difvar-installed
 
 .PHONY: setup apt demo test lint format clean

@@ -269,6 +269,38 @@ def collect_user_pairs_cmd(
 
 
 @app.command()
+def serve(
+    run: Annotated[Path, typer.Option(help="trained run folder (e.g. checkpoints/row-wordset)")],
+    host: Annotated[
+        str, typer.Option(help="address to listen on (0.0.0.0: the whole network)")
+    ] = "127.0.0.1",
+    port: int = 8000,
+    pairs: Annotated[
+        Path | None, typer.Option(help="pairs folder (default: data/pairs/<run name>)")
+    ] = None,
+    state: Annotated[
+        Path | None, typer.Option(help="jobs and fine-tuned runs (default: data/serve/<run name>)")
+    ] = None,
+) -> None:
+    """Web app to teach, fine-tune and try the robot in a browser, and the robot's HTTP API."""
+    from difvar.serve.app import ServeSetupError
+    from difvar.serve.app import serve as run_server
+    from difvar.utils import data_dir
+
+    name = run.resolve().name
+    try:
+        run_server(
+            run,
+            host,
+            port,
+            pairs or data_dir() / "pairs" / name,
+            state or data_dir() / "serve" / name,
+        )
+    except ServeSetupError as exc:
+        _fail(str(exc))
+
+
+@app.command()
 def demo(
     out: Path = Path("runs/demo"),
     pairs: int = 12_000,

@@ -1,0 +1,202 @@
+"""The robot behind the server: a run's Dif-VAR and policy, simulated worlds, Try episodes.
+
+* :class:`Robot` loads a run folder (``rep.pt`` + ``policy.zip``) and answers the robot API:
+  ``goal`` (a recording's MFCC -> v^S_g and the nearest intent) and ``act`` (one camera image
+  and the robot state -> the policy's action, v^I . v^S_g, and whether the view reads empty).
+  The policy is called directly on tensors (no SB3 ``predict`` bookkeeping), one torch thread.
+* :class:`World` is one simulated scene of the run's env that a page drives with buttons; the
+  env's privileged ``oracle_action`` is never used.
+* :func:`try_episode` runs one episode with a spoken goal and yields frames as they come.
+"""
+
+from __future__ import annotations
+
+import io
+import sys
+import threading
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from difvar.config import RLConfig
+from difvar.envs import CommandEnv, env_class, make_env
+
+ROW_ACTION_NAMES = ("stay", "nearer", "farther", "up the row", "down the row")  # in the camera image
+
+
+def action_names(env: str) -> list[str]:
+    """Button labels of a registered env's discrete actions."""
+    cls = env_class(env)
+    names = getattr(sys.modules[cls.__module__], "ACTION_NAMES", None)
+    if names is None and env == "row":
+        names = ROW_ACTION_NAMES
+    return list(names) if names is not None else []
+
+
+def png_bytes(image: np.ndarray) -> bytes:
+    """PNG of an ``(3, H, W)`` or ``(H, W, 3)`` uint8 image."""
+    from PIL import Image
+
+    hwc = image.transpose(1, 2, 0) if image.shape[0] == 3 else image
+    buf = io.BytesIO()
+    Image.fromarray(np.ascontiguousarray(hwc)).save(buf, format="PNG")
+    return buf.getvalue()
+
+
+@dataclass(frozen=True)
+class Action:
+    """What ``act`` answers: the action id, v^I . v^S_g (cosine) and whether the view is empty."""
+
+    action: int
+    similarity: float
+    empty: bool
+
+
+class Robot:
+    """A trained run, ready to act.
+
+    Args:
+        run_dir: a run folder of a Dif-VAR method (``rep.pt``, ``policy.zip``, ``config.yaml``).
+    """
+
+    def __init__(self, run_dir: Path) -> None:
+        from stable_baselines3 import PPO
+
+        from difvar.methods.base import run_config
+        from difvar.representation import load_representation
+        from difvar.rl.train import POLICY_FILE, REP_FILE
+
+        self.run_dir = Path(run_dir)
+        self.cfg: RLConfig = run_config(self.run_dir)
+        self.rep = load_representation(self.run_dir / REP_FILE, "cpu").eval()
+        self.ppo = PPO.load(self.run_dir / POLICY_FILE, device="cpu")
+        self.policy = self.ppo.policy.eval()
+        cls = env_class(self.cfg.env)
+        self.intent_names = list(cls.intent_names)
+        self.robot_dim = int(cls.robot_dim)
+        self.image_size = int(self.cfg.image_size)
+        self.lock = threading.Lock()  # torch modules are shared by the server's threads
+
+    def goal(self, mfcc: np.ndarray) -> tuple[np.ndarray, int, float]:
+        """v^S_g of a command and the intent it is closest to.
+
+        Args:
+            mfcc: ``(l, m)`` float32 MFCC of the recording.
+
+        Returns:
+            ``(v (d,) float32, intent id (-1 for silence), cosine to that intent's centroid)``.
+        """
+        with self.lock, torch.inference_mode():
+            v = self.rep.embed_sounds(torch.as_tensor(mfcc[None], dtype=torch.float32))
+            intent = int(self.rep.classify(v)[0])
+            c = torch.nn.functional.normalize(self.rep.centroids, dim=1)
+            cos = float((v @ c.T)[0, intent]) if intent >= 0 else 0.0
+        return v[0].numpy().copy(), intent, cos
+
+    def act(self, image: np.ndarray, robot: np.ndarray, v_goal: np.ndarray) -> Action:
+        """The policy's deterministic action for one view.
+
+        Args:
+            image: ``(3, n, n)`` uint8, ``n`` = the run's image size.
+            robot: ``(k,)`` float32 robot state M_t in [-1, 1].
+            v_goal: ``(d,)`` float32 goal embedding from :meth:`goal`.
+        """
+        with self.lock, torch.inference_mode():
+            img = torch.from_numpy(np.ascontiguousarray(image))[None]
+            _, z, e = self.rep.encode_image(img)
+            nonempty = bool(e[0] >= 0.0)
+            v_image = z * float(nonempty)
+            g = torch.from_numpy(np.asarray(v_goal, np.float32))[None]
+            obs = {
+                "image": img,
+                "robot": torch.from_numpy(np.asarray(robot, np.float32))[None],
+                "v_image": v_image,
+                "v_goal": g,
+            }
+            action = int(self.policy._predict(obs, deterministic=True)[0])
+            sim = float((v_image * g).sum())
+        return Action(action, sim, not nonempty)
+
+
+class World:
+    """One simulated scene of a run's env, driven from a page (not thread-safe: use ``lock``)."""
+
+    def __init__(self, cfg: RLConfig, domain: str, seed: int) -> None:
+        self.env: CommandEnv = make_env(
+            cfg.env,
+            sounds=cfg.sounds,
+            domain=domain,
+            image_size=cfg.image_size,
+            **cfg.env_kwargs,
+        )
+        self.domain = domain
+        self.lock = threading.Lock()
+        self.obs, self.info = self.env.reset(seed=seed)
+
+    def reset(self, seed: int | None = None) -> None:
+        self.obs, self.info = self.env.reset(seed=seed)
+
+    def step(self, action: int) -> None:
+        if not 0 <= action < int(self.env.action_space.n):  # type: ignore[attr-defined]
+            raise ValueError(f"action must be in [0, {self.env.action_space.n})")  # type: ignore[attr-defined]
+        self.obs, _, _, _, self.info = self.env.step(action)
+
+    def view(self) -> np.ndarray:
+        """The robot's camera image, ``(3, n, n)`` uint8."""
+        return self.obs["image"]
+
+    def display(self, size: int) -> np.ndarray:
+        """A larger frame of the same camera for people, ``(3, size, size)`` uint8."""
+        return self.env.camera_image(size)
+
+    def close(self) -> None:
+        self.env.close()
+
+
+def try_episode(
+    robot: Robot,
+    v_goal: np.ndarray,
+    domain: str,
+    seed: int,
+    display_size: int,
+    wanted: int | None = None,
+    steps: int | None = None,
+) -> Iterator[dict[str, Any]]:
+    """Run one episode towards a spoken goal; yields one dict per frame, then the result.
+
+    Frames: ``{"t", "png" (bytes of a display_size frame), "action", "similarity", "empty"}``.
+    The last item is ``{"done": True, "ended_at": intent name or "nothing", "success"}``;
+    ``success`` is whether the view at the end is of ``wanted`` (the intent the person says
+    they asked for; ``None`` when they did not say, then the simulator only tells where the
+    robot stopped).
+    """
+    world = World(robot.cfg, domain, seed)
+    try:
+        if wanted is not None:
+            world.obs, world.info = world.env.reset(seed=seed, options={"intent": wanted})
+        horizon = steps or world.env.episode_length
+        yield {"t": 0, "png": png_bytes(world.display(display_size)), "action": None}
+        for t in range(1, horizon + 1):
+            a = robot.act(world.obs["image"], world.obs["robot"], v_goal)
+            world.step(a.action)
+            yield {
+                "t": t,
+                "png": png_bytes(world.display(display_size)),
+                "action": a.action,
+                "similarity": a.similarity,
+                "empty": a.empty,
+            }
+        at = int(world.info["intent"])
+        names = robot.intent_names
+        yield {
+            "done": True,
+            "ended_at": names[at] if 0 <= at < len(names) else "nothing",
+            "success": (at == wanted) if wanted is not None else None,
+            "wanted": names[wanted] if wanted is not None else None,
+        }
+    finally:
+        world.close()

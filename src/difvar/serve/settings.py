@@ -1,0 +1,44 @@
+"""Settings of ``difvar serve``: upload limits, pools, and the options of a fine-tuning job."""
+
+from __future__ import annotations
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+class ServeConfig(BaseModel):
+    """What the server allows and keeps (named limits, no magic numbers in the code)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    max_upload_bytes: int = Field(10 * 1024 * 1024, description="largest accepted upload (bytes)")
+    max_image_pixels: int = Field(
+        40_000_000, description="largest decoded image (pixels); bigger uploads are refused"
+    )
+    max_audio_seconds: float = Field(30.0, description="longest accepted recording (s)")
+    min_speech_peak: float = Field(
+        0.01,
+        description="a recording meant to say something must peak above this (full scale = 1); "
+        "quieter ones are refused as silent",
+    )
+    silent_seconds: float = Field(1.0, description="length of the silent wav of a 'nothing' pair")
+    display_size: int = Field(256, description="size (px) of the camera frames shown on the pages")
+    max_worlds: int = Field(8, description="simulated worlds kept open at once (oldest closed)")
+    max_goals: int = Field(10_000, description="goal ids kept for the robot API (oldest dropped)")
+    try_steps: int | None = Field(None, description="steps of a Try episode (None: the env's own)")
+    job_poll_seconds: float = Field(0.5, description="how often jobs and progress are checked (s)")
+
+
+class JobOptions(BaseModel):
+    """Options of one fine-tuning job (Alg. 1, then an evaluation before and after)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    rl_steps: int = Field(20_000, ge=1, le=5_000_000, description="self-supervised PPO steps")
+    rep_epochs: int = Field(15, ge=1, le=200, description="epochs of Dif-VAR fine-tuning")
+    old_pairs: int = Field(2000, ge=0, le=100_000, description="|D_old|: original pairs mixed in")
+    n_envs: int = Field(8, ge=1, le=64, description="envs the robot practises in at once")
+    domain: str = Field("unseen", pattern="^(original|unseen)$", description="where it practises")
+    eval_episodes: int = Field(
+        20, ge=0, le=1000, description="evaluation episodes per intent, before and after (0: none)"
+    )
+    seed: int = Field(0, ge=0)

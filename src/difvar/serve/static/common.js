@@ -1,0 +1,64 @@
+// difvar serve: helpers shared by the pages (API calls, the pair counter, hold-to-record).
+"use strict";
+
+async function api(path, options = {}) {
+  const res = await fetch("/api/v1" + path, options);
+  let body = null;
+  try { body = await res.json(); } catch (e) { body = null; }
+  if (!res.ok) {
+    const detail = body && body.detail ? body.detail : `the server answered ${res.status}`;
+    throw new Error(typeof detail === "string" ? detail : JSON.stringify(detail));
+  }
+  return body;
+}
+
+function say(el, text, kind = "") {
+  el.textContent = text;
+  el.className = "msg" + (kind ? " " + kind : "");
+}
+
+async function refreshCount() {
+  const el = document.getElementById("pair-count");
+  if (!el) return;
+  try {
+    const p = await api("/pairs");
+    el.textContent = `${p.count} pair${p.count === 1 ? "" : "s"} taught`;
+  } catch (e) { el.textContent = ""; }
+}
+
+// Hold-to-record: press (mouse, touch or space bar) starts the microphone, release stops.
+// onDone(blob, seconds) gets the recording as the browser makes it (webm/opus in Chrome).
+function holdToRecord(button, onDone, onError) {
+  let stream = null, rec = null, chunks = [], t0 = 0;
+  async function start() {
+    if (rec) return;
+    try {
+      stream = stream || await navigator.mediaDevices.getUserMedia({ audio: true });
+    } catch (e) { onError("the microphone is not available: " + e.message); return; }
+    const type = MediaRecorder.isTypeSupported("audio/webm;codecs=opus") ? "audio/webm;codecs=opus" : "";
+    rec = new MediaRecorder(stream, type ? { mimeType: type } : {});
+    chunks = [];
+    rec.ondataavailable = (ev) => { if (ev.data.size) chunks.push(ev.data); };
+    rec.onstop = () => {
+      const blob = new Blob(chunks, { type: rec.mimeType || "audio/webm" });
+      const secs = (performance.now() - t0) / 1000;
+      rec = null;
+      button.classList.remove("recording");
+      button.dataset.label && (button.textContent = button.dataset.label);
+      onDone(blob, secs);
+    };
+    t0 = performance.now();
+    rec.start();
+    button.classList.add("recording");
+    button.dataset.label = button.textContent;
+    button.textContent = "Recording… release when done";
+  }
+  function stop() { if (rec && rec.state === "recording") rec.stop(); }
+  button.addEventListener("pointerdown", (e) => { e.preventDefault(); start(); });
+  button.addEventListener("pointerup", stop);
+  button.addEventListener("pointerleave", stop);
+  button.addEventListener("keydown", (e) => { if (e.code === "Space" && !e.repeat) { e.preventDefault(); start(); } });
+  button.addEventListener("keyup", (e) => { if (e.code === "Space") { e.preventDefault(); stop(); } });
+}
+
+document.addEventListener("DOMContentLoaded", refreshCount);
