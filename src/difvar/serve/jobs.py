@@ -27,7 +27,7 @@ from difvar.serve.settings import JobOptions
 from difvar.serve.worker import JOB_FILE, LOG_FILE, PAIRS_DIR, PROGRESS_FILE, RUN_DIR
 from difvar.utils import read_json, write_json
 
-JOB_PATTERN = re.compile(r"^job-\d{8}T\d{6}-[0-9a-f]{8}$")
+JOB_PATTERN = re.compile(r"^job-\d{8}T\d{12}-[0-9a-f]{8}$")  # sorts by creation time (us)
 ACTIVE = ("queued", "running")
 FINISHED = ("done", "failed", "cancelled")
 CANCEL_GRACE_S = 5.0
@@ -135,7 +135,9 @@ class JobManager:
         """Queue a job on the pairs there are now; it starts when no other job runs."""
         if not self.store.list():
             raise JobError(409, "there are no pairs yet; teach the robot on the Teach page first")
-        job_id = f"job-{time.strftime('%Y%m%dT%H%M%S', time.gmtime())}-{secrets.token_hex(4)}"
+        now = time.time()
+        stamp = time.strftime("%Y%m%dT%H%M%S", time.gmtime(now)) + f"{int(now * 1e6) % 10**6:06d}"
+        job_id = f"job-{stamp}-{secrets.token_hex(4)}"
         d = self.root / job_id
         d.mkdir()
         n = self.store.snapshot(d / PAIRS_DIR)

@@ -25,7 +25,13 @@ import torch
 from difvar.config import RLConfig
 from difvar.envs import CommandEnv, env_class, make_env
 
-ROW_ACTION_NAMES = ("stay", "nearer", "farther", "up the row", "down the row")  # in the camera image
+ROW_ACTION_NAMES = (
+    "stay",
+    "nearer",
+    "farther",
+    "up the row",
+    "down the row",
+)  # in the camera image
 
 
 def action_names(env: str) -> list[str]:
