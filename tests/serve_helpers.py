@@ -26,6 +26,8 @@ import soundfile as sf
 REPO = Path(__file__).resolve().parents[1]
 CHECKPOINT = REPO / "checkpoints" / "row-wordset"
 START_TIMEOUT_S = 90.0
+HTTP_TIMEOUT_S = 60.0  # generous: the tests share 2 cores with a training job
+http = httpx.Client(timeout=HTTP_TIMEOUT_S)  # thread-safe; the tests' one HTTP client
 TINY_JOB = {"rl_steps": 64, "rep_epochs": 1, "old_pairs": 32, "n_envs": 1, "eval_episodes": 2}
 
 
@@ -38,6 +40,24 @@ def free_port() -> int:
 def wav_bytes(y: np.ndarray, sr: int = 16000) -> bytes:
     buf = io.BytesIO()
     sf.write(buf, y, sr, format="WAV", subtype="PCM_16")
+    return buf.getvalue()
+
+
+def webm_opus(y: np.ndarray, sr: int) -> bytes:
+    """``y`` encoded as a browser's MediaRecorder sends it: WebM with Opus at 48 kHz."""
+    import av
+
+    buf = io.BytesIO()
+    with av.open(buf, "w", format="webm") as box:
+        stream = box.add_stream("libopus", rate=48000)
+        stream.layout = "mono"
+        frame = av.AudioFrame.from_ndarray(y[None].astype(np.float32), format="flt", layout="mono")
+        frame.sample_rate = sr
+        for f in av.AudioResampler(format="s16", layout="mono", rate=48000).resample(frame):
+            for packet in stream.encode(f):
+                box.mux(packet)
+        for packet in stream.encode(None):
+            box.mux(packet)
     return buf.getvalue()
 
 
@@ -105,7 +125,7 @@ def wait_job(base: str, job_id: str, timeout: float = 120.0) -> dict:
     """Poll a job until it has finished (done, failed or cancelled)."""
     deadline = time.time() + timeout
     while time.time() < deadline:
-        job = httpx.get(f"{base}/api/v1/jobs/{job_id}", timeout=10).json()
+        job = http.get(f"{base}/api/v1/jobs/{job_id}").json()
         if job["status"] in ("done", "failed", "cancelled"):
             return job
         time.sleep(0.5)

@@ -20,7 +20,16 @@ import numpy as np
 import pytest
 import soundfile as sf
 from PIL import Image
-from serve_helpers import CHECKPOINT, TINY_JOB, corpus_clip, running_server, wait_job, wav_bytes
+from serve_helpers import (
+    CHECKPOINT,
+    TINY_JOB,
+    corpus_clip,
+    http,
+    running_server,
+    wait_job,
+    wav_bytes,
+    webm_opus,
+)
 
 from difvar.serve.pair_store import valid_name
 
@@ -50,22 +59,24 @@ def test_goal_and_act_match_the_run_computed_here(server, wordset: Path) -> None
     """/goal and /act give what the run's Dif-VAR and SB3 policy give on the same inputs."""
     import torch
 
-    from difvar.audio.features import file_mfcc
+    from difvar.audio.features import DEFAULT_MFCC, mfcc
     from difvar.serve.robot import Robot, World
+    from difvar.serve.settings import ServeConfig
+    from difvar.serve.uploads import decode_audio
 
     base, _ = server
-    health = httpx.get(base + "/api/v1/health").json()
+    health = http.get(base + "/api/v1/health").json()
     assert health["env"] == "row" and health["image_size"] == 64 and len(health["intents"]) == 4
     robot = Robot(CHECKPOINT)
     clip = corpus_clip(wordset, "two")
-    g = httpx.post(base + "/api/v1/goal", files={"audio": ("c.wav", clip.read_bytes())}).json()
-    v, intent, sim = robot.goal(file_mfcc(clip))
+    g = http.post(base + "/api/v1/goal", files={"audio": ("c.wav", clip.read_bytes())}).json()
+    v, intent, sim = robot.goal(mfcc(decode_audio(clip.read_bytes(), DEFAULT_MFCC, ServeConfig())))
     assert g["intent_id"] == intent and g["similarity"] == pytest.approx(sim, abs=1e-5)
     world = World(robot.cfg, "unseen", seed=3)
     try:
         for _ in range(4):  # a few views along an episode, each checked against SB3's predict
             img, state = world.view(), world.obs["robot"]
-            r = httpx.post(
+            r = http.post(
                 base + "/api/v1/act",
                 files={"image": ("v.png", png_of(img))},
                 data={"goal_id": g["goal_id"], "robot": ",".join(f"{x:.9g}" for x in state)},
@@ -81,24 +92,53 @@ def test_goal_and_act_match_the_run_computed_here(server, wordset: Path) -> None
         world.close()
 
 
+def test_browser_recordings_decode_like_the_wav(server, wordset: Path) -> None:
+    """WebM/Opus (what Chrome records) and a late start (silence before the word) give the
+    same goal intent as the clip itself; the stored pair is 16 kHz mono without that silence."""
+    base, pairs = server
+    for word in ("one", "three"):
+        clip = corpus_clip(wordset, word)
+        y, sr = sf.read(clip, dtype="float32")
+        late = np.concatenate([np.zeros(sr // 2, np.float32), y, np.zeros(sr // 3, np.float32)])
+        intents = [
+            http.post(base + "/api/v1/goal", files={"audio": (n, data)}).json()["intent_id"]
+            for n, data in (
+                ("a.wav", clip.read_bytes()),
+                ("a.webm", webm_opus(y, sr)),
+                ("a.webm", webm_opus(late, sr)),
+            )
+        ]
+        assert intents[0] == intents[1] == intents[2], (word, intents)
+    world = http.post(base + "/api/v1/worlds", json={}).json()["id"]
+    r = http.post(
+        base + "/api/v1/pairs",
+        files={"audio": ("a", webm_opus(late, sr))},
+        data={"world": world},
+    ).json()
+    saved, rate = sf.read(pairs / f"{r['name']}.wav", dtype="float32")
+    assert rate == 16000 and saved.ndim == 1
+    assert len(y) * 0.7 < len(saved) < len(y) + sr // 4  # most of the 0.83 s of silence is gone
+    http.delete(f"{base}/api/v1/pairs/{r['name']}")
+
+
 def test_act_takes_any_image_size_and_refuses_bad_state(server, wordset: Path) -> None:
     base, _ = server
-    g = httpx.post(base + "/api/v1/goal", files={"audio": ("c.wav", speech(wordset))}).json()
+    g = http.post(base + "/api/v1/goal", files={"audio": ("c.wav", speech(wordset))}).json()
     photo = io.BytesIO()
     Image.new("RGB", (320, 200), (120, 90, 60)).save(photo, format="JPEG")
-    r = httpx.post(
+    r = http.post(
         base + "/api/v1/act",
         files={"image": ("p.jpg", photo.getvalue())},
         data={"goal_id": g["goal_id"], "robot": "[0.1, -0.2]"},
     )
     assert r.status_code == 200 and 0 <= r.json()["action"] < 5
-    bad = httpx.post(
+    bad = http.post(
         base + "/api/v1/act",
         files={"image": ("p.jpg", photo.getvalue())},
         data={"goal_id": g["goal_id"], "robot": "1,2,3"},
     )
     assert bad.status_code == 422 and "2 finite numbers" in bad.json()["detail"]
-    unknown = httpx.post(
+    unknown = http.post(
         base + "/api/v1/act", files={"image": ("p.jpg", photo.getvalue())}, data={"goal_id": "x"}
     )
     assert unknown.status_code == 404
@@ -106,7 +146,7 @@ def test_act_takes_any_image_size_and_refuses_bad_state(server, wordset: Path) -
 
 def test_bad_uploads_are_refused_and_nothing_is_written(server, wordset: Path) -> None:
     base, pairs = server
-    world = httpx.post(base + "/api/v1/worlds", json={"domain": "original"}).json()["id"]
+    world = http.post(base + "/api/v1/worlds", json={"domain": "original"}).json()["id"]
     before = files_in(pairs)
     silent = wav_bytes(np.zeros(16000, np.float32))
     cases = {
@@ -117,15 +157,15 @@ def test_bad_uploads_are_refused_and_nothing_is_written(server, wordset: Path) -
         "too large": ({"audio": ("a.wav", b"\0" * (10 * 1024 * 1024 + 10))}, 413),
     }
     for what, (files, status) in cases.items():
-        r = httpx.post(base + "/api/v1/pairs", files=files, data={"world": world})
+        r = http.post(base + "/api/v1/pairs", files=files, data={"world": world})
         assert r.status_code == status, (what, r.text)
         assert r.json()["detail"] and "Traceback" not in r.text
-    not_image = httpx.post(
+    not_image = http.post(
         base + "/api/v1/pairs",
         files={"image": ("v.png", speech(wordset)), "audio": ("a.wav", speech(wordset))},
     )
     assert not_image.status_code == 415 and "picture" in not_image.json()["detail"]
-    both = httpx.post(
+    both = http.post(
         base + "/api/v1/pairs",
         files={"audio": ("a.wav", speech(wordset))},
         data={"world": world, "nothing": "true"},
@@ -136,8 +176,8 @@ def test_bad_uploads_are_refused_and_nothing_is_written(server, wordset: Path) -
 
 def test_names_come_from_the_server_and_paths_cannot_escape(server, wordset: Path) -> None:
     base, pairs = server
-    world = httpx.post(base + "/api/v1/worlds", json={}).json()["id"]
-    r = httpx.post(
+    world = http.post(base + "/api/v1/worlds", json={}).json()["id"]
+    r = http.post(
         base + "/api/v1/pairs",
         files={"audio": ("../../../evil.wav", speech(wordset))},
         data={"world": world},
@@ -155,30 +195,30 @@ def test_names_come_from_the_server_and_paths_cannot_escape(server, wordset: Pat
         "/api/v1/pairs/%2e%2e/image",
         f"/api/v1/pairs/{name}/..%2F..%2Fsecret",
     ):
-        assert httpx.get(base + path).status_code == 404, path
+        assert http.get(base + path).status_code == 404, path
     for name_part in ("..%2Fsecret", "..%2F..%2Fpairs%2F" + name, "%2e%2e"):
-        code = httpx.delete(f"{base}/api/v1/pairs/{name_part}").status_code
+        code = http.delete(f"{base}/api/v1/pairs/{name_part}").status_code
         assert code in (404, 405), name_part  # 405: the decoded path matched a GET-only route
     assert outside.exists() and f"{name}.png" in files_in(pairs)
     assert outside.read_bytes() == b"keep me"
-    img = httpx.get(f"{base}/api/v1/pairs/{name}/image")
+    img = http.get(f"{base}/api/v1/pairs/{name}/image")
     assert img.status_code == 200 and Image.open(io.BytesIO(img.content)).size == (64, 64)
-    snd = httpx.get(f"{base}/api/v1/pairs/{name}/sound")
+    snd = http.get(f"{base}/api/v1/pairs/{name}/sound")
     y, sr = sf.read(io.BytesIO(snd.content))
     assert sr == 16000 and np.abs(y).max() > 0.01
-    assert httpx.delete(f"{base}/api/v1/pairs/{name}").status_code == 200
+    assert http.delete(f"{base}/api/v1/pairs/{name}").status_code == 200
     assert f"{name}.png" not in files_in(pairs) and f"{name}.wav" not in files_in(pairs)
 
 
 def test_two_browsers_teaching_at_once_lose_no_pair(server, wordset: Path) -> None:
     base, pairs = server
-    start = httpx.get(base + "/api/v1/pairs").json()["count"]
-    worlds = [httpx.post(base + "/api/v1/worlds", json={}).json()["id"] for _ in range(2)]
+    start = http.get(base + "/api/v1/pairs").json()["count"]
+    worlds = [http.post(base + "/api/v1/worlds", json={}).json()["id"] for _ in range(2)]
     names: list[str] = []
     errors: list[str] = []
 
     def teach(world: str, n: int) -> None:
-        with httpx.Client(base_url=base, timeout=30) as c:
+        with httpx.Client(base_url=base, timeout=60) as c:
             for i in range(n):
                 files = {} if i % 3 == 0 else {"audio": ("a.wav", speech(wordset))}
                 data = {"world": world, **({"nothing": "true"} if i % 3 == 0 else {})}
@@ -191,7 +231,7 @@ def test_two_browsers_teaching_at_once_lose_no_pair(server, wordset: Path) -> No
     for t in threads:
         t.join()
     assert not errors and len(set(names)) == 12
-    listed = {p["name"] for p in httpx.get(base + "/api/v1/pairs").json()["pairs"]}
+    listed = {p["name"] for p in http.get(base + "/api/v1/pairs").json()["pairs"]}
     assert set(names) <= listed and len(listed) == start + 12
     from difvar.representation.user_pairs import load_user_pairs
 
@@ -206,16 +246,16 @@ def test_kill_9_mid_upload_keeps_every_completed_pair(wordset: Path, tmp_path: P
 
     pairs, state = tmp_path / "pairs", tmp_path / "state"
     with running_server(pairs, state, stop_workers=False) as (base, proc):
-        world = httpx.post(base + "/api/v1/worlds", json={}).json()["id"]
+        world = http.post(base + "/api/v1/worlds", json={}).json()["id"]
         done = [
-            httpx.post(
+            http.post(
                 base + "/api/v1/pairs",
                 files={"audio": ("a.wav", speech(wordset, w))},
                 data={"world": world},
             ).json()["name"]
             for w in ("one", "two", "three")
         ]
-        job = httpx.post(base + "/api/v1/jobs", json=TINY_JOB).json()
+        job = http.post(base + "/api/v1/jobs", json=TINY_JOB).json()
         body = b'--b\r\nContent-Disposition: form-data; name="audio"; filename="a.wav"\r\n\r\n'
         body += speech(wordset)
         port = int(base.rsplit(":", 1)[1])
@@ -235,7 +275,7 @@ def test_kill_9_mid_upload_keeps_every_completed_pair(wordset: Path, tmp_path: P
     (pairs / ".pair-20260101T000000-00000000deadbeef.png.x1.png").write_bytes(b"\x89PNG half")
     try:
         with running_server(pairs, state) as (base, _):
-            listed = [p["name"] for p in httpx.get(base + "/api/v1/pairs").json()["pairs"]]
+            listed = [p["name"] for p in http.get(base + "/api/v1/pairs").json()["pairs"]]
             assert listed == done
             assert sorted(os.listdir(pairs)) == sorted(
                 [f"{n}.png" for n in done] + [f"{n}.wav" for n in done]
@@ -243,7 +283,7 @@ def test_kill_9_mid_upload_keeps_every_completed_pair(wordset: Path, tmp_path: P
             assert len(load_user_pairs(pairs, 64)) == 3
             after = wait_job(base, job["id"])
             assert after["status"] == "done", after
-            runs = httpx.get(base + "/api/v1/runs").json()["runs"]
+            runs = http.get(base + "/api/v1/runs").json()["runs"]
             assert [r["id"] for r in runs] == ["original", job["id"]]
     finally:
         from serve_helpers import kill_workers

@@ -20,6 +20,16 @@ class ServeConfig(BaseModel):
         description="a recording meant to say something must peak above this (full scale = 1); "
         "quieter ones are refused as silent",
     )
+    trim_db: float | None = Field(
+        45.0,
+        description="recordings are cut to where the sound is within this many dB of its peak "
+        "(the silence before and after pressing the button goes; None: keep all). A command "
+        "that starts after 0.5 s of silence reads as another intent to Dif-VAR, whose training "
+        "clips start at the word",
+    )
+    trim_margin_ms: float = Field(
+        50.0, description="sound kept before and after the trimmed part (ms); 0 cuts at the word"
+    )
     silent_seconds: float = Field(1.0, description="length of the silent wav of a 'nothing' pair")
     display_size: int = Field(256, description="size (px) of the camera frames shown on the pages")
     max_worlds: int = Field(8, description="simulated worlds kept open at once (oldest closed)")

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from difvar.audio.features import DEFAULT_MFCC
+from difvar.audio.features import DEFAULT_MFCC, mfcc
 from difvar.config import RLConfig
 from difvar.serve.jobs import JobError, JobManager
 from difvar.serve.pair_store import PairStore
@@ -32,6 +32,16 @@ class Goal:
     v: np.ndarray
     intent: int
     similarity: float
+
+
+def warm_up_decoders() -> None:
+    """Import and run the audio stack once, so the first upload is not seconds slower."""
+    import librosa
+
+    y = np.sin(np.linspace(0, 400, 4000, dtype=np.float32))
+    librosa.resample(y, orig_sr=8000, target_sr=16000, res_type="soxr_hq")
+    librosa.effects.trim(y)
+    mfcc(y)
 
 
 class ServeState:
@@ -61,6 +71,7 @@ class ServeState:
         self._goals: OrderedDict[str, Goal] = OrderedDict()
         self._lock = threading.RLock()
         self._robot_lock = threading.Lock()
+        warm_up_decoders()
 
     # ------------------------------------------------------------------ runs
     def run_path(self, run_id: str) -> Path:

@@ -116,7 +116,7 @@ def decode_audio(data: bytes, mfcc_cfg: MFCCConfig, cfg: ServeConfig) -> np.ndar
 
     Refuses empty, undecodable, sample-less, non-finite, too long and silent recordings (peak
     below ``cfg.min_speech_peak``): a pair that means "nothing here" is made with ``nothing``,
-    not by sending silence.
+    not by sending silence. The silence before and after the words is cut (``cfg.trim_db``).
 
     Returns:
         ``(n_samples,)`` float32 in [-1, 1].
@@ -146,8 +146,16 @@ def decode_audio(data: bytes, mfcc_cfg: MFCCConfig, cfg: ServeConfig) -> np.ndar
             "the recording is silent; speak closer to the microphone, or press 'nothing here' "
             "for a view with nothing to say",
         )
-    if sr != rate:
-        import librosa
+    import librosa
 
+    if sr != rate:
         y = librosa.resample(y, orig_sr=sr, target_sr=rate, res_type="soxr_hq")
+    if cfg.trim_db is not None:
+        win = int(round(rate * mfcc_cfg.win_ms / 1000))
+        hop = int(round(rate * mfcc_cfg.hop_ms / 1000))
+        _, (start, end) = librosa.effects.trim(
+            y, top_db=cfg.trim_db, frame_length=win, hop_length=hop
+        )
+        margin = int(round(rate * cfg.trim_margin_ms / 1000))
+        y = y[max(0, start - margin) : min(len(y), end + margin)]
     return np.ascontiguousarray(np.clip(y, -1.0, 1.0), dtype=np.float32)
