@@ -165,6 +165,13 @@ def test_bad_uploads_are_refused_and_nothing_is_written(server, wordset: Path) -
         files={"image": ("v.png", speech(wordset)), "audio": ("a.wav", speech(wordset))},
     )
     assert not_image.status_code == 415 and "picture" in not_image.json()["detail"]
+    photo = io.BytesIO()
+    Image.effect_noise((200, 200), 60).convert("RGB").save(photo, format="JPEG")
+    truncated = http.post(
+        base + "/api/v1/pairs",
+        files={"image": ("v.jpg", photo.getvalue()[:3000]), "audio": ("a.wav", speech(wordset))},
+    )
+    assert truncated.status_code == 415, truncated.text
     both = http.post(
         base + "/api/v1/pairs",
         files={"audio": ("a.wav", speech(wordset))},

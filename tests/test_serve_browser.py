@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import soundfile as sf
-from serve_helpers import TINY_JOB, corpus_clip, running_server
+from serve_helpers import CHECKPOINT, TINY_JOB, corpus_clip, running_server
 
 CHROMIUM = Path("/usr/bin/chromium")
 LAUNCH_FLAGS = [
@@ -34,17 +34,43 @@ LAUNCH_FLAGS = [
     "--use-fake-ui-for-media-stream",
 ]
 HOLD_S = 1.3  # how long the test holds the record button
+MIC_PAUSE_S = 2.0  # silence after the word in the fake microphone's clip (longer than HOLD_S)
 VIEWPORT = {"width": 1180, "height": 860}
+WORDS = ("zero", "one", "two", "three")  # the wordset words of Row's four blocks, in order
 
 playwright = pytest.importorskip("playwright.sync_api", reason="playwright is not installed")
 if not CHROMIUM.is_file():
     pytest.skip("no /usr/bin/chromium (make setup installs it)", allow_module_level=True)
 
 
-def fake_mic_clip(wordset: Path, out: Path) -> Path:
-    """A wordset word followed by a pause, as 16-bit wav (Chromium loops it as the mic)."""
-    y, sr = sf.read(corpus_clip(wordset, "two"), dtype="float32")
-    y = np.concatenate([y, np.zeros(int(0.25 * sr), np.float32)])
+def clear_command(wordset: Path, word: str) -> Path:
+    """The unseen-speaker clip of ``word`` that the checkpoint's Dif-VAR reads most surely as
+    its intent at every loudness (Chromium's fake microphone plays it about twice as loud)."""
+    from difvar.audio.features import mfcc
+    from difvar.serve.robot import Robot
+
+    robot = Robot(CHECKPOINT)
+    intent = WORDS.index(word)
+    best, best_margin = None, -1.0
+    for k in range(50):
+        try:
+            clip = corpus_clip(wordset, word, k=k)
+        except IndexError:
+            break
+        y, _ = sf.read(clip, dtype="float32")
+        goals = [robot.goal(mfcc(np.clip(y * g, -1, 1))) for g in (0.5, 1.0, 2.0, 4.0)]
+        margin = min(s if i == intent else -1.0 for _, i, s in goals)
+        if margin > best_margin:
+            best, best_margin = clip, margin
+    assert best is not None and best_margin > 0, "no clip of the test wordset reads as the word"
+    return best
+
+
+def fake_mic_clip(clip: Path, out: Path) -> Path:
+    """The clip then silence, as 16-bit wav. Chromium plays it from the start each time the
+    page opens the microphone (once per press), then loops."""
+    y, sr = sf.read(clip, dtype="float32")
+    y = np.concatenate([y, np.zeros(int(MIC_PAUSE_S * sr), np.float32)])
     sf.write(out, y, sr, subtype="PCM_16")
     return out
 
@@ -65,7 +91,7 @@ def shot(page, name: str) -> None:
 
 
 def test_teach_finetune_try_in_a_browser(wordset: Path, tmp_path: Path) -> None:
-    clip = fake_mic_clip(wordset, tmp_path / "mic.wav")
+    clip = fake_mic_clip(clear_command(wordset, "two"), tmp_path / "mic.wav")
     pairs = tmp_path / "pairs"
     with (
         running_server(pairs, tmp_path / "state") as (base, _),
@@ -130,8 +156,8 @@ def test_teach_finetune_try_in_a_browser(wordset: Path, tmp_path: Path) -> None:
             hold(page, "#record")
             page.wait_for_selector("#result[data-done='1']", timeout=60_000)
             assert "It stopped" in page.inner_text("#result")
-            assert page.inner_text("#step") == "step 20"  # every frame of the episode came
-            assert page.inner_text("#heard").startswith("The robot understood")
+            assert page.inner_text("#step") == "· step 20"  # every frame of the episode came
+            assert page.inner_text("#heard") == "The robot understood: “third block”"
             shot(page, "try")
             assert not errors, errors
         finally:

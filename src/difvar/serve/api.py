@@ -116,15 +116,19 @@ def build_router(state: ServeState) -> APIRouter:
         }
 
     @api.post("/act")
-    def act(
+    async def act(
         image: Annotated[UploadFile, File(description="camera image, any size (PNG, JPEG)")],
         goal_id: Annotated[str, Form(description="from POST /goal")],
         robot: Annotated[str, Form(description="robot state M_t, e.g. '0.1,-0.2'")] = "",
     ) -> dict[str, Any]:
-        """One step: the action for this view, v^I . v^S_g, and whether the view is empty."""
+        """One step: the action for this view, v^I . v^S_g, and whether the view is empty.
+
+        Runs on the event loop, not in a worker thread: the ~1-2 ms of work is shorter than a
+        thread hand-off under load, and one process serialises it on the GIL either way.
+        """
         g = state.goal(goal_id)
         r = state.robot(g.run)
-        img = decode_image(_read(image, limit), r.image_size, cfg)
+        img = decode_image(await image.read(limit + 1), r.image_size, cfg)
         m = _robot_state(robot, r.robot_dim) if robot else np.zeros(r.robot_dim, np.float32)
         a = r.act(img, m, g.v)
         name = state.actions[a.action] if a.action < len(state.actions) else str(a.action)

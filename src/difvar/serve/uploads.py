@@ -57,16 +57,14 @@ def decode_image(data: bytes, size: int, cfg: ServeConfig) -> np.ndarray:
 
     check_size(data, "image", cfg)
     try:
-        with Image.open(io.BytesIO(data)) as probe:
-            w, h = probe.size
+        with Image.open(io.BytesIO(data)) as im:
+            w, h = im.size  # from the header, before any pixel is decoded
             if w * h > cfg.max_image_pixels:
                 raise UploadError(
                     HTTP_TOO_LARGE,
                     f"the image has {w}x{h} pixels; send one under {cfg.max_image_pixels:,}",
                 )
-            probe.verify()
-        with Image.open(io.BytesIO(data)) as im:
-            im.load()
+            im.load()  # decodes every pixel: a truncated or corrupt file fails here
             rgb = im.convert("RGB")
     except UploadError:
         raise

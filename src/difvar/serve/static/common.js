@@ -26,20 +26,27 @@ async function refreshCount() {
   } catch (e) { el.textContent = ""; }
 }
 
-// Hold-to-record: press (mouse, touch or space bar) starts the microphone, release stops.
+// Hold-to-record: press (mouse, touch or space bar) opens the microphone, release closes it.
 // onDone(blob, seconds) gets the recording as the browser makes it (webm/opus in Chrome).
+// The raw sound is asked for (no gain control, noise suppression or echo cancellation): the
+// robot learned from plain recordings. The server cuts the silence before and after.
+const MIC = { audio: { autoGainControl: false, noiseSuppression: false, echoCancellation: false } };
+
 function holdToRecord(button, onDone, onError) {
-  let stream = null, rec = null, chunks = [], t0 = 0;
+  let stream = null, rec = null, chunks = [], t0 = 0, opening = false, released = false;
   async function start() {
-    if (rec) return;
+    if (rec || opening) return;
+    opening = true; released = false;
     try {
-      stream = stream || await navigator.mediaDevices.getUserMedia({ audio: true });
-    } catch (e) { onError("the microphone is not available: " + e.message); return; }
+      stream = await navigator.mediaDevices.getUserMedia(MIC);
+    } catch (e) { opening = false; onError("the microphone is not available: " + e.message); return; }
+    opening = false;
     const type = MediaRecorder.isTypeSupported("audio/webm;codecs=opus") ? "audio/webm;codecs=opus" : "";
     rec = new MediaRecorder(stream, type ? { mimeType: type } : {});
     chunks = [];
     rec.ondataavailable = (ev) => { if (ev.data.size) chunks.push(ev.data); };
     rec.onstop = () => {
+      stream.getTracks().forEach((t) => t.stop());
       const blob = new Blob(chunks, { type: rec.mimeType || "audio/webm" });
       const secs = (performance.now() - t0) / 1000;
       rec = null;
@@ -52,8 +59,9 @@ function holdToRecord(button, onDone, onError) {
     button.classList.add("recording");
     button.dataset.label = button.textContent;
     button.textContent = "Recording… release when done";
+    if (released) stop();  // let go while the microphone was opening
   }
-  function stop() { if (rec && rec.state === "recording") rec.stop(); }
+  function stop() { released = true; if (rec && rec.state === "recording") rec.stop(); }
   button.addEventListener("pointerdown", (e) => { e.preventDefault(); start(); });
   button.addEventListener("pointerup", stop);
   button.addEventListener("pointerleave", stop);

@@ -34,7 +34,7 @@ async function command(blob) {
   source = new EventSource("/api/v1/try/events?" + q.toString());
   source.onmessage = (ev) => {
     const m = JSON.parse(ev.data);
-    if (m.frame) { el("frame").src = m.frame; el("step").textContent = `step ${m.t}`; }
+    if (m.frame) { el("frame").src = m.frame; el("step").textContent = `· step ${m.t}`; }
     if (m.done) {
       source.close();
       source = null;
