@@ -4,12 +4,14 @@
                                        [--clients 1 8] [--note "..."]
 
 Starts the real ``difvar serve`` in a subprocess on a free 127.0.0.1 port, posts one goal
-(a wordset clip), then each client (its own process, one keep-alive connection) sends
-``--requests`` ``act`` calls back to back: a 64x64 PNG camera frame of the run's world, the
+(a wordset clip), then each client (its own process, one keep-alive socket, the request bytes
+made once so the load generator costs little CPU) sends ``--requests`` ``act`` calls back to
+back: a 64x64 PNG camera frame of the run's world, the
 robot state and the goal id; the answer is the action, v^I . v^S_g and the empty flag. A
 request's latency is from sending it to having parsed the JSON answer. Also times
 ``Robot.act`` in-process (Dif-VAR image encoder + policy, one torch thread) to show what HTTP
-adds. Targets: p50 <= 5 ms, p99 <= 15 ms. The load average is recorded: numbers taken beside
+adds, and the server's CPU time per request (which other jobs on the machine inflate far less
+than latency). Targets: p50 <= 5 ms, p99 <= 15 ms. The load average is recorded: numbers taken beside
 other jobs on this 2-core machine are slower than on a quiet one. Writes
 ``benchmarks/results/serve_latency.json``.
 """
@@ -59,24 +61,74 @@ def percentiles(ms: list[float]) -> dict[str, float]:
     }
 
 
-def client(base: str, goal: str, png: bytes, robot: str, n: int, barrier, out) -> None:  # type: ignore[no-untyped-def]
-    """One client process: ``WARMUP`` then ``n`` timed requests on one connection."""
-    import httpx
+def act_request(port: int, goal: str, png: bytes, robot: str) -> bytes:
+    """The bytes of one ``POST /api/v1/act`` (multipart: image, goal_id, robot), keep-alive."""
+    b = "difvar-bench-boundary"
+    parts = [
+        f'--{b}\r\nContent-Disposition: form-data; name="goal_id"\r\n\r\n{goal}\r\n'.encode(),
+        f'--{b}\r\nContent-Disposition: form-data; name="robot"\r\n\r\n{robot}\r\n'.encode(),
+        f'--{b}\r\nContent-Disposition: form-data; name="image"; filename="v.png"\r\n'
+        "Content-Type: image/png\r\n\r\n".encode()
+        + png
+        + b"\r\n",
+        f"--{b}--\r\n".encode(),
+    ]
+    body = b"".join(parts)
+    head = (
+        f"POST /api/v1/act HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n"
+        f"Content-Type: multipart/form-data; boundary={b}\r\nContent-Length: {len(body)}\r\n\r\n"
+    )
+    return head.encode() + body
 
-    with httpx.Client(base_url=base, timeout=30) as c:
-        files = {"image": ("v.png", png, "image/png")}
-        data = {"goal_id": goal, "robot": robot}
+
+def exchange(sock: socket.socket, request: bytes) -> dict:
+    """Send one request on a keep-alive connection; the parsed JSON answer (status 200 only)."""
+    import json
+
+    sock.sendall(request)
+    buf = b""
+    while b"\r\n\r\n" not in buf:
+        chunk = sock.recv(65536)
+        if not chunk:
+            raise ConnectionError("the server closed the connection")
+        buf += chunk
+    head, _, rest = buf.partition(b"\r\n\r\n")
+    status = head.split(b" ", 2)[1]
+    length = next(
+        int(line.split(b":", 1)[1])
+        for line in head.split(b"\r\n")
+        if line.lower().startswith(b"content-length:")
+    )
+    while len(rest) < length:
+        rest += sock.recv(65536)
+    if status != b"200":
+        raise RuntimeError(f"act answered {status.decode()}: {rest[:200]!r}")
+    return json.loads(rest[:length])
+
+
+def client(port: int, request: bytes, n: int, barrier, out) -> None:  # type: ignore[no-untyped-def]
+    """One client process on one keep-alive socket: ``WARMUP`` then ``n`` timed requests.
+
+    A raw socket with the request prepared once, so the load generator takes little of the
+    CPU the server shares with it on this machine.
+    """
+    with socket.create_connection(("127.0.0.1", port)) as sock:
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         for _ in range(WARMUP):
-            c.post("/api/v1/act", files=files, data=data).raise_for_status()
+            exchange(sock, request)
         barrier.wait()
         lat = []
         for _ in range(n):
             t0 = time.perf_counter()
-            r = c.post("/api/v1/act", files=files, data=data)
-            r.raise_for_status()
-            r.json()
+            exchange(sock, request)
             lat.append((time.perf_counter() - t0) * 1e3)
     out.put(lat)
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process so far (s)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def frame_and_goal(run: Path) -> tuple[bytes, str, bytes, object]:
@@ -160,25 +212,28 @@ def main() -> None:
             time.sleep(0.3)
         goal = httpx.post(base + "/api/v1/goal", files={"audio": ("c.wav", clip)}, timeout=30)
         goal_id = goal.json()["goal_id"]
+        request = act_request(port, goal_id, png, robot_state)
+        with socket.create_connection(("127.0.0.1", port)) as sock:  # the request is right
+            answer = exchange(sock, request)
+        assert {"action", "similarity", "empty"} <= set(answer), answer
         ctx = mp.get_context("fork")
         for n in args.clients:
             barrier, out = ctx.Barrier(n), ctx.Queue()
             procs = [
-                ctx.Process(
-                    target=client,
-                    args=(base, goal_id, png, robot_state, args.requests, barrier, out),
-                )
+                ctx.Process(target=client, args=(port, request, args.requests, barrier, out))
                 for _ in range(n)
             ]
-            t0 = time.perf_counter()
             for p in procs:
                 p.start()
+            cpu0, t0 = cpu_seconds(server.pid), time.perf_counter()
             lat = [x for _ in procs for x in out.get()]
+            wall = time.perf_counter() - t0
+            cpu = cpu_seconds(server.pid) - cpu0
             for p in procs:
                 p.join()
-            wall = time.perf_counter() - t0
             stats = percentiles(lat)
             stats["throughput_rps"] = round(len(lat) / wall, 1)
+            stats["server_cpu_ms_per_request"] = round(1e3 * cpu / len(lat), 3)
             stats["meets_target"] = (
                 stats["p50_ms"] <= TARGET_P50_MS and stats["p99_ms"] <= TARGET_P99_MS
             )

@@ -18,7 +18,7 @@ from typing import Annotated, Any
 
 import numpy as np
 from fastapi import APIRouter, File, Form, Query, Request, UploadFile
-from fastapi.responses import FileResponse, StreamingResponse
+from fastapi.responses import FileResponse, JSONResponse, StreamingResponse
 from pydantic import BaseModel, Field
 from starlette.concurrency import run_in_threadpool
 
@@ -120,7 +120,7 @@ def build_router(state: ServeState) -> APIRouter:
         image: Annotated[UploadFile, File(description="camera image, any size (PNG, JPEG)")],
         goal_id: Annotated[str, Form(description="from POST /goal")],
         robot: Annotated[str, Form(description="robot state M_t, e.g. '0.1,-0.2'")] = "",
-    ) -> dict[str, Any]:
+    ) -> JSONResponse:
         """One step: the action for this view, v^I . v^S_g, and whether the view is empty.
 
         Runs on the event loop, not in a worker thread: the ~1-2 ms of work is shorter than a
@@ -132,12 +132,13 @@ def build_router(state: ServeState) -> APIRouter:
         m = _robot_state(robot, r.robot_dim) if robot else np.zeros(r.robot_dim, np.float32)
         a = r.act(img, m, g.v)
         name = state.actions[a.action] if a.action < len(state.actions) else str(a.action)
-        return {
+        body = {
             "action": a.action,
             "action_name": name,
             "similarity": a.similarity,
             "empty": a.empty,
         }
+        return JSONResponse(body)  # already plain JSON types: skip FastAPI's encoder
 
     # ------------------------------------------------------------------ pairs
     def pair_json(p: Any) -> dict[str, Any]:
