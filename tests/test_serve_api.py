@@ -343,3 +343,30 @@ def test_a_crashing_job_says_why_and_leaves_its_run_untouched(
         os.kill(pid, 0)
     assert _tree_hash(run) == before
     assert jobs.runs() == []
+
+
+def test_serve_command_refuses_bad_options_in_one_line(tmp_path: Path) -> None:
+    import shutil
+
+    from typer.testing import CliRunner
+
+    from difvar.cli import app
+
+    runner = CliRunner()
+    r = runner.invoke(app, ["serve", "--run", str(tmp_path / "nothing")])
+    assert r.exit_code == 2 and "no config.yaml" in " ".join(r.output.split())
+    assert "Traceback" not in r.output
+    run = tmp_path / "run"
+    shutil.copytree(CHECKPOINT, run, ignore=shutil.ignore_patterns("*.zip", "*.pt"))
+    shutil.copy(CHECKPOINT / "policy.zip", run)
+    shutil.copy(CHECKPOINT / "rep.pt", run)
+    text = (run / "config.yaml").read_text().replace("method: difvar-flat", "method: e2e")
+    (run / "config.yaml").write_text(text)
+    r = runner.invoke(app, ["serve", "--run", str(run)])
+    assert r.exit_code == 2 and "difvar serve drives difvar-flat" in " ".join(r.output.split())
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        r = runner.invoke(app, ["serve", "--run", str(CHECKPOINT), "--port", str(port)])
+    assert r.exit_code == 2 and "pick another --port" in " ".join(r.output.split())
