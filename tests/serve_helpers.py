@@ -25,7 +25,7 @@ import soundfile as sf
 
 REPO = Path(__file__).resolve().parents[1]
 CHECKPOINT = REPO / "checkpoints" / "row-wordset"
-START_TIMEOUT_S = 90.0
+START_TIMEOUT_S = 300.0  # a loaded 2-core machine can take minutes to start a server
 HTTP_TIMEOUT_S = 60.0  # generous: the tests share 2 cores with a training job
 http = httpx.Client(timeout=HTTP_TIMEOUT_S)  # thread-safe; the tests' one HTTP client
 TINY_JOB = {"rl_steps": 64, "rep_epochs": 1, "old_pairs": 32, "n_envs": 1, "eval_episodes": 2}
@@ -85,7 +85,12 @@ def running_server(
 ) -> Iterator[tuple[str, subprocess.Popen[bytes]]]:
     """``(base URL, process)`` of a fresh ``difvar serve`` on a free loopback port."""
     port = free_port()
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(REPO / "src")}
+    env = {
+        **os.environ,
+        "OMP_NUM_THREADS": "1",
+        "PYTHONPATH": str(REPO / "src"),
+        "PYTHONUNBUFFERED": "1",
+    }
     log = (state.parent / f"server-{port}.log").open("wb")
     proc = subprocess.Popen(
         [sys.executable, "-m", "difvar.cli", "serve", "--run", str(run), "--port", str(port),
@@ -121,7 +126,7 @@ def running_server(
         log.close()
 
 
-def wait_job(base: str, job_id: str, timeout: float = 120.0) -> dict:
+def wait_job(base: str, job_id: str, timeout: float = 600.0) -> dict:
     """Poll a job until it has finished (done, failed or cancelled)."""
     deadline = time.time() + timeout
     while time.time() < deadline:

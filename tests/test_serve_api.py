@@ -327,7 +327,7 @@ def test_a_crashing_job_says_why_and_leaves_its_run_untouched(
     a = jobs.submit(opts)
     b = jobs.submit(opts)
     assert a["status"] == "running" and b["status"] == "queued" and b["position"] == 1
-    deadline = time.time() + 90
+    deadline = time.time() + 600  # a tiny job; minutes only on a loaded machine
     while jobs.get(a["id"])["status"] == "running" and time.time() < deadline:
         time.sleep(0.3)
         jobs.tick()

@@ -104,6 +104,7 @@ def test_teach_finetune_try_in_a_browser(wordset: Path, tmp_path: Path) -> None:
         )
         try:
             page = browser.new_page(viewport=VIEWPORT)
+            page.set_default_timeout(120_000)  # a loaded machine answers slowly
             errors: list[str] = []
             page.on("pageerror", lambda e: errors.append(str(e)))
 
@@ -137,8 +138,8 @@ def test_teach_finetune_try_in_a_browser(wordset: Path, tmp_path: Path) -> None:
             for field in ("rl_steps", "rep_epochs", "old_pairs", "n_envs", "eval_episodes"):
                 page.fill(f"#{field}", str(TINY_JOB[field]))
             page.click("#start")
-            page.wait_for_selector(".job[data-status='running']", timeout=30_000)
-            page.wait_for_selector(".job[data-status='done']", timeout=120_000)
+            page.wait_for_selector(".job[data-status='running']", timeout=120_000)
+            page.wait_for_selector(".job[data-status='done']", timeout=600_000)
             result = page.inner_text(".job .result")
             assert "before" in result and "after" in result and "%" in result, result
             shot(page, "finetune")
@@ -154,7 +155,7 @@ def test_teach_finetune_try_in_a_browser(wordset: Path, tmp_path: Path) -> None:
             assert page.locator("#run").input_value().startswith("job-")
             page.select_option("#wanted", "2")
             hold(page, "#record")
-            page.wait_for_selector("#result[data-done='1']", timeout=60_000)
+            page.wait_for_selector("#result[data-done='1']", timeout=300_000)
             assert "It stopped" in page.inner_text("#result")
             assert page.inner_text("#step") == "· step 20"  # every frame of the episode came
             assert page.inner_text("#heard") == "The robot understood: “third block”"
