@@ -41,7 +41,7 @@ RESULTS = REPO / "benchmarks" / "results"
 TARGET_P50_MS = 5.0
 TARGET_P99_MS = 15.0
 WARMUP = 50
-START_TIMEOUT_S = 120.0
+START_TIMEOUT_S = 300.0
 
 
 def free_port() -> int:
