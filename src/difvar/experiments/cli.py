@@ -3,13 +3,49 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 from rich.console import Console
 
+if TYPE_CHECKING:
+    from difvar.experiments.grid import GridOptions
+
 app = typer.Typer(no_args_is_help=True, help="The paper's experiments (tables and figures).")
 console = Console()
+
+# Every experiment runs its cells as Ray tasks; these options size and place them.
+Address = Annotated[
+    str | None,
+    typer.Option(help="Ray cluster to join: auto or HOST:PORT (default: a local Ray here)"),
+]
+CpusPerCell = Annotated[float, typer.Option(help="CPU cores reserved per cell")]
+GpusPerCell = Annotated[float, typer.Option(help="GPUs per cell (a cell given one uses CUDA)")]
+Retries = Annotated[int, typer.Option(help="extra attempts of a failed cell before it is reported")]
+
+
+def _grid(address: str | None, cpus: float, gpus: float, retries: int) -> GridOptions:
+    from difvar.experiments.grid import GridOptions
+
+    if cpus <= 0 or gpus < 0 or retries < 0:
+        _fail("--cpus-per-cell must be > 0, --gpus-per-cell and --retries >= 0")
+    return GridOptions(address=address, cpus_per_cell=cpus, gpus_per_cell=gpus, max_retries=retries)
+
+
+def _fail(msg: str) -> None:
+    console.print(f"[bold red]error:[/] {msg}")
+    raise typer.Exit(2)
+
+
+def _envs(env: str) -> list[str]:
+    """``--env``: one world, a comma separated list, or ``all``."""
+    from difvar.envs import ENVS
+
+    names = list(ENVS) if env == "all" else [e.strip() for e in env.split(",") if e.strip()]
+    bad = [e for e in names if e not in ENVS]
+    if bad or not names:
+        _fail(f"--env {env}: unknown world(s) {bad}; use one of {sorted(ENVS)} or all")
+    return names
 
 
 @app.command("finetune")
@@ -64,8 +100,10 @@ def finetune_cmd(
 
 @app.command("table1")
 def table1_cmd(
-    env: Annotated[str, typer.Option(help="row, desk, home")] = "row",
-    sounds: Annotated[str, typer.Option(help="sound set, e.g. wordset")] = "wordset",
+    env: Annotated[str, typer.Option(help="row, desk, home, row-real, a list, or all")] = "row",
+    sounds: Annotated[
+        str, typer.Option(help="sound set, e.g. wordset (default: each world's own)")
+    ] = "",
     steps: Annotated[int, typer.Option(help="PPO env steps per method and seed")] = 200_000,
     seeds: int = 1,
     methods: Annotated[
@@ -83,31 +121,54 @@ def table1_cmd(
     rep_pairs: Annotated[
         Path | None, typer.Option(help="the pairs file --rep was trained on")
     ] = None,
-    out: Annotated[Path | None, typer.Option(help="experiment folder")] = None,
+    out: Annotated[
+        Path | None, typer.Option(help="experiment folder (one world: the folder itself)")
+    ] = None,
+    address: Address = None,
+    cpus_per_cell: CpusPerCell = 1.0,
+    gpus_per_cell: GpusPerCell = 0.0,
+    retries: Retries = 2,
 ) -> None:
     """Table 1: every method's success rate on one (env, sound set), beside the paper's."""
-    from difvar.config import Table1Config
-    from difvar.experiments.table1 import run_table1
+    from pydantic import ValidationError
 
-    cfg = Table1Config(
-        env=env,
-        sounds=sounds,
-        steps=steps,
-        seeds=seeds,
-        methods=[m.strip() for m in methods.split(",") if m.strip()],
-        pairs=pairs,
-        rep_epochs=rep_epochs,
-        n_envs=n_envs,
-        episodes_per_intent=episodes_per_intent,
-        eval_seeds=eval_seeds,
-        rep=str(rep) if rep else None,
-        rep_pairs=str(rep_pairs) if rep_pairs else None,
-    )
-    folder = out or Path("runs") / f"table1-{env}-{sounds}"
-    try:
-        run_table1(cfg, folder)
-    except ValueError as exc:
-        console.print(f"[bold red]error:[/] {exc}")
-        raise typer.Exit(2) from exc
-    console.print((folder / "table1.md").read_text())
-    console.print(f"wrote {folder / 'table1.md'} and {folder / 'table1.json'}")
+    from difvar.config import Table1Config
+    from difvar.experiments.grid import GridError
+    from difvar.experiments.table1 import run_table1
+    from difvar.pipeline import default_sounds
+
+    grid = _grid(address, cpus_per_cell, gpus_per_cell, retries)
+    worlds = _envs(env)
+    if rep is not None and len(worlds) > 1:
+        _fail("--rep is one world's Dif-VAR; give a single --env with it")
+    for world in worlds:
+        snd = sounds or default_sounds(world)
+        try:
+            cfg = Table1Config(
+                env=world,
+                sounds=snd,
+                steps=steps,
+                seeds=seeds,
+                methods=[m.strip() for m in methods.split(",") if m.strip()],
+                pairs=pairs,
+                rep_epochs=rep_epochs,
+                n_envs=n_envs,
+                episodes_per_intent=episodes_per_intent,
+                eval_seeds=eval_seeds,
+                rep=str(rep) if rep else None,
+                rep_pairs=str(rep_pairs) if rep_pairs else None,
+            )
+        except ValidationError as exc:
+            _fail(f"table1 options: {exc.errors()[0]['msg']}")
+        if out is None:
+            folder = Path("runs") / f"table1-{world}-{snd}"
+        else:
+            folder = out if len(worlds) == 1 else out / f"{world}-{snd}"
+        try:
+            run_table1(cfg, folder, grid=grid)
+        except (ValueError, GridError) as exc:
+            _fail(str(exc))
+        console.print((folder / "table1.md").read_text())
+        console.print(
+            f"wrote {folder / 'table1.md'}, {folder / 'table1.png'} and {folder / 'table1.json'}"
+        )

@@ -1,17 +1,20 @@
 """Table 1: success rate of every method on one (env, sound set), beside the paper's numbers.
 
-``run_table1`` collects the training pairs and trains Dif-VAR once per seed (shared by
-Dif-VAR (F), (H) and VAR, which trains its triplet representation on the same pairs), then for
-each method trains PPO for ``steps`` env steps and tests it on ``episodes_per_intent``
-episodes per intent with commands of unseen speakers. The experiment folder holds:
+``run_table1`` runs the table as a Ray grid (:mod:`difvar.experiments.grid`): one shared cell
+per seed collects the training pairs and trains Dif-VAR (shared by Dif-VAR (F), (H) and VAR,
+which trains its triplet representation on the same pairs); one cell per method and seed
+trains PPO for ``steps`` env steps and tests it on ``episodes_per_intent`` episodes per
+intent with commands of unseen speakers. The experiment folder holds:
 
-* ``shared/`` (pairs, Dif-VAR, the ASR transcript cache), ``<method>/seed<k>/`` (each a run
-  folder with its ``eval-<domain>.json``);
-* ``table1.json`` (all numbers) and ``table1.md`` (the table, with the budget stated).
+* ``cells/<method>/seed<k>.json`` (each cell's record: result or error), ``shared/`` (pairs,
+  Dif-VAR, the ASR transcript cache), ``<method>/seed<k>/`` (each a run folder with its
+  ``eval-<domain>.json`` and checkpoints);
+* ``table1.json`` (all numbers), ``table1.md`` and ``table1.png`` (the table beside the
+  paper's, with the budget stated), rewritten as each cell finishes.
 
-Resumable: a method whose evaluation exists for this budget is not run again; an interrupted
-one resumes from its checkpoints. A method that does not apply (ANR on a non-speech set)
-is reported as "-", with the reason, as in the paper.
+Resumable: a finished cell is not run again; an interrupted one resumes from its checkpoints.
+A method that does not apply (ANR on a non-speech set) is reported as "-", with the reason,
+as in the paper; a cell that failed after its retries is shown as "failed" with its error.
 """
 
 from __future__ import annotations
@@ -35,6 +38,8 @@ from difvar.config import (
     load_config,
     save_config,
 )
+from difvar.envs import ENVS
+from difvar.experiments.grid import Cell, GridOptions, read_cell, run_grid
 from difvar.methods import METHODS, Method, get_method
 from difvar.methods.anr import ANR
 from difvar.methods.var import VAR
@@ -186,67 +191,160 @@ def _finished(run: Path, cfg: Table1Config) -> dict[str, Any] | None:
     return res if same else None
 
 
-def run_table1(cfg: Table1Config, out: PathLike, progress: bool = True) -> dict[str, Any]:
-    """Train and test ``cfg.methods`` on ``(cfg.env, cfg.sounds)``; write table1.md/json."""
-    unknown = [m for m in cfg.methods if m not in METHODS and m not in NOT_BUILT]
-    if unknown:
-        raise ValueError(f"unknown method(s) {unknown}; known: {sorted(METHODS)}")
-    folder = Path(out)
-    folder.mkdir(parents=True, exist_ok=True)
-    save_config(cfg, folder / "table1.yaml")
-    con = Console(quiet=not progress)
-    ensure_corpus(cfg.sounds)
-    cells: dict[str, list[dict[str, Any]]] = {m: [] for m in cfg.methods}
-    t_start = time.time()
+def _eval_config(cfg: Table1Config, seed: int) -> EvalConfig:
+    """The test of every method.
+
+    Hook for the voices work: the place (``--domain original|unseen``) and the voices
+    (``--voices train|unseen``) will be separate; today ``cfg.eval_domain == "unseen"`` means
+    commands of held-out speakers in the original place. Map the two options here only.
+    """
+    return EvalConfig(
+        domain=cfg.eval_domain,
+        episodes_per_intent=cfg.episodes_per_intent,
+        seeds=cfg.eval_seeds,
+        seed=10_000 + 100 * seed,
+    )
+
+
+def shared_rep_cell(work: Path, device: str, cfg: dict[str, Any], seed: int) -> dict[str, Any]:
+    """Grid cell: the pairs and Dif-VAR of one seed (``shared/rep-s<seed>`` or ``rep-given``)."""
+    c = Table1Config(**cfg)
+    rep, pairs = _shared_rep(c, work.parent.parent, seed, progress=False)
+    metrics = read_json(rep / "rep-metrics.json") if (rep / "rep-metrics.json").is_file() else {}
+    return {
+        "rep": str(rep),
+        "pairs": str(pairs),
+        "sound_intent_acc_unseen": metrics.get("sound_intent_acc_unseen"),
+    }
+
+
+def method_cell(
+    work: Path, device: str, cfg: dict[str, Any], name: str, seed: int, rep: str | None
+) -> dict[str, Any]:
+    """Grid cell: train ``name`` for ``cfg.steps`` PPO steps (resuming), test it; its Table 1 cell.
+
+    A method that does not apply (ANR on a non-speech set) returns ``{"error": reason}``.
+    """
+    c = Table1Config(**cfg)
+    run = work
+    done = _finished(run, c)
+    if done is not None:
+        return _cell(run, done, c)
+    rep_dir = Path(rep) if rep else None
+    folder = work.parent.parent
+    pairs = None
+    if rep_dir is not None:  # the shared cell's record says which pairs it learnt from
+        shared = read_cell(folder, f"{SHARED}/{rep_dir.name}")
+        if shared is None or shared.get("status") != "done":
+            raise RuntimeError(f"the shared Dif-VAR {rep_dir} is not built")
+        pairs = Path(shared["result"]["pairs"])
+    method = _method(name, c, folder, rep_dir)
+    rl = RLConfig(
+        env=c.env,
+        sounds=c.sounds,
+        method=name,
+        steps=c.steps,
+        n_envs=c.n_envs,
+        vec_env=c.vec_env,
+        seed=seed,
+        checkpoint_every=max(c.n_envs, c.steps // 4),
+        device=device,
+    )
+    t0 = time.time()
+    try:
+        method.train(rl, run, rep=pairs if name == "var" else rep_dir, progress=False)
+        res = method.evaluate(run, _eval_config(c, seed), progress=False)
+    except ValueError as exc:  # does not apply (e.g. ANR on non-speech): the paper's "-"
+        return {"seed": seed, "error": str(exc)}
+    write_json(run / "table1-cell.json", {"seconds": round(time.time() - t0, 1)})
+    return _cell(run, res, c)
+
+
+def _cell_kwargs(cfg: Table1Config) -> dict[str, Any]:
+    """What a method cell's result depends on (not the list of methods or of seeds)."""
+    return cfg.model_dump(exclude={"methods", "seeds"})
+
+
+def table1_cells(cfg: Table1Config, folder: Path) -> list[Cell]:
+    """The grid: one shared Dif-VAR cell per seed (if a method needs it), one cell per method."""
+    cells: list[Cell] = []
+    kw = _cell_kwargs(cfg)
     for k in range(cfg.seeds):
         seed = cfg.seed + k
-        rep: Path | None = None
-        pairs: Path | None = None
+        needs = any(m in NEEDS_REP for m in cfg.methods)
+        rep_key = f"{SHARED}/rep-given" if cfg.rep is not None else f"{SHARED}/rep-s{seed}"
+        if needs and not any(c.key == rep_key for c in cells):
+            cells.append(Cell(rep_key, f"{__name__}:shared_rep_cell", {"cfg": kw, "seed": seed}))
         for name in cfg.methods:
             if name in NOT_BUILT:
                 continue
-            run = folder / name / f"seed{seed}"
-            done = _finished(run, cfg)
-            if done is not None:
-                con.print(f"[dim]{name} seed {seed}: done ({done['success_rate']:.1%})")
-                cells[name].append(_cell(run, done, cfg))
-                continue
-            con.rule(f"[bold]{METHOD_TITLES.get(name, name)} — seed {seed}, {cfg.steps} steps")
-            if name in NEEDS_REP and rep is None:
-                rep, pairs = _shared_rep(cfg, folder, seed, progress)
-            method = _method(name, cfg, folder, rep)
-            rl = RLConfig(
-                env=cfg.env,
-                sounds=cfg.sounds,
-                method=name,
-                steps=cfg.steps,
-                n_envs=cfg.n_envs,
-                vec_env=cfg.vec_env,
-                seed=seed,
-                checkpoint_every=max(cfg.n_envs, cfg.steps // 4),
-            )
-            t0 = time.time()
-            try:
-                method.train(rl, run, rep=pairs if name == "var" else rep, progress=progress)
-                res = method.evaluate(
-                    run,
-                    EvalConfig(
-                        domain=cfg.eval_domain,
-                        episodes_per_intent=cfg.episodes_per_intent,
-                        seeds=cfg.eval_seeds,
-                        seed=10_000 + 100 * seed,
-                    ),
-                    progress,
+            rep = str(folder / rep_key) if name in NEEDS_REP else None
+            cells.append(
+                Cell(
+                    f"{name}/seed{seed}",
+                    f"{__name__}:method_cell",
+                    {"cfg": kw, "name": name, "seed": seed, "rep": rep},
+                    deps=(rep_key,) if rep else (),
+                    title=f"{METHOD_TITLES.get(name, name)}, seed {seed}",
                 )
-            except ValueError as exc:  # does not apply (e.g. ANR on non-speech): the paper's "-"
-                cells[name].append({"seed": seed, "error": str(exc)})
-                con.print(f"[yellow]{name}: not applicable: {exc}")
-                continue
-            write_json(run / "table1-cell.json", {"seconds": round(time.time() - t0, 1)})
-            con.print(f"{name} seed {seed}: success {res['success_rate']:.1%}")
-            cells[name].append(_cell(run, res, cfg))
-            _write(cfg, folder, cells, time.time() - t_start)
-    return _write(cfg, folder, cells, time.time() - t_start)
+            )
+    return cells
+
+
+def collect_cells(
+    cfg: Table1Config, folder: Path, cells: list[Cell]
+) -> dict[str, list[dict[str, Any]]]:
+    """Table rows' inputs from the cell files: per method, its seeds' cells (or errors)."""
+    out: dict[str, list[dict[str, Any]]] = {m: [] for m in cfg.methods}
+    for c in cells:
+        if c.fn.endswith(":shared_rep_cell"):
+            rec = read_cell(folder, c.key)
+            if rec and rec["status"] == "failed":  # its methods fail too; say why once
+                out.setdefault("_shared", []).append({"key": c.key, "error": rec["error"]})
+            continue
+        name, seed = c.kwargs["name"], c.kwargs["seed"]
+        rec = read_cell(folder, c.key)
+        if rec is None or rec.get("spec") != c.spec:
+            out[name].append({"seed": seed, "missing": True})
+        elif rec["status"] == "failed":
+            out[name].append(
+                {"seed": seed, "failed": rec["error"], "attempts": rec.get("attempts")}
+            )
+        else:
+            out[name].append(rec["result"])
+    return out
+
+
+def run_table1(
+    cfg: Table1Config,
+    out: PathLike,
+    progress: bool = True,
+    grid: GridOptions | None = None,
+) -> dict[str, Any]:
+    """Train and test ``cfg.methods`` on ``(cfg.env, cfg.sounds)`` as a Ray grid.
+
+    Writes ``cells/`` (one record per cell), ``table1.json`` and ``table1.md`` (rewritten as
+    each cell finishes). Raises ``ValueError`` for unknown methods or envs.
+    """
+    unknown = [m for m in cfg.methods if m not in METHODS and m not in NOT_BUILT]
+    if unknown:
+        raise ValueError(f"unknown method(s) {unknown}; known: {sorted(METHODS)}")
+    if cfg.env not in ENVS:
+        raise ValueError(f"unknown env {cfg.env!r}; known: {sorted(ENVS)}")
+    folder = Path(out).resolve()
+    folder.mkdir(parents=True, exist_ok=True)
+    save_config(cfg, folder / "table1.yaml")
+    con = Console(quiet=not progress)
+    ensure_corpus(cfg.sounds)  # built once here, read by every cell
+    cells = table1_cells(cfg, folder)
+    t_start = time.time()
+
+    def rewrite(_rec: dict[str, Any] | None = None) -> dict[str, Any]:
+        return _write(cfg, folder, collect_cells(cfg, folder, cells), time.time() - t_start)
+
+    con.print(f"Table 1 grid: {len(cells)} cell(s) ({cfg.env} + {cfg.sounds}, {cfg.steps:,} steps)")
+    run_grid(cells, folder, grid, on_record=rewrite, log=con.print)
+    return rewrite()
 
 
 def _cell(run: Path, res: dict[str, Any], cfg: Table1Config) -> dict[str, Any]:
@@ -283,6 +381,14 @@ def _write(
     ):
         runs = [c for c in cells.get(name, []) if "success_rate" in c]
         errors = [c["error"] for c in cells.get(name, []) if "error" in c]
+        failed = [c for c in cells.get(name, []) if "failed" in c]
+        missing = [c["seed"] for c in cells.get(name, []) if c.get("missing")]
+        status = [
+            f"seed {c['seed']} FAILED after {c.get('attempts') or '?'} attempt(s): {c['failed']}"
+            for c in failed
+        ]
+        if missing:
+            status.append(f"seed(s) {missing} not run yet (rerun the command to resume)")
         sr = [100 * c["success_rate"] for c in runs]
         rows.append(
             {
@@ -296,19 +402,56 @@ def _write(
                 "steps": runs[0]["steps"] if runs else None,
                 "train_seconds": [c["train_seconds"] for c in runs],
                 "cell_seconds": [c["seconds"] for c in runs],
-                "note": NOT_BUILT.get(name) or ("; ".join(sorted(set(errors))) or None),
+                "note": NOT_BUILT.get(name) or ("; ".join(sorted(set(errors)) + status) or None),
+                "failed": len(failed),
+                "missing": len(missing),
                 "cells": cells.get(name, []),
             }
         )
+    shared_errors = [f"{c['key']} FAILED: {c['error']}" for c in cells.get("_shared", [])]
     result = {
         "config": cfg.model_dump(),
+        "shared_errors": shared_errors,
         "paper_steps_millions": paper_steps,
         "rows": rows,
         "seconds": round(seconds, 1),
     }
     write_json(folder / "table1.json", result)
     write_text_atomic(folder / "table1.md", table_markdown(cfg, result, folder))
+    plot_table1(cfg, result, folder / "table1.png")
     return result
+
+
+def plot_table1(cfg: Table1Config, result: dict[str, Any], path: Path) -> None:
+    """Bars: our SR (mean, seeds as dots) beside the paper's, per method; budget in the title."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from difvar.utils import atomic_path
+
+    rows = result["rows"]
+    x = np.arange(len(rows))
+    fig, ax = plt.subplots(figsize=(7, 3.4))
+    paper = [r["paper_sr"] if r["paper_sr"] is not None else 0.0 for r in rows]
+    ours = [r["sr_mean"] if r["sr_mean"] is not None else 0.0 for r in rows]
+    ax.bar(x - 0.2, paper, 0.4, label=f"paper ({result['paper_steps_millions'] or '?'} M steps)")
+    ax.bar(x + 0.2, ours, 0.4, label=f"ours ({cfg.steps / 1e6:.3g} M steps, {cfg.seeds} seed(s))")
+    for i, r in enumerate(rows):
+        ax.plot([x[i] + 0.2] * len(r["sr_per_seed"]), r["sr_per_seed"], "k.", ms=4)
+        if r["sr_mean"] is None:
+            tag = "failed" if r.get("failed") else "-"
+            ax.text(x[i] + 0.2, 2, tag, ha="center", va="bottom", fontsize=7, rotation=90)
+    ax.set_xticks(x, [r["title"] for r in rows], fontsize=8)
+    ax.set_ylabel("success rate (%)")
+    ax.set_ylim(0, 105)
+    ax.set_title(f"Table 1: {cfg.env} + {cfg.sounds}", fontsize=10)
+    ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=110)
+    plt.close(fig)
 
 
 def _rep_budget(cfg: Table1Config, folder: Path) -> str:
@@ -358,7 +501,7 @@ def table_markdown(cfg: Table1Config, result: dict[str, Any], folder: Path) -> s
     notes = []
     for r in result["rows"]:
         ours = (
-            "-"
+            ("failed" if r.get("failed") else "-")
             if r["sr_mean"] is None
             else _fmt(r["sr_mean"]) + (f" ± {_fmt(r['sr_std'])}" if r["sr_std"] is not None else "")
         )
@@ -388,6 +531,7 @@ def table_markdown(cfg: Table1Config, result: dict[str, Any], folder: Path) -> s
                     f"{p['hidden']}); Eq. 7 chose the right policy in "
                     f"{100 * c.get('policy_choice_accuracy', float('nan')):.1f} % of test steps"
                 )
+    notes += [f"- {e}" for e in result.get("shared_errors", [])]
     notes += _rep_quality(folder)
     cell_seconds = [
         c["seconds"] for r in result["rows"] for c in r["cells"] if c.get("seconds") is not None
