@@ -37,6 +37,17 @@ def _fail(msg: str) -> None:
     raise typer.Exit(2)
 
 
+def _ints(text: str, option: str) -> list[int]:
+    """A comma separated list of non-negative integers (sorted, unique)."""
+    try:
+        vals = sorted({int(x) for x in text.split(",") if x.strip()})
+    except ValueError:
+        _fail(f"{option} {text}: give whole numbers separated by commas, e.g. 0,50,150")
+    if not vals or vals[0] < 0:
+        _fail(f"{option} {text}: give one or more numbers >= 0")
+    return vals
+
+
 def _envs(env: str) -> list[str]:
     """``--env``: one world, a comma separated list, or ``all``."""
     from difvar.envs import ENVS
@@ -73,25 +84,37 @@ def finetune_cmd(
         str | None, typer.Option(help="RL fine-tuning reward (default: the trained run's)")
     ] = None,
     out: Annotated[Path | None, typer.Option(help="experiment folder")] = None,
+    address: Address = None,
+    cpus_per_cell: CpusPerCell = 1.0,
+    gpus_per_cell: GpusPerCell = 0.0,
+    retries: Retries = 2,
 ) -> None:
     """Success in the unseen domain before and after fine-tuning with each label budget."""
     from difvar.config import FinetuneConfig
     from difvar.experiments.finetune import finetune_experiment, train_base
 
-    budgets = sorted({int(x) for x in labels.split(",") if x.strip()})
+    grid = _grid(address, cpus_per_cell, gpus_per_cell, retries)
+    budgets = _ints(labels, "--labels")
+    if run is not None and not (run / "config.yaml").is_file():
+        _fail(f"--run {run}: not a run folder (no config.yaml); train one with `difvar train-rl`")
     out = out or Path("runs") / f"experiment-finetune-{env}"
     base = run
     if base is None:
+        _envs(env)
         base = train_base(env, out / "base", train_steps, base_pairs, base_rep_epochs, base_reward)
-    res = finetune_experiment(
-        base,
-        out,
-        budgets,
-        seeds=seeds,
-        rl_steps=rl_steps,
-        episodes_per_intent=episodes_per_intent,
-        finetune=FinetuneConfig(old_pairs=old_pairs, reward=ft_reward),  # type: ignore[arg-type]
-    )
+    try:
+        res = finetune_experiment(
+            base,
+            out,
+            budgets,
+            seeds=seeds,
+            rl_steps=rl_steps,
+            episodes_per_intent=episodes_per_intent,
+            finetune=FinetuneConfig(old_pairs=old_pairs, reward=ft_reward),  # type: ignore[arg-type]
+            grid=grid,
+        )
+    except ValueError as exc:
+        _fail(str(exc))
     console.print((out / "table.md").read_text())
     console.print(
         f"results: {out / 'results.json'}; plot: {out / 'success_vs_labels.png'} ({len(res['cells'])} cells)"

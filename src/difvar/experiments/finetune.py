@@ -1,9 +1,11 @@
 """The fine-tuning experiment (Sec. 4.3, Table 4, Fig. 13-14): success vs. label budget.
 
-For each seed and label budget K: K = 0 evaluates the trained run in the unseen domain; K > 0
-has the simulated user give K pairs there, fine-tunes (Alg. 1) and evaluates again. Writes
+For each seed and label budget K (one Ray grid cell each, :mod:`difvar.experiments.grid`):
+K = 0 evaluates the trained run in the unseen domain; K > 0 has the simulated user give K pairs
+there, fine-tunes (Alg. 1) and evaluates again. Writes ``cells/`` (one record per cell),
 ``results.json``, ``table.md`` and ``success_vs_labels.png`` into the experiment folder;
-finished cells are kept, so the command resumes.
+finished cells are kept, so the command resumes. ``finetune_cell`` is also the cell of
+``experiment table3`` (methods x budgets) and ``experiment labels`` (budgets x RL steps).
 """
 
 from __future__ import annotations
@@ -13,8 +15,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from rich.console import Console
 
 from difvar.config import CollectConfig, EvalConfig, FinetuneConfig, RepTrainConfig, RLConfig
+from difvar.experiments.grid import Cell, GridOptions, cell_file, read_cell, run_grid
 from difvar.experiments.user import collect_user_pairs, goal_sounds_from_key
 from difvar.methods import get_method
 from difvar.methods.base import run_config
@@ -28,6 +32,83 @@ PAPER_TABLE4 = {
 }
 
 
+def finetune_cell(
+    work: Path,
+    device: str,
+    base: str,
+    labels: int,
+    seed: int,
+    rl_steps: int,
+    episodes_per_intent: int,
+    finetune: dict[str, Any],
+    user_dir: str | None = None,
+) -> dict[str, Any]:
+    """Grid cell: ``labels`` = K user pairs from the unseen domain, Alg. 1, test there.
+
+    K = 0 tests the trained run ``base`` as it is. The fine-tuned run is ``work`` and the
+    user's pairs ``user_dir`` (default ``work/user``). LU is counted by the method's code.
+    """
+    base_run = Path(base)
+    rl = run_config(base_run)
+    method = get_method(rl.method)
+    ft = FinetuneConfig(**finetune).model_copy(
+        update={"rl_steps": rl_steps, "seed": seed, "device": device}
+    )
+    ev_cfg = EvalConfig(domain="unseen", episodes_per_intent=episodes_per_intent, seeds=1)
+    ev_cfg = ev_cfg.model_copy(update={"seed": ev_cfg.seed + seed})
+    t0 = time.time()
+    if labels == 0:
+        ev = method.evaluate(base_run, ev_cfg, progress=False)
+        lu = 0
+    else:
+        folder = Path(user_dir) if user_dir else work / "user"
+        collect_user_pairs(
+            rl.env,
+            folder,
+            labels,
+            seed=1000 + seed,
+            sounds=rl.sounds,
+            negatives=rl.method == "var",
+            env_kwargs=rl.env_kwargs,
+        )
+        pairs = load_user_pairs(folder, rl.image_size)
+        goals = goal_sounds_from_key(folder, pairs.names, pairs.sounds)
+        method.finetune(base_run, pairs, work, ft, goal_sounds=goals, progress=False)
+        ev = method.evaluate(work, ev_cfg, progress=False)
+        lu = ev.get("label_usage", {}).get("total", labels)
+    return {
+        "method": rl.method,
+        "labels": labels,
+        "seed": seed,
+        "rl_steps": rl_steps if labels else 0,
+        "success_rate": ev["success_rate"],
+        "per_intent": ev["per_intent"],
+        "episodes": ev["episodes"],
+        "label_usage": lu,
+        "wall_seconds": round(time.time() - t0, 1),
+    }
+
+
+def _import_legacy(out: Path, cells: list[Cell], legacy: dict[str, Any]) -> None:
+    """Cells of a results.json written before the grid become cell records (no rerun)."""
+    for c in cells:
+        old = legacy.get(f"{c.kwargs['labels']}/{c.kwargs['seed']}")
+        if old is None or "success_rate" not in old or read_cell(out, c.key) is not None:
+            continue
+        rec = {
+            "key": c.key,
+            "status": "done",
+            "spec": c.spec,
+            "fn": c.fn,
+            "kwargs": c.kwargs,
+            "result": {**old, "rl_steps": c.kwargs["rl_steps"] if old["labels"] else 0},
+            "attempts": 1,
+            "seconds": old.get("wall_seconds"),
+            "imported_from": "results.json",
+        }
+        write_json(cell_file(out, c.key), rec)
+
+
 def finetune_experiment(
     base_run: PathLike,
     out: PathLike,
@@ -38,85 +119,84 @@ def finetune_experiment(
     episodes_per_intent: int = 50,
     finetune: FinetuneConfig | None = None,
     progress: bool = True,
+    grid: GridOptions | None = None,
 ) -> dict[str, Any]:
-    """Run the experiment for a trained run; returns (and writes) the results."""
-    base, out = Path(base_run), Path(out)
+    """Run the experiment for a trained run as a Ray grid (one cell per budget and seed).
+
+    Returns (and writes) the results: ``cells`` maps ``"K/seed"`` to a cell's numbers; a
+    cell that failed after its retries is there with ``failed`` (its error).
+    """
+    base, out = Path(base_run).resolve(), Path(out).resolve()
     out.mkdir(parents=True, exist_ok=True)
     rl = run_config(base)
-    method = get_method(rl.method)
     ft = (finetune or FinetuneConfig()).model_copy(update={"rl_steps": rl_steps})
     res_path = out / "results.json"
-    results: dict[str, Any] = read_json(res_path) if res_path.is_file() else {"cells": {}}
-    results.update(
-        {
-            "env": rl.env,
-            "sounds": rl.sounds,
-            "method": rl.method,
-            "base_run": str(base),
-            "rl_steps": rl_steps,
-            "labels": labels,
-            "seeds": seeds,
-            "finetune": ft.model_dump(),
-            "rl_reward": ft.reward or rl.reward,
-        }
-    )
-    ev_cfg = EvalConfig(domain="unseen", episodes_per_intent=episodes_per_intent, seeds=1)
-    for seed in range(seeds):
-        for k in labels:
-            cell = f"{k}/{seed}"
-            if cell in results["cells"]:
-                continue
-            t0 = time.time()
-            if k == 0:
-                ev = method.evaluate(
-                    base, ev_cfg.model_copy(update={"seed": ev_cfg.seed + seed}), progress
-                )
-                lu = 0
-            else:
-                folder = out / f"user-{k}-seed{seed}"
-                collect_user_pairs(
-                    rl.env,
-                    folder,
-                    k,
-                    seed=1000 + seed,
-                    sounds=rl.sounds,
-                    negatives=rl.method == "var",
-                    env_kwargs=rl.env_kwargs,
-                )
-                pairs = load_user_pairs(folder, rl.image_size)
-                goals = goal_sounds_from_key(folder, pairs.names, pairs.sounds)
-                run = out / f"finetuned-{k}-seed{seed}"
-                method.finetune(
-                    base,
-                    pairs,
-                    run,
-                    ft.model_copy(update={"seed": seed}),
-                    goal_sounds=goals,
-                    progress=progress,
-                )
-                ev = method.evaluate(
-                    run, ev_cfg.model_copy(update={"seed": ev_cfg.seed + seed}), progress
-                )
-                lu = ev.get("label_usage", {}).get("total", k)
-            results["cells"][cell] = {
+    old = read_json(res_path) if res_path.is_file() else {}
+    legacy = old.get("cells", {}) if old.get("rl_steps") == rl_steps else {}
+    ft_kw = ft.model_dump(exclude={"rl_steps", "seed", "device"})
+    cells = [
+        Cell(
+            f"finetuned-{k}-seed{seed}",
+            f"{__name__}:finetune_cell",
+            {
+                "base": str(base),
                 "labels": k,
                 "seed": seed,
-                "success_rate": ev["success_rate"],
-                "per_intent": ev["per_intent"],
-                "episodes": ev["episodes"],
-                "label_usage": lu,
-                "wall_seconds": round(time.time() - t0, 1),
-            }
-            write_json(res_path, results)
-    write_table(results, out / "table.md")
-    plot(results, out / "success_vs_labels.png")
+                "rl_steps": rl_steps,
+                "episodes_per_intent": episodes_per_intent,
+                "finetune": ft_kw,
+                "user_dir": str(out / f"user-{k}-seed{seed}"),
+            },
+        )
+        for seed in range(seeds)
+        for k in labels
+    ]
+    _import_legacy(out, cells, legacy)
+    results: dict[str, Any] = {
+        "env": rl.env,
+        "sounds": rl.sounds,
+        "method": rl.method,
+        "base_run": str(base),
+        "rl_steps": rl_steps,
+        "labels": labels,
+        "seeds": seeds,
+        "finetune": ft.model_dump(),
+        "rl_reward": ft.reward or rl.reward,
+        "cells": {},
+    }
+
+    def rewrite(_rec: dict[str, Any] | None = None) -> None:
+        results["cells"] = {}
+        for c in cells:
+            rec = read_cell(out, c.key)
+            if rec is None or rec.get("spec") != c.spec:
+                continue
+            name = f"{c.kwargs['labels']}/{c.kwargs['seed']}"
+            if rec["status"] == "done":
+                results["cells"][name] = rec["result"]
+            else:
+                results["cells"][name] = {
+                    "labels": c.kwargs["labels"],
+                    "seed": c.kwargs["seed"],
+                    "failed": rec["error"],
+                    "attempts": rec.get("attempts"),
+                }
+        write_json(res_path, results)
+        write_table(results, out / "table.md")
+        plot(results, out / "success_vs_labels.png")
+
+    log = Console(quiet=not progress).print
+    run_grid(cells, out, grid, on_record=rewrite, log=log)
+    rewrite()
     return results
 
 
 def _by_labels(results: dict[str, Any]) -> dict[int, list[dict[str, Any]]]:
+    """Finished cells by label budget (failed ones are listed apart by ``write_table``)."""
     by: dict[int, list[dict[str, Any]]] = {}
     for c in results["cells"].values():
-        by.setdefault(int(c["labels"]), []).append(c)
+        if "success_rate" in c:
+            by.setdefault(int(c["labels"]), []).append(c)
     return dict(sorted(by.items()))
 
 
@@ -136,6 +216,16 @@ def write_table(results: dict[str, Any], path: Path) -> None:
         lines.append(
             f"| {k} | {sr.mean():.1f}{spread} | {len(cells)} | {sum(c['episodes'] for c in cells)} | {sum(c['wall_seconds'] for c in cells):.0f} |"
         )
+    for c in results["cells"].values():
+        if "failed" in c:
+            lines.append(f"| {c['labels']} | failed (seed {c['seed']}) | - | - | - |")
+    failures = [c for c in results["cells"].values() if "failed" in c]
+    if failures:
+        lines += [""] + [
+            f"- K = {c['labels']}, seed {c['seed']}: FAILED after {c.get('attempts') or '?'} "
+            f"attempt(s): {c['failed']}"
+            for c in failures
+        ]
     if results["env"] in PAPER_TABLE4:
         lines += ["", f"Paper (Table 4): {PAPER_TABLE4[results['env']]}."]
     with atomic_path(path, suffix=".md") as tmp:
