@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
@@ -9,6 +10,7 @@ import typer
 from rich.console import Console
 
 if TYPE_CHECKING:
+    from difvar.config import FinetuneConfig
     from difvar.experiments.grid import GridOptions
 
 app = typer.Typer(no_args_is_help=True, help="The paper's experiments (tables and figures).")
@@ -195,3 +197,196 @@ def table1_cmd(
         console.print(
             f"wrote {folder / 'table1.md'}, {folder / 'table1.png'} and {folder / 'table1.json'}"
         )
+
+
+def _ft_config(old_pairs: int, ft_reward: str | None) -> FinetuneConfig:
+    from pydantic import ValidationError
+
+    from difvar.config import FinetuneConfig
+
+    try:
+        return FinetuneConfig(old_pairs=old_pairs, reward=ft_reward)  # type: ignore[arg-type]
+    except ValidationError as exc:
+        _fail(f"fine-tuning options: {exc.errors()[0]['msg']} (--ft-reward is i, ic, i+ or ic+)")
+        raise  # unreachable: _fail exits
+
+
+@app.command("table3")
+def table3_cmd(
+    table1: Annotated[Path, typer.Option(help="a `difvar experiment table1` folder (its runs)")],
+    labels: Annotated[str, typer.Option(help="label budgets K, comma separated")] = "0,150,300",
+    methods: Annotated[
+        str | None, typer.Option(help="comma separated (default: every trained one)")
+    ] = None,
+    rl_steps: Annotated[int, typer.Option(help="RL fine-tuning PPO steps per budget")] = 100_000,
+    episodes_per_intent: int = 50,
+    old_pairs: int = 2000,
+    ft_reward: Annotated[str | None, typer.Option(help="default: each run's own")] = None,
+    out: Annotated[Path | None, typer.Option(help="experiment folder")] = None,
+    address: Address = None,
+    cpus_per_cell: CpusPerCell = 1.0,
+    gpus_per_cell: GpusPerCell = 0.0,
+    retries: Retries = 2,
+) -> None:
+    """Table 3: every method before and after fine-tuning with each label budget (LU counted)."""
+    from difvar.experiments.table3 import run_table3
+
+    grid = _grid(address, cpus_per_cell, gpus_per_cell, retries)
+    if not table1.is_dir():
+        _fail(f"--table1 {table1}: no such folder; run `difvar experiment table1` first")
+    folder = out or table1.parent / f"{table1.name}-table3"
+    try:
+        run_table3(
+            table1,
+            folder,
+            _ints(labels, "--labels"),
+            methods=[m.strip() for m in methods.split(",")] if methods else None,
+            rl_steps=rl_steps,
+            episodes_per_intent=episodes_per_intent,
+            finetune=_ft_config(old_pairs, ft_reward),
+            grid=grid,
+        )
+    except ValueError as exc:
+        _fail(str(exc))
+    console.print((folder / "table3.md").read_text())
+    console.print(f"wrote {folder / 'table3.md'}, {folder / 'table3.png'}, table3.json")
+
+
+@app.command("labels")
+def labels_cmd(
+    run: Annotated[Path, typer.Option(help="trained run folder to fine-tune")],
+    labels: Annotated[str, typer.Option(help="label budgets K")] = "0,50,100,150,300",
+    rl_steps: Annotated[str, typer.Option(help="RL fine-tuning steps N")] = "20000,50000,100000",
+    seeds: int = 1,
+    episodes_per_intent: int = 50,
+    old_pairs: int = 2000,
+    ft_reward: Annotated[str | None, typer.Option(help="default: the run's own")] = None,
+    out: Annotated[Path | None, typer.Option(help="experiment folder")] = None,
+    address: Address = None,
+    cpus_per_cell: CpusPerCell = 1.0,
+    gpus_per_cell: GpusPerCell = 0.0,
+    retries: Retries = 2,
+) -> None:
+    """Success vs label count and RL fine-tuning steps (Fig. 13-14, Table 4): curve + PNG."""
+    from difvar.experiments.labels import run_labels
+
+    grid = _grid(address, cpus_per_cell, gpus_per_cell, retries)
+    if not (run / "config.yaml").is_file():
+        _fail(f"--run {run}: not a run folder (no config.yaml); train one with `difvar train-rl`")
+    steps = [n for n in _ints(rl_steps, "--rl-steps") if n > 0]
+    if not steps:
+        _fail("--rl-steps: give at least one number > 0")
+    folder = out or Path("runs") / f"experiment-labels-{run.name}"
+    try:
+        run_labels(
+            run,
+            folder,
+            _ints(labels, "--labels"),
+            steps,
+            seeds=seeds,
+            episodes_per_intent=episodes_per_intent,
+            finetune=_ft_config(old_pairs, ft_reward),
+            grid=grid,
+        )
+    except ValueError as exc:
+        _fail(str(exc))
+    console.print((folder / "labels.md").read_text())
+    console.print(f"wrote {folder / 'labels.md'}, {folder / 'labels.png'}, labels.json")
+
+
+@app.command("timing")
+def timing_cmd(
+    methods: Annotated[str, typer.Option(help="comma separated")] = (
+        "anr,e2e,var,difvar-flat,difvar-hier,oracle"
+    ),
+    env: str = "row",
+    sounds: Annotated[str, typer.Option(help="default: the world's own")] = "",
+    rep: Annotated[
+        Path | None, typer.Option(help="Dif-VAR for Ours (F)/(H) runs trained for timing")
+    ] = None,
+    table1: Annotated[
+        Path | None, typer.Option(help="time these trained runs (<method>/seed0) instead")
+    ] = None,
+    episodes: Annotated[int, typer.Option(help="test episodes per intent (1 is subtracted)")] = 6,
+    cuda: Annotated[
+        str, typer.Option(help="also time on CUDA: auto (when a GPU is here), yes, no")
+    ] = "auto",
+    out: Annotated[Path, typer.Option(help="experiment folder")] = Path("runs/table5"),
+    address: Address = None,
+    cpus_per_cell: CpusPerCell = 1.0,
+    retries: Retries = 2,
+) -> None:
+    """Table 5: seconds per action of every method, CPU (one thread) and CUDA when present."""
+    from difvar.experiments.table1 import METHOD_TITLES
+    from difvar.experiments.timing import run_timing
+    from difvar.pipeline import default_sounds
+
+    grid = _grid(address, cpus_per_cell, 0.0, retries)
+    names = [m.strip() for m in methods.split(",") if m.strip()]
+    bad = [m for m in names if m not in METHOD_TITLES or m == "clip"]
+    if bad:
+        _fail(
+            f"--methods: unknown or not built {bad}; use anr,e2e,var,difvar-flat,difvar-hier,oracle"
+        )
+    if cuda not in ("auto", "yes", "no"):
+        _fail(f"--cuda {cuda}: use auto, yes or no")
+    world = _envs(env)[0]
+    use_cuda = cuda == "yes"
+    if cuda == "auto" and address is None:
+        import torch
+
+        use_cuda = torch.cuda.is_available()
+    try:
+        run_timing(
+            out,
+            names,
+            env=world,
+            sounds=sounds or default_sounds(world),
+            episodes=episodes,
+            table1=table1,
+            rep=rep,
+            cuda=use_cuda,
+            grid=grid,
+        )
+    except ValueError as exc:
+        _fail(str(exc))
+    console.print((out / "table5.md").read_text())
+    console.print(f"wrote {out / 'table5.md'} and {out / 'table5.json'}")
+
+
+@app.command("embeddings")
+def embeddings_cmd(
+    rep: Annotated[
+        list[str],
+        typer.Option(help="NAME=DIR of a rep.pt (Dif-VAR, VAR, a fine-tuned run); repeat"),
+    ],
+    pairs: Annotated[Path, typer.Option(help="pairs file from `difvar collect`")],
+    n: Annotated[int, typer.Option(help="pairs drawn from the file")] = 600,
+    projection: Annotated[str, typer.Option(help="pca or tsne")] = "pca",
+    seed: int = 0,
+    out: Annotated[Path, typer.Option(help="experiment folder")] = Path("runs/fig15"),
+    address: Address = None,
+    cpus_per_cell: CpusPerCell = 1.0,
+    retries: Retries = 2,
+) -> None:
+    """Fig. 15: 2-D embeddings of images and sounds coloured by intent, one panel per --rep."""
+    from difvar.experiments.embeddings import run_embeddings
+
+    grid = _grid(address, cpus_per_cell, 0.0, retries)
+    reps: dict[str, Path] = {}
+    for item in rep:
+        name, sep, path = item.partition("=")
+        if not sep or not name or not path or not re.fullmatch(r"[A-Za-z0-9._+-]+", name):
+            _fail(f"--rep {item}: give NAME=DIR, e.g. --rep difvar=checkpoints/row-wordset")
+        reps[name] = Path(path)
+    try:
+        res = run_embeddings(reps, pairs, out, n=n, projection=projection, seed=seed, grid=grid)
+    except ValueError as exc:
+        _fail(str(exc))
+    for name, p in res["panels"].items():
+        console.print(
+            f"{name}: sound -> image-centroid accuracy {100 * p['sound_to_image_centroid_acc']:.1f} %"
+        )
+    for name, err in res["failed"].items():
+        console.print(f"[red]{name}: FAILED: {err}")
+    console.print(f"wrote {out / 'fig15.png'} (+ one PNG per panel) and {out / 'fig15.json'}")

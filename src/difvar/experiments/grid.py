@@ -76,6 +76,7 @@ class Cell:
     kwargs: dict[str, Any]
     deps: tuple[str, ...] = ()
     title: str = ""
+    gpus: float | None = None  # overrides GridOptions.gpus_per_cell (e.g. CPU vs CUDA timing)
 
     @property
     def spec(self) -> str:
@@ -398,7 +399,6 @@ def run_grid(
     started = connect(opts)
     try:
         task = ray.remote(max_calls=1)(execute_cell)  # a fresh process per cell
-        gpu = opts.gpus_per_cell > 0
         refs: dict[str, Any] = {}
         pending = list(todo)
         while pending:  # submit in dependency order
@@ -406,13 +406,14 @@ def run_grid(
             if not ready:
                 raise GridError(f"dependency cycle among {[c.key for c in pending]}")
             for c in ready:
+                gpus = opts.gpus_per_cell if c.gpus is None else c.gpus
                 refs[c.key] = task.options(
                     num_cpus=opts.cpus_per_cell,
-                    num_gpus=opts.gpus_per_cell,
+                    num_gpus=gpus,
                     max_retries=opts.max_retries,
                     retry_exceptions=True,
                     name=f"cell:{c.key}",
-                ).remote(str(root), c, opts, gpu, *[refs[d] for d in c.deps if d in refs])
+                ).remote(str(root), c, opts, gpus > 0, *[refs[d] for d in c.deps if d in refs])
                 pending.remove(c)
         say(f"running {len(todo)} cell(s) on Ray ({len(records)} done earlier)")
         waiting = {ref: key for key, ref in refs.items()}

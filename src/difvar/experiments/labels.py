@@ -1,0 +1,195 @@
+"""Success vs label count and RL fine-tuning steps (the paper's Fig. 13-14 and Table 4 shape).
+
+For one trained run, every label budget K is crossed with every RL fine-tuning budget N: a
+Ray grid cell (:func:`difvar.experiments.finetune.finetune_cell`) gives the simulated user's
+K pairs from the unseen domain, fine-tunes (Alg. 1) with N PPO steps and tests there; K = 0 is
+the trained run itself (one cell per seed). Writes ``cells/``, ``labels.json``, ``labels.md``
+and ``labels.png`` (left: success vs K, one line per N; right: success vs N, one line per K).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rich.console import Console
+
+from difvar.config import FinetuneConfig
+from difvar.experiments.grid import Cell, GridOptions, read_cell, run_grid
+from difvar.utils import PathLike, atomic_path, write_json, write_text_atomic
+
+
+def labels_cells(
+    base: Path,
+    labels: list[int],
+    rl_steps: list[int],
+    seeds: int,
+    episodes_per_intent: int,
+    finetune: FinetuneConfig,
+) -> list[Cell]:
+    """One cell per (K > 0, N, seed), plus one K = 0 cell per seed."""
+    ft_kw = finetune.model_dump(exclude={"rl_steps", "seed", "device"})
+    cells = []
+    for seed in range(seeds):
+        for k in labels:
+            for n in [0] if k == 0 else rl_steps:
+                cells.append(
+                    Cell(
+                        f"k{k}-rl{n}-seed{seed}",
+                        "difvar.experiments.finetune:finetune_cell",
+                        {
+                            "base": str(base),
+                            "labels": k,
+                            "seed": seed,
+                            "rl_steps": n,
+                            "episodes_per_intent": episodes_per_intent,
+                            "finetune": ft_kw,
+                        },
+                    )
+                )
+    return cells
+
+
+def run_labels(
+    base_run: PathLike,
+    out: PathLike,
+    labels: list[int],
+    rl_steps: list[int],
+    *,
+    seeds: int = 1,
+    episodes_per_intent: int = 50,
+    finetune: FinetuneConfig | None = None,
+    grid: GridOptions | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Run the K x N grid for ``base_run``; returns (and writes) the curve's points."""
+    from difvar.methods.base import run_config
+
+    base, folder = Path(base_run).resolve(), Path(out).resolve()
+    rl = run_config(base)
+    folder.mkdir(parents=True, exist_ok=True)
+    ft = finetune or FinetuneConfig()
+    cells = labels_cells(base, labels, rl_steps, seeds, episodes_per_intent, ft)
+    meta = {
+        "base_run": str(base),
+        "env": rl.env,
+        "sounds": rl.sounds,
+        "method": rl.method,
+        "labels": labels,
+        "rl_steps": rl_steps,
+        "seeds": seeds,
+        "episodes_per_intent": episodes_per_intent,
+        "finetune": ft.model_dump(),
+    }
+    t0 = time.time()
+
+    def rewrite(_rec: dict[str, Any] | None = None) -> dict[str, Any]:
+        result = {**meta, "points": _points(folder, cells), "seconds": round(time.time() - t0)}
+        write_json(folder / "labels.json", result)
+        write_text_atomic(folder / "labels.md", labels_markdown(result))
+        plot_labels(result, folder / "labels.png")
+        return result
+
+    log = Console(quiet=not progress).print
+    log(f"labels grid: {len(cells)} cell(s) (K = {labels}, RL steps = {rl_steps})")
+    run_grid(cells, folder, grid, on_record=rewrite, log=log)
+    return rewrite()
+
+
+def _points(folder: Path, cells: list[Cell]) -> list[dict[str, Any]]:
+    """Per (K, N): mean success over seeds, LU, failures."""
+    by: dict[tuple[int, int], list[dict[str, Any]]] = {}
+    for c in cells:
+        rec = read_cell(folder, c.key)
+        kn = (int(c.kwargs["labels"]), int(c.kwargs["rl_steps"]))
+        if rec is None or rec.get("spec") != c.spec:
+            entry: dict[str, Any] = {"missing": c.kwargs["seed"]}
+        elif rec["status"] == "failed":
+            entry = {"failed": f"seed {c.kwargs['seed']}: {rec['error']}"}
+        else:
+            entry = rec["result"]
+        by.setdefault(kn, []).append(entry)
+    points = []
+    for (k, n), entries in sorted(by.items()):
+        ok = [e for e in entries if "success_rate" in e]
+        points.append(
+            {
+                "labels": k,
+                "rl_steps": n,
+                "sr_mean": float(np.mean([100 * e["success_rate"] for e in ok])) if ok else None,
+                "sr_per_seed": [100 * e["success_rate"] for e in ok],
+                "label_usage": sorted({e["label_usage"] for e in ok}),
+                "failed": [e["failed"] for e in entries if "failed" in e],
+                "missing": [e["missing"] for e in entries if "missing" in e],
+            }
+        )
+    return points
+
+
+def labels_markdown(result: dict[str, Any]) -> str:
+    """Rows: K; columns: RL fine-tuning steps N; cells: SR (%)."""
+    ns = result["rl_steps"]
+    pts = {(p["labels"], p["rl_steps"]): p for p in result["points"]}
+    lines = [
+        f"# Success vs labels and RL fine-tuning steps: {result['env']} + {result['sounds']} "
+        f"({result['method']})",
+        "",
+        f"Unseen domain; {result['seeds']} seed(s), {result['episodes_per_intent']} test "
+        "episodes per intent; K = 0 is the trained run before fine-tuning. LU counted by the "
+        "method's code. SR in %.",
+        "",
+        "| K (LU) | " + " | ".join(f"N = {n:,}" for n in ns) + " |",
+        "| ---: |" + " ---: |" * len(ns),
+    ]
+    notes = []
+
+    def fmt(p: dict[str, Any] | None) -> str:
+        if p is None:
+            return "-"
+        if p["sr_mean"] is None:
+            return "failed" if p["failed"] else "not run"
+        return f"{p['sr_mean']:.1f}"
+
+    for k in result["labels"]:
+        row = [pts.get((k, 0)) if k == 0 else pts.get((k, n)) for n in ns]
+        lu = next((p["label_usage"] for p in row if p and p["label_usage"]), [k])
+        lines.append(f"| {k} ({', '.join(map(str, lu))}) | " + " | ".join(map(fmt, row)) + " |")
+        for p in row:
+            for f in (p or {}).get("failed", []):
+                notes.append(f"- K={k}, N={p['rl_steps']}, {f} (FAILED after its retries)")
+    return "\n".join([*lines, "", *dict.fromkeys(notes), ""])
+
+
+def plot_labels(result: dict[str, Any], path: Path) -> None:
+    """Left: SR vs K per N (K = 0 shared); right: SR vs N per K > 0."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    pts = {(p["labels"], p["rl_steps"]): p["sr_mean"] for p in result["points"]}
+    before = pts.get((0, 0))
+    fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.4))
+    for n in result["rl_steps"]:
+        xy = [(0, before)] if before is not None else []
+        xy += [(k, pts[(k, n)]) for k in result["labels"] if k and pts.get((k, n)) is not None]
+        if xy:
+            a.plot(*zip(*xy, strict=True), "o-", label=f"N = {n:,} RL steps")
+    for k in [k for k in result["labels"] if k]:
+        xy = [(0, before)] if before is not None else []
+        xy += [(n, pts[(k, n)]) for n in result["rl_steps"] if pts.get((k, n)) is not None]
+        if xy:
+            b.plot(*zip(*xy, strict=True), "o-", label=f"K = {k} labels")
+    a.set_xlabel("labels K (user pairs)")
+    b.set_xlabel("RL fine-tuning steps N")
+    for ax in (a, b):
+        ax.set_ylabel("success rate, unseen domain (%)")
+        ax.set_ylim(0, 102)
+        ax.legend(fontsize=7)
+    fig.suptitle(f"{result['env']} + {result['sounds']} ({result['method']})", fontsize=10)
+    fig.tight_layout()
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=110)
+    plt.close(fig)
