@@ -259,6 +259,7 @@ def execute_cell(
             "attempts": n,
             "seconds": round(time.time() - t0, 2),
             "host": entry["host"],
+            "node": _node_id(),
             "device": device,
             "finished": time.time(),
         }
@@ -266,6 +267,16 @@ def execute_cell(
         return record
     finally:
         lock.release()
+
+
+def _node_id() -> str | None:
+    """The Ray node this process runs on (``None`` outside Ray)."""
+    try:
+        import ray
+
+        return ray.get_runtime_context().get_node_id() if ray.is_initialized() else None
+    except Exception:  # noqa: BLE001 - only informative
+        return None
 
 
 def _failed_record(folder: Path, cell: Cell, error: str) -> dict[str, Any]:

@@ -454,12 +454,16 @@ def plot_table1(cfg: Table1Config, result: dict[str, Any], path: Path) -> None:
     plt.close(fig)
 
 
+def _thousands(x: Any) -> str:
+    return f"{x:,}" if isinstance(x, int) else "?"
+
+
 def _rep_budget(cfg: Table1Config, folder: Path) -> str:
     given = folder / SHARED / "rep-given" / "rep-metrics.json"
     if cfg.rep is not None and given.is_file():
         m = read_json(given)
         return (
-            f"Dif-VAR reused from `{cfg.rep}` ({m.get('pairs', '?'):,} pairs, "
+            f"Dif-VAR reused from `{cfg.rep}` ({_thousands(m.get('pairs'))} pairs, "
             f"{m.get('epochs', '?')} epochs; VAR trained on the same pairs with the same settings)"
         )
     return f"{cfg.pairs:,} training pairs and {cfg.rep_epochs} epochs for the representations"
