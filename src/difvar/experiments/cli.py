@@ -35,7 +35,7 @@ def _grid(address: str | None, cpus: float, gpus: float, retries: int) -> GridOp
 
 
 def _fail(msg: str) -> None:
-    console.print(f"[bold red]error:[/] {msg}")
+    console.print(f"[bold red]error:[/] {msg}", soft_wrap=True, markup=True, highlight=False)
     raise typer.Exit(2)
 
 

@@ -46,6 +46,7 @@ from difvar.utils import PathLike, read_json, write_json
 CELLS_DIR = "cells"
 KEY_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._+=/-]*$")
 POLL_S = 1.0  # how often a runner waiting for another's lock looks again
+CONNECT_TIMEOUT_S = 5.0  # TCP check of --address HOST:PORT before ray.init
 
 
 class GridError(ValueError):
@@ -326,6 +327,8 @@ def connect(opts: GridOptions) -> bool:
         env.setdefault("DIFVAR_DATA", os.environ["DIFVAR_DATA"])
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
     os.environ.setdefault("RAY_DEDUP_LOGS", "0")
+    if opts.address and opts.address != "auto":
+        _reachable(opts.address)
     try:
         if opts.address:
             ray.init(address=opts.address, runtime_env={"env_vars": env}, **common)
@@ -348,6 +351,20 @@ def connect(opts: GridOptions) -> bool:
         ray.shutdown()
         raise
     return True
+
+
+def _reachable(address: str) -> None:
+    """Fail fast (Ray itself retries for minutes) when nothing listens at HOST:PORT."""
+    host, sep, port = address.removeprefix("ray://").rpartition(":")
+    if not sep or not port.isdigit():
+        raise GridError(f"--address {address}: give auto or HOST:PORT (e.g. 10.0.0.5:6379)")
+    try:
+        socket.create_connection((host, int(port)), timeout=CONNECT_TIMEOUT_S).close()
+    except OSError as exc:
+        raise GridError(
+            f"cannot start or join Ray at {address} ({exc.strerror or exc}); check --address "
+            "(start a cluster with `ray start --head`) or leave it out to run locally"
+        ) from exc
 
 
 def _check_fits(opts: GridOptions) -> None:
