@@ -14,6 +14,7 @@ arguments. :func:`run_grid` submits the cells that are not finished yet as Ray t
   result. A lock is stale (taken over) when its process is gone (same host) or when its
   heartbeat is older than ``GridOptions.stale_after_s`` (another host).
 * ``cells/<key>.attempts.json``: one entry per start (host, pid, time, error if it failed).
+* ``cells/<key>.log``: what the cell printed (Python's stdout and stderr).
 
 The cell function is called as ``fn(work=Path, device=str, **kwargs)`` and returns a JSON-able
 dict. ``work`` is ``<folder>/<key>`` (its checkpoints live there, so a retried or re-run cell
@@ -65,6 +66,7 @@ class GridOptions:
     object_store_mb: int = 256  # local Ray only: cells pass small dicts, not arrays
     stale_after_s: float = 300.0  # a lock whose heartbeat is older is taken over
     heartbeat_s: float = 15.0
+    report_every_s: float = 300.0  # a status line while no cell finishes
     env_vars: dict[str, str] = field(default_factory=dict)  # set in every cell's process
 
 
@@ -245,8 +247,14 @@ def execute_cell(
         n = _attempt(root, cell.key, entry)
         device = "cuda" if gpu else "cpu"
         t0 = time.time()
+        log = cell_file(root, cell.key, ".log")
         try:
-            result = _resolve(cell.fn)(work=root / cell.key, device=device, **cell.kwargs)
+            with (
+                open(log, "a", encoding="utf-8") as out,
+                contextlib.redirect_stdout(out),
+                contextlib.redirect_stderr(out),
+            ):
+                result = _resolve(cell.fn)(work=root / cell.key, device=device, **cell.kwargs)
         except BaseException as exc:
             _attempt(root, cell.key, {**entry, "error": f"{type(exc).__name__}: {exc}"})
             raise
@@ -445,8 +453,16 @@ def run_grid(
                 pending.remove(c)
         say(f"running {len(todo)} cell(s) on Ray ({len(records)} done earlier)")
         waiting = {ref: key for key, ref in refs.items()}
+        t_start = time.time()
         while waiting:
-            ready_refs, _ = ray.wait(list(waiting), num_returns=1)
+            ready_refs, _ = ray.wait(list(waiting), num_returns=1, timeout=opts.report_every_s)
+            if not ready_refs:
+                running = [k for k in waiting.values() if cell_file(root, k, ".lock").is_file()]
+                say(
+                    f"{len(waiting)} cell(s) to go after {(time.time() - t_start) / 60:.0f} min, "
+                    f"running: {', '.join(running) or 'none yet'} (logs: cells/<key>.log)"
+                )
+                continue
             key = waiting.pop(ready_refs[0])
             try:
                 rec = ray.get(ready_refs[0])
