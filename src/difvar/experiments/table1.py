@@ -540,6 +540,10 @@ def table_markdown(cfg: Table1Config, result: dict[str, Any], folder: Path) -> s
     cell_seconds = [
         c["seconds"] for r in result["rows"] for c in r["cells"] if c.get("seconds") is not None
     ]
+    every = [c for r in result["rows"] for c in r["cells"]]
+    n_failed = sum("failed" in c for c in every)
+    n_missing = sum(bool(c.get("missing")) for c in every)
+    n_done = len(every) - n_failed - n_missing
     lines += [
         "",
         *notes,
@@ -547,6 +551,9 @@ def table_markdown(cfg: Table1Config, result: dict[str, Any], folder: Path) -> s
         f"Time of the cells (train + test, per method and seed): "
         f"{sum(cell_seconds) / 60:.1f} min in all; this call: {result['seconds'] / 60:.1f} min "
         "(finished cells are skipped on reruns).",
+        "",
+        f"Grid cells (method x seed, `cells/`): {n_done} done, {n_failed} failed, "
+        f"{n_missing} not run yet.",
         "",
     ]
     return "\n".join(lines)
