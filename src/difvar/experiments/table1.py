@@ -119,6 +119,7 @@ PAPER_TABLE1: dict[tuple[str, str], tuple[float, dict[str, float | None]]] = {
         },
     ),
 }
+PAPER_SOUND_NAMES = {"mix-desk": "mix"}  # our sound set -> the paper's name for it
 PAPER_ANR_ACCURACY = {"wordset": 87.0, "fsc": 86.0}  # App. F, ASR + NLU intent accuracy (%)
 NOT_BUILT = {
     "clip": "not built: CLIP needs pre-trained weights, which cannot be obtained offline",
@@ -374,7 +375,8 @@ def _fmt(x: float | None, digits: int = 1) -> str:
 def _write(
     cfg: Table1Config, folder: Path, cells: dict[str, list[dict[str, Any]]], seconds: float
 ) -> dict[str, Any]:
-    paper_steps, paper = PAPER_TABLE1.get((cfg.env, cfg.sounds), (None, {}))
+    paper_key = (cfg.env, PAPER_SOUND_NAMES.get(cfg.sounds, cfg.sounds))
+    paper_steps, paper = PAPER_TABLE1.get(paper_key, (None, {}))
     rows = []
     for name in sorted(
         set(cfg.methods) | {"clip"}, key=lambda m: COLUMNS.index(m) if m in COLUMNS else 99
