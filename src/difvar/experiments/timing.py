@@ -165,6 +165,7 @@ def timing_cell(
         out["asr_nlu_seconds_per_command"] = asr
         out["seconds_per_action_policy_only"] = model
         out["seconds_per_action"] = model + asr / length
+        out["seconds_per_action_with_env"] += asr / length
     return out
 
 
