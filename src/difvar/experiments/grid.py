@@ -333,6 +333,9 @@ def connect(opts: GridOptions) -> bool:
     env = {"OMP_NUM_THREADS": str(max(1, int(opts.cpus_per_cell))), **opts.env_vars}
     if os.environ.get("DIFVAR_DATA"):
         env.setdefault("DIFVAR_DATA", os.environ["DIFVAR_DATA"])
+    # Ray always starts a small API server; on a loaded machine it may come up late, and Ray
+    # then logs "Failed to start the dashboard" with 20 lines of its log. Nothing needs it.
+    logging.getLogger("ray._private.services").setLevel(logging.CRITICAL)
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
     os.environ.setdefault("RAY_DEDUP_LOGS", "0")
     if opts.address and opts.address != "auto":
