@@ -48,6 +48,7 @@ CELLS_DIR = "cells"
 KEY_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._+=/-]*$")
 POLL_S = 1.0  # how often a runner waiting for another's lock looks again
 CONNECT_TIMEOUT_S = 5.0  # TCP check of --address HOST:PORT before ray.init
+LOCAL_START_TRIES = 3  # Ray gives its raylet 30 s to start; a loaded machine may need more
 
 
 class GridError(ValueError):
@@ -340,22 +341,32 @@ def connect(opts: GridOptions) -> bool:
     os.environ.setdefault("RAY_DEDUP_LOGS", "0")
     if opts.address and opts.address != "auto":
         _reachable(opts.address)
-    try:
-        if opts.address:
+    if opts.address:
+        try:
             ray.init(address=opts.address, runtime_env={"env_vars": env}, **common)
-        else:
-            ray.init(
-                num_cpus=opts.num_cpus or os.cpu_count() or 1,
-                object_store_memory=opts.object_store_mb * 1024 * 1024,
-                runtime_env={"env_vars": env},
-                **common,
-            )
-    except (ConnectionError, RuntimeError, ValueError) as exc:
-        where = opts.address or "a local Ray"
-        raise GridError(
-            f"cannot start or join Ray at {where} ({_error_line(exc)}); check --address "
-            "(start a cluster with `ray start --head`) or leave it out to run locally"
-        ) from exc
+        except (ConnectionError, RuntimeError, ValueError) as exc:
+            raise GridError(
+                f"cannot start or join Ray at {opts.address} ({_error_line(exc)}); check "
+                "--address (start a cluster with `ray start --head`) or leave it out to run locally"
+            ) from exc
+    else:
+        for attempt in range(1, LOCAL_START_TRIES + 1):
+            try:
+                ray.init(
+                    num_cpus=opts.num_cpus or os.cpu_count() or 1,
+                    object_store_memory=opts.object_store_mb * 1024 * 1024,
+                    runtime_env={"env_vars": env},
+                    **common,
+                )
+                break
+            except Exception as exc:  # noqa: BLE001 - Ray raises a bare Exception on timeouts
+                ray.shutdown()  # stop what did start
+                if attempt == LOCAL_START_TRIES:
+                    raise GridError(
+                        f"a local Ray did not start in {LOCAL_START_TRIES} tries "
+                        f"({_error_line(exc)}); the machine may be overloaded: try again, or "
+                        "join a running cluster with --address"
+                    ) from exc
     try:
         _check_fits(opts)
     except GridError:
