@@ -23,13 +23,9 @@ def local_ray():
     ray = pytest.importorskip("ray")
     old = os.environ.get("PYTHONPATH")
     os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (str(SRC), str(TESTS), old) if p)
-    ray.init(
-        num_cpus=2,
-        include_dashboard=False,
-        log_to_driver=False,
-        object_store_memory=80 * 1024 * 1024,
-        logging_level="ERROR",
-    )
+    from difvar.experiments.grid import connect
+
+    assert connect(GridOptions(num_cpus=2, object_store_mb=80))  # retries a slow start
     yield ray
     ray.shutdown()
     if old is None:

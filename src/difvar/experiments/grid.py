@@ -48,6 +48,7 @@ CELLS_DIR = "cells"
 KEY_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._+=/-]*$")
 POLL_S = 1.0  # how often a runner waiting for another's lock looks again
 CONNECT_TIMEOUT_S = 5.0  # TCP check of --address HOST:PORT before ray.init
+WORKER_REGISTER_S = 600  # a new worker may take minutes to import on a loaded machine (Ray: 60)
 LOCAL_START_TRIES = 3  # Ray gives its raylet 30 s to start; a loaded machine may need more
 
 
@@ -352,10 +353,13 @@ def connect(opts: GridOptions) -> bool:
     else:
         for attempt in range(1, LOCAL_START_TRIES + 1):
             try:
+                # local workers inherit this process's environment: no runtime_env needed
+                # (it would add a setup process per worker)
+                os.environ.update(env)
                 ray.init(
                     num_cpus=opts.num_cpus or os.cpu_count() or 1,
                     object_store_memory=opts.object_store_mb * 1024 * 1024,
-                    runtime_env={"env_vars": env},
+                    _system_config={"worker_register_timeout_seconds": WORKER_REGISTER_S},
                     **common,
                 )
                 break
