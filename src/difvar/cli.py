@@ -1,10 +1,18 @@
-"""The ``difvar`` command line (Typer)."""
+"""The ``difvar`` command line (Typer).
+
+Every command checks its inputs and destinations before any work, and a user error ends in one
+line (what, which file or option, what to do) with exit status 2, never a traceback (set
+``DIFVAR_DEBUG=1`` to see one). Run folders record what made them (``made-by.json``): the same
+arguments resume, other ones are refused unless ``--force``.
+"""
 
 from __future__ import annotations
 
+import functools
 import os
+from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any, TypeVar
 
 import typer
 from rich.console import Console
@@ -29,14 +37,143 @@ def _mount() -> None:
         experiment_app, name="experiment", help="The paper's experiments (tables, figures)."
     )
     app.command()(render)
+    for typer_app in (app, sounds_app, experiment_app):
+        for cmd in typer_app.registered_commands:
+            if not getattr(cmd.callback, "__wrapped__", None):
+                cmd.callback = guarded(cmd.callback)  # type: ignore[arg-type]
 
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 
 def _fail(msg: str) -> None:
-    console.print(f"[bold red]error:[/] {msg}")
+    console.print(f"[bold red]error:[/] {msg}", soft_wrap=True, markup=True, highlight=False)
     raise typer.Exit(2)
+
+
+# Config fields whose option has another name.
+_OPTION_OF_FIELD = {"rl_learning_rate": "--rl-lr", "rl_target_kl": "--rl-target-kl"}
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def _validation_line(exc: Any) -> str:
+    """A pydantic ValidationError as one line: ``--steps: input should be >= 1 (got -5)``."""
+    parts = []
+    for err in exc.errors():
+        field = str(err["loc"][-1]) if err["loc"] else "?"
+        option = _OPTION_OF_FIELD.get(field, "--" + field.replace("_", "-"))
+        msg = str(err["msg"]).replace("Input should be", "must be")
+        parts.append(f"{option}: {msg} (got {err.get('input')!r})")
+    return "; ".join(parts)
+
+
+def guarded(fn: F) -> F:
+    """Turn user errors raised by ``fn`` into one line and exit 2 (see the module docstring)."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        from pydantic import ValidationError
+
+        from difvar.utils import describe_os_error
+
+        if os.environ.get("DIFVAR_DEBUG"):
+            return fn(*args, **kwargs)
+        try:
+            return fn(*args, **kwargs)
+        except ValidationError as exc:
+            _fail(_validation_line(exc))
+        except KeyError as exc:  # unknown names in the registries
+            _fail(str(exc.args[0]) if exc.args else str(exc))
+        except OSError as exc:
+            where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+            text = describe_os_error(exc) if exc.errno else str(exc)
+            _fail(f"{where}{text}")
+        except (ValueError, RuntimeError) as exc:
+            _fail(" ".join(str(exc).split()) if "\n" not in str(exc).strip() else str(exc))
+
+    return wrapper  # type: ignore[return-value]
+
+
+def _choice(option: str, value: str, choices: Any) -> None:
+    if value not in choices:
+        _fail(f"{option}: unknown value {value!r}; choose one of {', '.join(sorted(choices))}")
+
+
+def _check_env(env: str) -> None:
+    from difvar.envs import ENVS
+
+    _choice("--env", env, ENVS)
+
+
+def _check_sounds(sounds: str | None) -> None:
+    from difvar.audio import CORPORA
+
+    if sounds:
+        _choice("--sounds", sounds, CORPORA)
+
+
+def _check_method(method: str | None) -> None:
+    from difvar.methods import METHODS
+
+    if method is not None:
+        _choice("--method", method, METHODS)
+
+
+def _input(path: Path, what: str) -> dict[str, str]:
+    """A run input with its hash, for ``made-by.json``; a missing path is a one-line error."""
+    from difvar.utils import path_sha256
+
+    if not path.exists():
+        _fail(f"{path}: no such {what}")
+    return {"path": str(path.resolve()), "sha256": path_sha256(path)}
+
+
+def _policy_files(run: Path) -> list[Path]:
+    """The trained policies of a run folder (flat: policy.zip; hier: policies/pi*/policy.zip)."""
+    flat = run / "policy.zip"
+    return [flat] if flat.is_file() else sorted(run.glob("policies/*/policy.zip"))
+
+
+def _check_trained_run(run: Path, option: str = "--run") -> Any:
+    """The RL config of a trained run folder; one-line refusals for anything else."""
+    from difvar.config import RepTrainConfig, load_config
+    from difvar.methods.base import run_config
+    from difvar.rl.train import readable_zip
+
+    if not run.is_dir():
+        _fail(f"{option} {run}: no such folder; train a run with `difvar train-rl`")
+    if not (run / "config.yaml").is_file():
+        _fail(
+            f"{option} {run}: not a run folder (no config.yaml); train one with `difvar train-rl`"
+        )
+    try:
+        rl = run_config(run)
+    except ValueError:
+        try:
+            load_config(RepTrainConfig, run / "config.yaml")
+        except ValueError:
+            raise
+        _fail(
+            f"{option} {run}: a representation folder (made by `difvar train-rep`), not a "
+            f"trained policy; train one with `difvar train-rl --rep {run}`"
+        )
+    policies = _policy_files(run)
+    if not policies:
+        _fail(
+            f"{option} {run}: no trained policy (policy.zip) in it; the training was killed or "
+            "failed: rerun `difvar train-rl` with the same arguments to resume it"
+        )
+    for pol in policies:
+        if not readable_zip(pol):
+            _fail(f"{pol}: not a complete policy zip file (truncated?); retrain the run")
+    if (run / "rep.pt").is_file():
+        from difvar.rl.train import rep_mismatches
+
+        bad = rep_mismatches(run / "rep.pt", rl)
+        if bad:
+            _fail(f"{run}: config.yaml and rep.pt disagree ({'; '.join(bad)}); retrain the run")
+    return rl
 
 
 @app.command()
@@ -48,17 +185,42 @@ def collect(
     domain: str = "original",
     seed: int = 0,
     image_size: int = 64,
+    force: Annotated[bool, typer.Option(help="replace an existing pairs file")] = False,
 ) -> None:
     """Collect (image, sound, intent) pairs with the env's exploration policy."""
     from difvar.config import CollectConfig
     from difvar.pipeline import collect as do_collect
     from difvar.pipeline import default_sounds
     from difvar.representation import load_pairs
+    from difvar.representation.pairs import pairs_info
+    from difvar.utils import check_destination
 
+    _check_env(env)
+    _check_sounds(sounds)
     sounds = sounds or default_sounds(env)
     cfg = CollectConfig(
         env=env, sounds=sounds, n=n, domain=domain, seed=seed, image_size=image_size
     )  # type: ignore[arg-type]
+    check_destination(out, folder=False, what="pairs")
+    if out.is_file() and not force:
+        try:
+            have = pairs_info(out)
+        except ValueError:
+            _fail(f"{out}: exists and is not a readable pairs file; pass --force to replace it")
+        want = {"env_name": env, "sounds": sounds, "domain": domain, "seed": seed, "n": n}
+        want["image_size"] = image_size
+        diffs = [
+            f"--{k.replace('_', '-')}: {have.get(k)} (in {out}) vs {v}"
+            for k, v in want.items()
+            if have.get(k) != v
+        ]
+        if diffs:
+            _fail(
+                f"{out} holds other pairs ({'; '.join(diffs)}); pass --force to replace it "
+                "or choose a new --out"
+            )
+        console.print(f"{out} already holds these {n} pairs; nothing to do (--force recollects)")
+        return
     path = do_collect(cfg, out)
     data = load_pairs(path)
     counts = {str(i): int((data.intents == i).sum()) for i in range(data.n_intents + 1)}
@@ -81,11 +243,15 @@ def train_rep(
     ] = None,
     seed: int = 0,
     device: str = "auto",
+    force: Annotated[bool, typer.Option(help="start OUT over if other arguments made it")] = False,
 ) -> None:
     """Train Dif-VAR (SupCon + BCE); resumes from OUT/last.pt."""
     from difvar.config import RepModelConfig, RepTrainConfig
     from difvar.pipeline import train_rep as do_train
+    from difvar.representation.pairs import pairs_info
+    from difvar.utils import prepare_run_folder
 
+    _check_sounds(sounds)
     cfg = RepTrainConfig(
         model=RepModelConfig(norm=norm),  # type: ignore[arg-type]
         epochs=epochs,
@@ -95,6 +261,19 @@ def train_rep(
         seed=seed,
         device=device,
     )
+    info = pairs_info(pairs)
+    if sounds and info.get("sounds") and info["sounds"] != sounds:
+        _fail(
+            f"--sounds {sounds} but {pairs} holds pairs of the sound set {info['sounds']}; "
+            f"pass --sounds {info['sounds']} or collect pairs with --sounds {sounds}"
+        )
+    record = {
+        "command": "train-rep",
+        "options": {**cfg.model_dump(mode="json", exclude={"device"}), "sounds": sounds},
+        "inputs": {"pairs": _input(pairs, "pairs file")},
+    }
+    if prepare_run_folder(out, record, force=force) == "resume":
+        console.print(f"{out}: same arguments as before; continuing it")
     metrics = do_train(pairs, out, cfg, sounds)
     table = Table("metric", "value", title=f"Dif-VAR ({out})")
     for k, v in metrics.items():
@@ -118,15 +297,25 @@ def train_rl(
     ] = "ic+",
     seed: int = 0,
     device: str = "auto",
+    checkpoint_every: Annotated[
+        int | None,
+        typer.Option(help="env steps between checkpoints (default: steps/10, >= one rollout)"),
+    ] = None,
+    force: Annotated[bool, typer.Option(help="start OUT over if other arguments made it")] = False,
 ) -> None:
     """Train PPO with the intrinsic reward; resumes from OUT/checkpoints."""
     from difvar.audio import ensure_corpus
     from difvar.config import RLConfig
     from difvar.methods import get_method
     from difvar.pipeline import default_sounds
+    from difvar.utils import prepare_run_folder
 
+    _check_env(env)
+    _check_sounds(sounds)
+    _check_method(method)
+    if rep is None and method in ("difvar-flat", "difvar-hier", "var"):
+        _fail(f"--method {method} needs --rep: a folder from `difvar train-rep`")
     sounds = sounds or default_sounds(env)
-    ensure_corpus(sounds)
     cfg = RLConfig(
         env=env,
         sounds=sounds,
@@ -136,7 +325,29 @@ def train_rl(
         reward=reward,
         seed=seed,
         device=device,
+        checkpoint_every=checkpoint_every,
     )  # type: ignore[arg-type]
+    inputs = {}
+    if rep is not None:
+        inputs["rep"] = _input(rep, "representation (a folder from `difvar train-rep`)")
+        if out.resolve() == rep.resolve() or out.resolve() in rep.resolve().parents:
+            _fail(f"--out {out} would overwrite the --rep input; choose another --out")
+        rep_file = rep / "rep.pt" if rep.is_dir() else rep
+        if rep_file.suffix == ".pt" or rep.is_dir():
+            from difvar.rl.train import rep_mismatches
+
+            bad = rep_mismatches(rep_file, cfg)
+            if bad:
+                _fail(f"--rep {rep} does not fit this run: {'; '.join(bad)}")
+    record = {
+        "command": "train-rl",
+        "options": cfg.model_dump(mode="json", exclude={"device"}),
+        "inputs": inputs,
+    }
+    status = prepare_run_folder(out, record, force=force, resumable=("steps",))
+    if status == "resume":
+        console.print(f"{out}: same arguments as before; continuing it up to {steps} steps")
+    ensure_corpus(sounds)
     info = get_method(method).train(cfg, out, rep=rep)
     console.print(
         f"[green]trained[/] {info['steps']} steps in {info['wall_seconds']} s ({info.get('steps_per_second')} steps/s); run: {out}"
@@ -155,26 +366,26 @@ def evaluate(
     ] = False,
 ) -> None:
     """Success rate per intent; writes RUN/eval-<domain>.json."""
+    from difvar.audio import ensure_corpus
     from difvar.config import EvalConfig
     from difvar.methods import get_method
-    from difvar.methods.base import eval_file_name, run_config
+    from difvar.methods.base import eval_file_name, label_usage_of
+    from difvar.utils import check_destination, describe_os_error, write_json
 
-    if not (run / "config.yaml").is_file():
-        _fail(f"{run}: not a run folder (no config.yaml); train one with `difvar train-rl`")
-    from difvar.audio import ensure_corpus
-
-    rl = run_config(run)
+    _check_method(method)
+    cfg = EvalConfig(
+        domain=domain,
+        episodes_per_intent=episodes_per_intent,
+        seeds=seeds,
+        deterministic=not stochastic,
+    )  # type: ignore[arg-type]
+    rl = _check_trained_run(run)
+    dest = run / eval_file_name(domain, not stochastic)
+    check_destination(dest, folder=False, what="evaluation")
     ensure_corpus(rl.sounds)  # a fresh clone builds the run's sound set first (offline TTS)
     name = method or rl.method
-    res = get_method(name).evaluate(
-        run,
-        EvalConfig(
-            domain=domain,
-            episodes_per_intent=episodes_per_intent,
-            seeds=seeds,
-            deterministic=not stochastic,
-        ),  # type: ignore[arg-type]
-    )
+    res = get_method(name).evaluate_run(run, cfg)
+    res.setdefault("label_usage", label_usage_of(run))
     table = Table(
         "intent",
         "success rate",
@@ -184,7 +395,11 @@ def evaluate(
         table.add_row(k, f"{v:.1%}")
     table.add_row("[bold]all", f"[bold]{res['success_rate']:.1%}")
     console.print(table)
-    console.print(f"wrote {run / eval_file_name(domain, not stochastic)}")
+    try:
+        write_json(dest, res)
+    except OSError as exc:
+        _fail(f"{dest}: results above not saved: {describe_os_error(exc)}")
+    console.print(f"wrote {dest}")
 
 
 @app.command()
@@ -211,15 +426,33 @@ def finetune(
         bool, typer.Option(help="leave out unusable files (listed) instead of stopping")
     ] = False,
     seed: int = 0,
+    force: Annotated[bool, typer.Option(help="start OUT over if other arguments made it")] = False,
 ) -> None:
     """Fine-tune a trained run with a person's image-sound pairs (Alg. 1)."""
     from difvar.config import FinetuneConfig
     from difvar.experiments.user import goal_sounds_from_key
     from difvar.methods import get_method
-    from difvar.methods.base import run_config
+    from difvar.methods.finetune import check_finetune_inputs
     from difvar.representation.user_pairs import UserPairsError, load_user_pairs
+    from difvar.utils import check_destination, prepare_run_folder
 
-    rl = run_config(run)
+    cfg = FinetuneConfig(
+        old_pairs=old_pairs,
+        rl_steps=rl_steps,
+        rep_epochs=rep_epochs,
+        domain=domain,
+        reward=reward,
+        rl_learning_rate=rl_lr,
+        rl_target_kl=rl_target_kl,
+        seed=seed,
+    )  # type: ignore[arg-type]
+    if not pairs.exists():
+        _fail(f"--pairs {pairs}: no such folder or CSV file")
+    if out.resolve() == run.resolve() or out.resolve() in run.resolve().parents:
+        _fail(f"--out {out} is the trained run (--run {run}); fine-tuning writes a new run folder")
+    rl = _check_trained_run(run)
+    check_destination(out, folder=True)
+    check_finetune_inputs(run, rl, cfg)
     try:
         user = load_user_pairs(pairs, rl.image_size, skip_bad=skip_bad)
     except UserPairsError as exc:
@@ -231,17 +464,17 @@ def finetune(
         raise typer.Exit(2) from exc
     for f, why in user.problems:
         console.print(f"[yellow]left out[/] {f}: {why}")
+    for f, why in user.warnings:
+        console.print(f"[yellow]warning:[/] {f}: {why}")
     console.print(f"{len(user)} user pairs ({int(user.empty.sum())} of nothing) from {pairs}")
-    cfg = FinetuneConfig(
-        old_pairs=old_pairs,
-        rl_steps=rl_steps,
-        rep_epochs=rep_epochs,
-        domain=domain,
-        reward=reward,
-        rl_learning_rate=rl_lr,
-        rl_target_kl=rl_target_kl,
-        seed=seed,
-    )  # type: ignore[arg-type]
+    record = {
+        "command": "finetune",
+        "options": {**cfg.model_dump(mode="json", exclude={"device"}), "skip_bad": skip_bad},
+        "inputs": {"run": _input(run, "run folder"), "pairs": _input(pairs, "pairs")},
+    }
+    record["inputs"]["run"]["sha256"] = _run_hash(run)
+    if prepare_run_folder(out, record, force=force) == "resume":
+        console.print(f"{out}: same arguments as before; continuing it")
     goals = goal_sounds_from_key(pairs, user.names, user.sounds) if pairs.is_dir() else None
     info = get_method(rl.method).finetune(run, user, out, cfg, goal_sounds=goals)
     console.print(
@@ -260,7 +493,16 @@ def collect_user_pairs_cmd(
     seed: int = 0,
 ) -> None:
     """Simulate a non-expert: K image-sound pairs from the unseen domain, no labels."""
+    from difvar.config import CollectConfig
     from difvar.experiments.user import collect_user_pairs, key_path
+    from difvar.utils import check_destination
+
+    _check_env(env)
+    _check_sounds(sounds)
+    CollectConfig(env=env, n=labels, domain=domain, seed=seed)  # type: ignore[arg-type]
+    check_destination(out, folder=True)
+    if out.is_dir() and any(out.iterdir()) and not key_path(out).is_file():
+        _fail(f"{out}: holds other files; choose a new or empty --out (it would be replaced)")
 
     folder = collect_user_pairs(
         env, out, labels, domain=domain, sounds=sounds, seed=seed, negatives=negatives
@@ -278,8 +520,32 @@ def demo(
 ) -> None:
     """The main job: sounds -> pairs -> Dif-VAR -> PPO -> success on unseen speakers."""
     from difvar.pipeline import DemoBudget, run_demo
+    from difvar.utils import check_destination
+
+    for option, value, low in (
+        ("--pairs", pairs, 1),
+        ("--rep-epochs", rep_epochs, 1),
+        ("--rl-steps", rl_steps, 1),
+        ("--n-envs", n_envs, 1),
+    ):
+        if value < low:
+            _fail(f"{option}: must be >= {low} (got {value})")
+    check_destination(out, folder=True)
 
     run_demo(out, DemoBudget(pairs=pairs, rep_epochs=rep_epochs, rl_steps=rl_steps, n_envs=n_envs))
+
+
+def _run_hash(run: Path) -> str:
+    """A trained run's identity: the hash of its policies and its rep.pt (not its eval files)."""
+    import hashlib
+
+    from difvar.utils import file_sha256
+
+    h = hashlib.sha256()
+    for f in [*_policy_files(run), run / "rep.pt"]:
+        if f.is_file():
+            h.update(file_sha256(f).encode())
+    return h.hexdigest()
 
 
 _mount()

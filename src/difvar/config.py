@@ -14,6 +14,12 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from difvar.utils import PathLike, write_text_atomic
 
+MIN_IMAGE_SIZE = 16  # the image encoders' four stride-2 convs need at least 16 px
+MAX_IMAGE_SIZE = 512
+MAX_ENVS = 256  # parallel envs: more is a typo on any machine this runs on
+CHECKPOINTS_PER_RUN = 10  # RLConfig.checkpoint_every = None: about this many per budget
+MAX_CHECKPOINT_EVERY = 50_000
+
 
 class StrictModel(BaseModel):
     """Base config: unknown fields are errors (a typo must not be silently ignored)."""
@@ -35,7 +41,12 @@ class MFCCConfig(StrictModel):
 class RepModelConfig(StrictModel):
     """Dif-VAR network sizes (Sec. 3.1): encoders f^I, f^S, heads g^I, g^S, b^I."""
 
-    image_size: int = Field(64, description="input images are (3, image_size, image_size)")
+    image_size: int = Field(
+        64,
+        ge=MIN_IMAGE_SIZE,
+        le=MAX_IMAGE_SIZE,
+        description="input images are (3, image_size, image_size)",
+    )
     image_channels: tuple[int, ...] = (16, 32, 64, 128)
     sound_channels: tuple[int, ...] = (32, 64, 128)
     hidden_dim: int = Field(256, description="d_I = d_S, size of h^I and h^S")
@@ -55,23 +66,34 @@ class RepTrainConfig(StrictModel):
     """Training of Dif-VAR with SupCon + BCE (Eq. 2), or SSC + BCE when fine-tuning (Alg. 1)."""
 
     model: RepModelConfig = RepModelConfig()
-    epochs: int = 12
-    batch_size: int = 256
-    lr: float = 1e-3
-    weight_decay: float = 1e-5
+    epochs: int = Field(12, ge=1)
+    batch_size: int = Field(256, ge=2, description="pairs per step (contrastive needs two)")
+    lr: float = Field(1e-3, gt=0)
+    weight_decay: float = Field(1e-5, ge=0)
     temperature: float = Field(
         0.25,
+        gt=0,
         description="tau in Eq. 1 / Eq. 6. Measured on Row (README, 'Reward geometry'): at 0.1 "
         "the intents' centroids keep cosines from -0.41 to +0.31 (a wrong block can pay), at 0.25 "
         "they lie at -0.24 to -0.41, near a simplex; use the rectified rewards (i+, ic+) with it",
     )
-    alpha_contrastive: float = Field(1.0, description="alpha_1 in Eq. 2")
-    alpha_bce: float = Field(1.0, description="alpha_2 in Eq. 2")
-    val_fraction: float = Field(0.1, description="held-out fraction of pairs for image metrics")
-    image_shift: int = Field(2, description="max random image shift (px) used as augmentation")
-    seed: int = 0
+    alpha_contrastive: float = Field(1.0, ge=0, description="alpha_1 in Eq. 2")
+    alpha_bce: float = Field(1.0, ge=0, description="alpha_2 in Eq. 2")
+    val_fraction: float = Field(
+        0.1, ge=0, lt=1, description="held-out fraction of pairs for image metrics"
+    )
+    image_shift: int = Field(
+        2, ge=0, description="max random image shift (px) used as augmentation"
+    )
+    seed: int = Field(0, ge=0)
     device: str = "auto"
-    num_threads: int = 2
+    num_threads: int = Field(
+        1,
+        ge=1,
+        description="torch CPU threads. 1 = bit-identical results from run to run (CPU "
+        "reductions split across threads change the float sums: 2 threads gave runs that "
+        "differed at 1e-7 in the loss); more is faster and nondeterministic",
+    )
 
 
 class CollectConfig(StrictModel):
@@ -80,39 +102,44 @@ class CollectConfig(StrictModel):
     env: str = "row"
     sounds: str = Field("", description="sound set; empty = the env's own default")
     domain: Literal["original", "unseen"] = "original"
-    n: int = 20000
-    steps_per_episode: int = Field(10, description="exploration states visited per scene layout")
-    seed: int = 0
-    image_size: int = 64
+    n: int = Field(20000, ge=1, description="number of pairs")
+    steps_per_episode: int = Field(
+        10, ge=1, description="exploration states visited per scene layout"
+    )
+    seed: int = Field(0, ge=0)
+    image_size: int = Field(64, ge=MIN_IMAGE_SIZE, le=MAX_IMAGE_SIZE)
 
 
 class PPOConfig(StrictModel):
     """Stable-Baselines3 PPO hyper-parameters."""
 
-    learning_rate: float = 3e-4
-    n_steps: int = Field(128, description="rollout steps per env between updates")
-    batch_size: int = 256
-    n_epochs: int = 4
-    gamma: float = 0.95
-    gae_lambda: float = 0.95
-    clip_range: float = 0.2
-    ent_coef: float = 0.01
-    vf_coef: float = 0.5
-    max_grad_norm: float = 0.5
+    learning_rate: float = Field(3e-4, gt=0)
+    n_steps: int = Field(128, ge=2, description="rollout steps per env between updates")
+    batch_size: int = Field(256, ge=2)
+    n_epochs: int = Field(4, ge=1)
+    gamma: float = Field(0.95, gt=0, le=1)
+    gae_lambda: float = Field(0.95, ge=0, le=1)
+    clip_range: float = Field(0.2, gt=0)
+    ent_coef: float = Field(0.01, ge=0)
+    vf_coef: float = Field(0.5, ge=0)
+    max_grad_norm: float = Field(0.5, gt=0)
     target_kl: float | None = Field(
         None,
+        gt=0,
         description="SB3's early stop of an update's epochs once the approximate KL passes "
         "1.5 x target_kl; None = never (training from scratch). Fine-tuning sets it "
         "(FinetuneConfig.rl_target_kl)",
     )
-    features_dim: int = Field(128, description="NatureCNN output (extractor 'nature')")
+    features_dim: int = Field(128, ge=1, description="NatureCNN output (extractor 'nature')")
     extractor: Literal["nature", "keypoints"] = Field(
         "keypoints",
         description="image features: SB3 NatureCNN, or a CNN with spatial soft-argmax keypoints "
         "(difvar.rl.policy)",
     )
-    keypoints: int = Field(32, description="soft-argmax maps of the keypoints extractor")
-    appearance_dim: int = Field(64, description="keypoints extractor: pooled appearance vector")
+    keypoints: int = Field(32, ge=1, description="soft-argmax maps of the keypoints extractor")
+    appearance_dim: int = Field(
+        64, ge=1, description="keypoints extractor: pooled appearance vector"
+    )
 
 
 class RLConfig(StrictModel):
@@ -121,8 +148,8 @@ class RLConfig(StrictModel):
     env: str = "row"
     sounds: str = "wordset"
     method: str = "difvar-flat"
-    steps: int = 200_000
-    n_envs: int = 8
+    steps: int = Field(200_000, ge=1, description="total PPO env steps")
+    n_envs: int = Field(8, ge=1, le=MAX_ENVS)
     vec_env: Literal["sharded", "subproc", "dummy"] = Field(
         "sharded", description="sharded = few workers with several envs each (see difvar.rl.vec)"
     )
@@ -131,12 +158,18 @@ class RLConfig(StrictModel):
         description="'i' = Eq. 4 (image only), 'ic' = Eq. 5 (adds the current sound); '+' "
         "rectifies each cosine term at 0 (wrong objects pay 0 like empty views; README)",
     )
-    image_size: int = 64
+    image_size: int = Field(64, ge=MIN_IMAGE_SIZE, le=MAX_IMAGE_SIZE)
     ppo: PPOConfig = PPOConfig()
-    checkpoint_every: int = Field(50_000, description="env steps between policy checkpoints")
-    seed: int = 0
+    checkpoint_every: int | None = Field(
+        None,
+        ge=1,
+        description="env steps between policy checkpoints (written atomically, for resume); "
+        f"None = steps / {CHECKPOINTS_PER_RUN}, at least one PPO rollout and at most "
+        f"{MAX_CHECKPOINT_EVERY}",
+    )
+    seed: int = Field(0, ge=0)
     device: str = "auto"
-    torch_threads: int = 1
+    torch_threads: int = Field(1, ge=1)
     env_kwargs: dict[str, Any] = Field(default_factory=dict)
 
 
@@ -144,15 +177,17 @@ class FinetuneConfig(StrictModel):
     """Fine-tuning by a non-expert (Alg. 1): user pairs D, old pairs D_old, then self-supervised RL."""
 
     old_pairs: int = Field(
-        2000, description="|D_old|: original training pairs mixed with the user's"
+        2000, ge=0, description="|D_old|: original training pairs mixed with the user's"
     )
-    rep_epochs: int = Field(15, description="epochs over D_new = D_old + D")
-    rep_lr: float = 3e-4
-    batch_size: int = 128
-    temperature: float = Field(0.25, description="tau of the SSC loss (Eq. 6)")
-    alpha_contrastive: float = 1.0
-    alpha_bce: float = 1.0
-    rl_steps: int = Field(100_000, description="self-supervised PPO steps in the deployment domain")
+    rep_epochs: int = Field(15, ge=1, description="epochs over D_new = D_old + D")
+    rep_lr: float = Field(3e-4, gt=0)
+    batch_size: int = Field(128, ge=2)
+    temperature: float = Field(0.25, gt=0, description="tau of the SSC loss (Eq. 6)")
+    alpha_contrastive: float = Field(1.0, ge=0)
+    alpha_bce: float = Field(1.0, ge=0)
+    rl_steps: int = Field(
+        100_000, ge=1, description="self-supervised PPO steps in the deployment domain"
+    )
     reward: Literal["i", "ic", "i+", "ic+"] | None = Field(
         None,
         description="RL fine-tuning reward; None = the trained run's. Alg. 1 uses r^i plus "
@@ -162,18 +197,20 @@ class FinetuneConfig(StrictModel):
     )
     rl_learning_rate: float = Field(
         1e-4,
+        gt=0,
         description="PPO learning rate of the RL fine-tuning (the trained policy's own, 3e-4 by "
         "default, let a near-deterministic Row policy jump: approximate KL 0.2-0.46 per update "
         "and training success 1.0 -> 0.37 within 20k steps; README, 'Fine-tuning')",
     )
     rl_target_kl: float | None = Field(
         0.02,
+        gt=0,
         description="PPO target_kl of the RL fine-tuning (early stop of an update's epochs); "
         "None = no limit",
     )
     domain: Literal["original", "unseen"] = Field("unseen", description="the deployment domain")
-    n_envs: int = 8
-    seed: int = 0
+    n_envs: int = Field(8, ge=1, le=MAX_ENVS)
+    seed: int = Field(0, ge=0)
     device: str = "auto"
 
 
@@ -181,10 +218,10 @@ class EvalConfig(StrictModel):
     """Evaluation: success rate per intent and per domain."""
 
     domain: Literal["original", "unseen"] = "unseen"
-    episodes_per_intent: int = 50
-    seeds: int = 3
+    episodes_per_intent: int = Field(50, ge=1)
+    seeds: int = Field(3, ge=1)
     deterministic: bool = True
-    seed: int = 10_000
+    seed: int = Field(10_000, ge=0)
 
 
 M = TypeVar("M", bound=BaseModel)

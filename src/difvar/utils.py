@@ -1,8 +1,13 @@
-"""Small shared helpers: atomic writes, seeding, thread limits, JSON/YAML I/O, devices."""
+"""Small shared helpers: atomic writes, seeding, thread limits, JSON/YAML I/O, devices, and the
+checks that keep run folders safe (destinations writable before the work, file hashes,
+stale temporary files of killed writes)."""
 
 from __future__ import annotations
 
+import errno
+import hashlib
 import json
+import math
 import os
 import random
 import tempfile
@@ -29,6 +34,7 @@ def atomic_path(path: PathLike, suffix: str | None = None) -> Iterator[Path]:
     )
     os.close(fd)
     tmp_path = Path(tmp)
+    os.chmod(tmp_path, umask_mode(0o666))  # mkstemp makes 0600; the user's umask decides
     try:
         yield tmp_path
         os.replace(tmp_path, target)
@@ -43,11 +49,32 @@ def write_text_atomic(path: PathLike, text: str) -> None:
         tmp.write_text(text, encoding="utf-8")
 
 
+def umask_mode(mode: int) -> int:
+    """``mode`` with the process umask applied (e.g. 0o666 -> 0o644 under umask 022)."""
+    current = os.umask(0)
+    os.umask(current)
+    return mode & ~current
+
+
+def finite_json(data: Any) -> Any:
+    """``data`` with every non-finite float (NaN, inf) replaced by ``None`` (valid JSON)."""
+    if isinstance(data, float | np.floating):
+        return float(data) if math.isfinite(float(data)) else None
+    if isinstance(data, dict):
+        return {k: finite_json(v) for k, v in data.items()}
+    if isinstance(data, list | tuple):
+        return [finite_json(v) for v in data]
+    if isinstance(data, np.ndarray):
+        return finite_json(data.tolist())
+    return data
+
+
 def write_json(path: PathLike, data: Any) -> None:
-    """Write ``data`` as indented JSON, atomically."""
-    write_text_atomic(
-        path, json.dumps(data, indent=2, sort_keys=False, default=_json_default) + "\n"
+    """Write ``data`` as indented JSON, atomically; NaN / inf are written as ``null``."""
+    text = json.dumps(
+        finite_json(data), indent=2, sort_keys=False, default=_json_default, allow_nan=False
     )
+    write_text_atomic(path, text + "\n")
 
 
 def read_json(path: PathLike) -> Any:
@@ -121,3 +148,164 @@ def data_dir() -> Path:
     """Where generated data lives (``$DIFVAR_DATA`` or ``<root>/data``)."""
     env = os.environ.get("DIFVAR_DATA")
     return Path(env) if env else project_root() / "data"
+
+
+def file_sha256(path: PathLike, chunk: int = 1 << 20) -> str:
+    """Hex SHA-256 of a file's bytes (reads ``chunk`` bytes at a time)."""
+    h = hashlib.sha256()
+    with Path(path).open("rb") as f:
+        while block := f.read(chunk):
+            h.update(block)
+    return h.hexdigest()
+
+
+def check_destination(path: PathLike, *, folder: bool, what: str = "output") -> Path:
+    """Fail early, with one line, when ``path`` cannot be written; call before the work.
+
+    ``folder``: ``path`` is a folder to create or fill (else a file to write). Checks that a
+    file destination is not a folder (and the reverse), that the nearest existing parent is a
+    folder, and that a probe file can be created and written there (catches read-only,
+    immutable and full file systems). Raises ``ValueError`` naming the path and what to do.
+    """
+    p = Path(path)
+    if folder and p.exists() and not p.is_dir():
+        raise ValueError(f"{p}: the {what} folder is an existing file; choose another path")
+    if not folder and p.is_dir():
+        raise ValueError(f"{p}: the {what} file names a folder; give a file path (e.g. {p}/x)")
+    base = p if folder else p.parent
+    probe_dir = base
+    while not probe_dir.exists():
+        probe_dir = probe_dir.parent
+    if not probe_dir.is_dir():
+        raise ValueError(f"{p}: {probe_dir} is a file, not a folder; choose another {what} path")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".difvar-probe.", dir=probe_dir)
+        try:
+            os.write(fd, b"\0" * 4096)
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+            os.unlink(tmp)
+    except OSError as exc:
+        raise ValueError(f"{p}: cannot write the {what} there ({describe_os_error(exc)})") from exc
+    return p
+
+
+def describe_os_error(exc: OSError) -> str:
+    """A short, user-facing reason for a failed write (full disk, read-only, permission)."""
+    reasons = {
+        errno.ENOSPC: "the disk is full; free space or choose another folder",
+        errno.EDQUOT: "the disk quota is exceeded; free space or choose another folder",
+        errno.EROFS: "read-only file system; choose another folder",
+        errno.EACCES: "permission denied; choose a folder you can write",
+        errno.EPERM: "operation not permitted (immutable?); choose another folder",
+    }
+    return reasons.get(exc.errno or 0, exc.strerror or str(exc))
+
+
+def remove_stale_temps(path: PathLike) -> list[Path]:
+    """Delete the hidden temporaries (``.NAME.*``) that a killed atomic write of ``path`` left.
+
+    Only files named like :func:`atomic_path`'s temporaries of this very target are touched.
+    Returns the files removed.
+    """
+    target = Path(path)
+    if not target.parent.is_dir():
+        return []
+    removed = []
+    for tmp in target.parent.glob(f".{target.name}.*"):
+        if tmp.is_file() and not tmp.is_symlink():
+            tmp.unlink()
+            removed.append(tmp)
+    return removed
+
+
+RUN_RECORD = "made-by.json"
+
+
+def path_sha256(path: PathLike) -> str:
+    """SHA-256 of a file, or of a folder's files (relative names and bytes, sorted)."""
+    p = Path(path)
+    if p.is_file():
+        return file_sha256(p)
+    h = hashlib.sha256()
+    for f in sorted(q for q in p.rglob("*") if q.is_file()):
+        h.update(f.relative_to(p).as_posix().encode() + b"\0" + file_sha256(f).encode())
+    return h.hexdigest()
+
+
+def record_differences(
+    old: dict[str, Any], new: dict[str, Any], resumable: tuple[str, ...] = ()
+) -> list[str]:
+    """What differs between two run records (see :func:`prepare_run_folder`), one line each.
+
+    ``resumable`` options may differ (e.g. a larger ``steps`` budget continues a run).
+    """
+    out = []
+    if old.get("command") != new.get("command"):
+        out.append(f"command: {old.get('command')} (in the folder) vs {new.get('command')} (now)")
+    o_opt, n_opt = old.get("options", {}), new.get("options", {})
+    for k in sorted(set(o_opt) | set(n_opt)):
+        if k not in resumable and o_opt.get(k) != n_opt.get(k):
+            out.append(f"--{k.replace('_', '-')}: {o_opt.get(k)} (in the folder) vs {n_opt.get(k)}")
+    o_in, n_in = old.get("inputs", {}), new.get("inputs", {})
+    for k in sorted(set(o_in) | set(n_in)):
+        a, b = o_in.get(k) or {}, n_in.get(k) or {}
+        if a.get("sha256") != b.get("sha256"):
+            out.append(
+                f"--{k.replace('_', '-')}: {a.get('path')} (sha256 {str(a.get('sha256'))[:12]}, "
+                f"in the folder) vs {b.get('path')} (sha256 {str(b.get('sha256'))[:12]})"
+            )
+    return out
+
+
+def prepare_run_folder(
+    out: PathLike,
+    record: dict[str, Any],
+    *,
+    force: bool = False,
+    resumable: tuple[str, ...] = (),
+) -> str:
+    """Make ``out`` ready for a run made by ``record``; never mixes two runs in one folder.
+
+    ``record`` = ``{"command": str, "options": {...}, "inputs": {name: {"path", "sha256"}}}``,
+    written to ``out/made-by.json``. Returns ``"new"`` (empty or missing folder), ``"resume"``
+    (the folder's record matches: the run continues where it stopped) or ``"replaced"``
+    (``force``: the folder's old contents were removed). Raises ``ValueError`` naming the
+    fields that differ, or when ``out`` holds files that no difvar command made.
+    """
+    p = check_destination(out, folder=True)
+    rec_path = p / RUN_RECORD
+    status = "new"
+    if p.is_dir() and any(p.iterdir()):
+        if rec_path.is_file():
+            old = read_json(rec_path)
+            diffs = record_differences(old, record, resumable)
+            if not diffs:
+                status = "resume"
+            elif not force:
+                raise ValueError(
+                    f"{p} was made by other arguments ({'; '.join(diffs)}); rerun with the "
+                    "same ones to resume, choose a new --out, or pass --force to start it over"
+                )
+        elif not force or not (p / "config.yaml").is_file():
+            hint = (
+                "pass --force to replace it or choose a new --out"
+                if (p / "config.yaml").is_file()
+                else "choose a new or empty --out"
+            )
+            raise ValueError(
+                f"{p}: not empty and holds no record ({RUN_RECORD}) of what made it; {hint}"
+            )
+        if status != "resume":
+            import shutil
+
+            for child in p.iterdir():
+                if child.is_dir() and not child.is_symlink():
+                    shutil.rmtree(child)
+                else:
+                    child.unlink()
+            status = "replaced"
+    p.mkdir(parents=True, exist_ok=True)
+    write_json(rec_path, record)
+    return status

@@ -129,15 +129,35 @@ def sounds_import(
     fit: Annotated[
         str | None, typer.Option(help="long clips: fit | crop-start | crop-loudest | keep")
     ] = None,
+    split: Annotated[
+        str | None,
+        typer.Option(help="nsynth: train | unseen, for one folder whose name does not say it"),
+    ] = None,
     jobs: int = 2,
 ) -> None:
-    """Read a public dataset from disk into a set, keeping its own train / held-out split."""
+    """Read a public dataset from disk into a set, keeping its own train / held-out split.
+
+    \b
+    PATH is the dataset's folder exactly as distributed:
+      fsc     data/{train,valid,test}_data.csv (path,speakerId,transcription,action,object,
+              location) + wavs/; valid + test -> unseen
+      gsc     one folder per word (<word>/<speaker>_nohash_<k>.wav) + validation_list.txt +
+              testing_list.txt; listed files -> unseen
+      nsynth  nsynth-{train,valid,test}/ each with examples.json + audio/<note_str>.wav, or
+              one such folder (--split if its name does not say which); valid + test -> unseen
+      us8k    metadata/UrbanSound8K.csv + audio/fold1..fold10/; --unseen-folds (10) -> unseen
+      esc50   meta/esc50.csv + audio/<fold>-<src>-<take>-<target>.wav; --unseen-folds (5)
+    US8K / ESC-50: a source recording is the speaker; a source with any clip in an unseen
+    fold is unseen as a whole.
+    """
     from difvar.audio.convert import FIT_POLICIES
     from difvar.audio.readers import DATASETS, DatasetLayoutError, import_dataset
     from difvar.utils import read_json
 
     if dataset not in DATASETS:
         _fail(f"unknown dataset {dataset!r}; known: {', '.join(DATASETS)}")
+    if split is not None and split not in ("train", "unseen"):
+        _fail(f"--split must be train or unseen, got {split!r}")
     if fit is not None and fit not in FIT_POLICIES:
         _fail(f"--fit must be one of {', '.join(FIT_POLICIES)}, got {fit!r}")
     try:
@@ -155,6 +175,7 @@ def sounds_import(
             all_intents=all_intents,
             unseen_folds=folds,
             policy=fit,  # type: ignore[arg-type]
+            split=split,
             jobs=jobs,
         )
     except DatasetLayoutError as exc:
@@ -165,6 +186,11 @@ def sounds_import(
         console.print(
             f"  {info['other_intent_clips_not_imported']} clips of other intents not imported "
             "(use --intents or --all-intents)"
+        )
+    if info.get("sources_moved_to_unseen"):
+        console.print(
+            f"  {len(info['sources_moved_to_unseen'])} source recording(s) with clips in train "
+            "and unseen folds are all unseen (one source never crosses the split)"
         )
     if info["problems"]:
         console.print(
@@ -182,9 +208,20 @@ def sounds_check(
     jobs: int = 1,
 ) -> None:
     """List every problem by file; exit 1 if there is any (conversions are not problems)."""
-    from difvar.audio.check import check_dir
+    from difvar.audio.check import CheckReport, check_dir, inspect_clip
 
-    report = check_dir(path, jobs=jobs)
+    if path.is_file():
+        problems, conv = inspect_clip(path)
+        report = CheckReport(path)
+        report.clips, report.problems = 1, problems
+        if conv:
+            report.conversions.append((str(path), conv))
+    elif not path.exists():
+        _fail(
+            f"{path}: no such file or folder; give a sound file, a set folder or a folder of sounds"
+        )
+    else:
+        report = check_dir(path, jobs=jobs)
     for p in report.problems:
         colour = "red" if p.severity == "error" else "yellow"
         console.print(f"[{colour}]{p.severity}[/]: {p.path}: {p.reason}")

@@ -9,6 +9,7 @@ is written into the manifest, never hidden.
 from __future__ import annotations
 
 import hashlib
+import os
 import re
 import shutil
 import time
@@ -188,8 +189,12 @@ def conversion_note(info: AudioInfo, sr: int) -> str:
 def replace_dir(new: Path, target: Path) -> None:
     """Move the finished folder ``new`` onto ``target``; an old ``target`` is moved aside first.
 
-    Readers see the old folder or the new one, never a half-written one.
+    Readers see the old folder or the new one, never a half-written one. ``new`` (a
+    ``mkdtemp`` folder, 0700) gets the mode the user's umask gives a new folder.
     """
+    from difvar.utils import umask_mode
+
+    os.chmod(new, umask_mode(0o777))
     old = None
     if target.exists():
         old = target.with_name(f".{target.name}.old-{time.time_ns()}")

@@ -22,7 +22,14 @@ keep their onset; environmental clips keep their loudest second); what was done 
 ``converted`` column. With ``copy=False`` the manifest's paths are absolute paths into the
 dataset folder and nothing is written there. Files that cannot be used (missing, empty,
 corrupt, silent) are never silently dropped: each is listed with its reason in
-``problems.csv`` and ``corpus.json``.
+``problems.csv`` and ``corpus.json``: so are GSC files listed in ``validation_list.txt`` /
+``testing_list.txt`` but missing on disk, and clips whose decoded length falls short of their
+metadata (US8K ``end - start``, ESC-50's 5 s, NSynth's 4 s: a truncated file).
+
+US8K and ESC-50 have no speakers; a source recording is the speaker, and one source can lie in
+several folds (ESC-50's ``4-209698-A-37`` clock alarm and ``5-209698-A-38`` clock tick). After
+the intents are chosen, every clip of a source with any clip in an unseen fold goes to
+``unseen`` (:func:`group_sources`), so no source is heard on both sides of the split.
 """
 
 from __future__ import annotations
@@ -76,6 +83,9 @@ FSC_SPLITS = {"train": "train", "valid": "unseen", "test": "unseen"}
 NSYNTH_SPLITS = {"nsynth-train": "train", "nsynth-valid": "unseen", "nsynth-test": "unseen"}
 NOTE_NAMES = ("C", "C#", "D", "D#", "E", "F", "F#", "G", "G#", "A", "A#", "B")
 IMPORT_CHUNK = 32
+ESC50_SECONDS = 5.0  # every ESC-50 clip
+NSYNTH_SECONDS = 4.0  # every NSynth note
+SHORT_TOLERANCE_SECONDS = 0.05  # decoded clips this much shorter than their metadata: reported
 
 
 class DatasetLayoutError(ValueError):
@@ -159,10 +169,12 @@ def fsc_records(root: Path, all_intents: bool) -> list[Record]:
 def gsc_records(root: Path) -> list[Record]:
     """Records of Google Speech Commands (validation + testing lists -> unseen)."""
     held: dict[str, str] = {}
+    listed: dict[str, str] = {}
     for name in ("validation_list.txt", "testing_list.txt"):
         f = _need(root / name, "word folders + validation_list.txt + testing_list.txt", "GSC")
         for line in f.read_text(encoding="utf-8").split():
             held[line.strip()] = name.split("_")[0]
+            listed[line.strip()] = name
     out = []
     for word_dir in sorted(d for d in root.iterdir() if d.is_dir() and not d.name.startswith("_")):
         for wav in sorted(word_dir.glob("*.wav")):
@@ -181,6 +193,20 @@ def gsc_records(root: Path) -> list[Record]:
             )
     if not out:
         raise DatasetLayoutError(f"{root}: no word folders with .wav files (GSC layout)")
+    for rel in sorted(listed):
+        wav = root / rel
+        if "/" in rel and not wav.is_file():  # listed but missing: its record fails as a problem
+            word, stem = rel.split("/")[0], Path(rel).stem
+            out.append(
+                Record(
+                    str(wav),
+                    word,
+                    stem.split("_nohash_")[0],
+                    "unseen",
+                    f"{slug(word)}-{stem}",
+                    {"dataset_split": held[rel], "text": word, "listed_in": listed[rel]},
+                )
+            )
     return out
 
 
@@ -203,7 +229,7 @@ def nsynth_records(root: Path, split: str | None = None) -> list[Record]:
         if sp is None:
             raise DatasetLayoutError(
                 f"{part}: cannot tell the NSynth split from the folder name; name it "
-                "nsynth-train / nsynth-valid / nsynth-test or pass split='train'|'unseen'"
+                "nsynth-train / nsynth-valid / nsynth-test, or pass --split train|unseen"
             )
         meta = json.loads(_need(part / "examples.json", "examples.json", "NSynth").read_text())
         for key, ex in sorted(meta.items()):
@@ -220,6 +246,7 @@ def nsynth_records(root: Path, split: str | None = None) -> list[Record]:
                         "velocity": str(ex.get("velocity", "")),
                         "instrument_family": str(ex.get("instrument_family_str", "")),
                         "instrument_source": str(ex.get("instrument_source_str", "")),
+                        "expected_seconds": str(NSYNTH_SECONDS),
                     },
                 )
             )
@@ -241,7 +268,7 @@ def us8k_records(root: Path, unseen_folds: tuple[int, ...]) -> list[Record]:
             f"fs{r['fsID']}",
             "unseen" if int(r["fold"]) in unseen_folds else "train",
             Path(r["slice_file_name"]).stem,
-            {"fold": r["fold"], "salience": r.get("salience", "")},
+            {"fold": r["fold"], "salience": r.get("salience", ""), **_us8k_seconds(r)},
         )
         for r in rows
     ]
@@ -258,10 +285,33 @@ def esc50_records(root: Path, unseen_folds: tuple[int, ...]) -> list[Record]:
             f"fs{r['src_file']}",
             "unseen" if int(r["fold"]) in unseen_folds else "train",
             Path(r["filename"]).stem,
-            {"fold": r["fold"]},
+            {"fold": r["fold"], "expected_seconds": str(ESC50_SECONDS)},
         )
         for r in rows
     ]
+
+
+def _us8k_seconds(row: dict[str, str]) -> dict[str, str]:
+    try:
+        return {"expected_seconds": f"{float(row['end']) - float(row['start']):.3f}"}
+    except (KeyError, ValueError):
+        return {}
+
+
+def group_sources(records: list[Record]) -> tuple[list[Record], list[str]]:
+    """Put every clip of a source (``speaker``) with any clip in ``unseen`` into ``unseen``.
+
+    Returns the records and the sources that were moved (they had clips on both sides).
+    """
+    unseen = {r.speaker for r in records if r.split == "unseen"}
+    moved = sorted({r.speaker for r in records if r.split == "train" and r.speaker in unseen})
+    out = [
+        Record(r.source, r.intent, r.speaker, "unseen", r.stem, {**r.extra, "moved": "source"})
+        if r.split == "train" and r.speaker in unseen
+        else r
+        for r in records
+    ]
+    return out, moved
 
 
 def _convert(
@@ -277,12 +327,26 @@ def _convert(
         try:
             y = load_audio(r.source, sr)
         except AudioError as exc:
-            results.append((None, [Problem(r.source, "error", exc.reason)]))
+            reason = exc.reason
+            if "listed_in" in r.extra:
+                reason = f"listed in {r.extra['listed_in']} but {reason}"
+            results.append((None, [Problem(r.source, "error", reason)]))
             continue
         extra = dict(r.extra)
         extra["orig_seconds"] = f"{info.seconds:.3f}" if info.seconds is not None else ""
         notes = [conversion_note(info, sr)]
         problems = []
+        expected = float(extra.pop("expected_seconds", "") or 0.0)
+        decoded = len(y) / sr
+        if expected and decoded < expected - SHORT_TOLERANCE_SECONDS:
+            problems.append(
+                Problem(
+                    r.source,
+                    "warning",
+                    f"decoded {decoded:.2f} s but the metadata says {expected:.2f} s "
+                    "(truncated file?)",
+                )
+            )
         if copy:
             trimmed = trim_silence(y)
             if len(trimmed) < len(y):
@@ -384,6 +448,9 @@ def import_dataset(
     skipped = len(records)
     records = [r for r in records if r.intent in keep]
     skipped -= len(records)
+    moved: list[str] = []
+    if kind in ("us8k", "esc50"):
+        records, moved = group_sources(records)
     target = Path(out) if out is not None else data_dir() / "sounds" / f"{kind}-real"
     target.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
@@ -426,6 +493,7 @@ def import_dataset(
                 "fit_policy": pol,
                 "intents": list(keep),
                 "other_intent_clips_not_imported": skipped,
+                "sources_moved_to_unseen": moved,
                 "problems": len(problems),
                 "problem_list": [p.__dict__ for p in problems[:200]],
                 "mfcc": cfg.model_dump(),

@@ -8,6 +8,9 @@
    reward kind (``FinetuneConfig.reward`` overrides it) computed by
    Dif-VAR' (plus the current-sound term if configured); goals come from D's sounds when the
    simulator knows what the user said (lines 11-24). No simulator reward, no labels.
+
+:func:`check_finetune_inputs` reads every input (rep.pt, the old pairs' file) before any work,
+and refuses old pairs of another sound set or image size; the output is never the input run.
 """
 
 from __future__ import annotations
@@ -45,6 +48,34 @@ def finetune_rl_config(rl: RLConfig, cfg: FinetuneConfig, **update: Any) -> RLCo
             **update,
         }
     )
+
+
+def check_finetune_inputs(run: Path, rl: RLConfig, cfg: FinetuneConfig) -> None:
+    """Read the run's inputs of a fine-tuning before any work; ``ValueError`` names the file.
+
+    Loads ``run/rep.pt`` (a truncated file fails here, not after training) and checks that the
+    recorded training pairs (``run.json``'s ``pairs_file``, used as D_old) are readable and of
+    the run's sound set and image size.
+    """
+    from difvar.representation.pairs import pairs_info
+    from difvar.rl.train import REP_FILE
+
+    if (run / REP_FILE).is_file():
+        load_representation(run / REP_FILE)
+    info = read_json(run / "run.json") if (run / "run.json").is_file() else {}
+    path = info.get("pairs_file")
+    if cfg.old_pairs and path and Path(path).is_file():
+        have = pairs_info(path)
+        if have.get("sounds") and have["sounds"] != rl.sounds:
+            raise ValueError(
+                f"{path} (the run's training pairs, D_old) holds the sound set {have['sounds']} "
+                f"but the run {run} uses {rl.sounds}; the run's run.json names the wrong file"
+            )
+        if have["image_size"] != rl.image_size:
+            raise ValueError(
+                f"{path} (D_old) has {have['image_size']} px images but the run {run} uses "
+                f"{rl.image_size} px"
+            )
 
 
 def user_pair_data(pairs: UserPairs, n_intents: int) -> PairData:
@@ -150,8 +181,11 @@ def finetune_difvar(
     from difvar.rl.train import POLICY_FILE, train_rl
 
     run, out = Path(run_dir), Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    if out.resolve() == run.resolve():
+        raise ValueError(f"{out}: the output of a fine-tuning cannot be the trained run itself")
     rl = run_config(run)
+    check_finetune_inputs(run, rl, cfg)
+    out.mkdir(parents=True, exist_ok=True)
     rep_path, _ = finetune_representation(run, pairs, out, cfg, progress)
     overrides: dict[str, Any] = {}
     if goal_sounds is not None:

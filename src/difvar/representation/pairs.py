@@ -8,10 +8,15 @@ File layout (h5py, chunked, gzip):
 * ``empty``   ``(N,)`` bool — S = 0;
 * ``episode`` ``(N,)`` int32 — scene layout index (held-out splits are made by episode);
 * attributes: env, sounds, domain, n_intents, intent_names, seed, created.
+
+A save builds the HDF5 file in memory and writes its bytes with one atomic replace, so a full
+disk is a plain ``OSError`` (HDF5 itself crashed on one) and a kill leaves at most a hidden
+temporary file, which the next save of the same path removes.
 """
 
 from __future__ import annotations
 
+import io
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,7 +24,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from difvar.utils import PathLike, atomic_path
+from difvar.utils import PathLike, atomic_path, remove_stale_temps
 
 
 @dataclass
@@ -62,9 +67,11 @@ class PairData:
 
 
 def save_pairs(path: PathLike, data: PairData) -> None:
-    """Write pairs to HDF5 atomically."""
+    """Write pairs to HDF5 atomically (see the module docstring); removes stale temporaries."""
     n = len(data)
-    with atomic_path(path, suffix=".h5") as tmp, h5py.File(tmp, "w") as f:
+    remove_stale_temps(path)
+    buf = io.BytesIO()
+    with h5py.File(buf, "w") as f:
         chunk = max(1, min(n, 256))
         f.create_dataset(
             "images",
@@ -85,6 +92,9 @@ def save_pairs(path: PathLike, data: PairData) -> None:
         f.create_dataset("episode", data=data.episode.astype(np.int32))
         for k, v in data.attrs.items():
             f.attrs[k] = v
+    with atomic_path(path, suffix=".h5") as tmp, tmp.open("wb") as out:
+        out.write(buf.getbuffer())
+        out.flush()
 
 
 def load_pairs(path: PathLike) -> PairData:
@@ -92,21 +102,35 @@ def load_pairs(path: PathLike) -> PairData:
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"{p}: pairs file not found (make one with `difvar collect`)")
-    with h5py.File(p, "r") as f:
+    try:
+        f = h5py.File(p, "r")
+    except OSError as exc:
+        raise ValueError(
+            f"{p}: unreadable pairs file (truncated or not HDF5: {exc}); "
+            "collect it again with `difvar collect`"
+        ) from exc
+    with f:
         missing = [k for k in ("images", "sounds", "intents", "empty") if k not in f]
         if missing:
             raise ValueError(f"{p}: not a difvar pairs file (missing datasets {missing})")
         n = len(f["intents"])
-        episode = f["episode"][:] if "episode" in f else np.arange(n, dtype=np.int32)
-        attrs = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in f.attrs.items()}
-        data = PairData(
-            f["images"][:],
-            f["sounds"][:].astype(np.float32),
-            f["intents"][:].astype(np.int64),
-            f["empty"][:].astype(bool),
-            episode.astype(np.int64),
-            attrs,
-        )
+        try:
+            episode = f["episode"][:] if "episode" in f else np.arange(n, dtype=np.int32)
+            attrs = {
+                k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in f.attrs.items()
+            }
+            data = PairData(
+                f["images"][:],
+                f["sounds"][:].astype(np.float32),
+                f["intents"][:].astype(np.int64),
+                f["empty"][:].astype(bool),
+                episode.astype(np.int64),
+                attrs,
+            )
+        except OSError as exc:
+            raise ValueError(
+                f"{p}: damaged pairs file ({exc}); collect it again with `difvar collect`"
+            ) from exc
     if "n_intents" not in data.attrs:
         data.attrs["n_intents"] = int(data.intents.max())
     bad = data.empty != ~data.sounds.reshape(n, -1).any(1)
@@ -161,3 +185,26 @@ def collect_pairs(
         "created": time.strftime("%Y-%m-%dT%H:%M:%S"),
     }
     return PairData(images, sounds, intents, empty, episode, attrs)
+
+
+def pairs_info(path: PathLike) -> dict[str, object]:
+    """A pairs file's attributes plus ``n`` and ``image_size``, without reading its arrays.
+
+    Raises the same one-line errors as :func:`load_pairs` for a missing or unreadable file.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"{p}: pairs file not found (make one with `difvar collect`)")
+    try:
+        with h5py.File(p, "r") as f:
+            if "images" not in f or "intents" not in f:
+                raise ValueError(f"{p}: not a difvar pairs file (no images / intents)")
+            info = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in f.attrs.items()}
+            info["n"] = int(len(f["intents"]))
+            info["image_size"] = int(f["images"].shape[-1])
+    except OSError as exc:
+        raise ValueError(
+            f"{p}: unreadable pairs file (truncated or not HDF5: {exc}); "
+            "collect it again with `difvar collect`"
+        ) from exc
+    return info

@@ -6,6 +6,11 @@
 * ``last.pt`` — the latest epoch (model + optimizer), used to resume;
 * ``config.yaml``, ``rep-metrics.json``, ``history.json``, ``loss.png``, ``embeddings.png``;
 * ``tb/`` — TensorBoard logs.
+
+Training is deterministic on CPU for a fixed seed and ``num_threads=1``, and a resumed run is
+bit-identical to an uninterrupted one: ``last.pt`` holds the augmentation generator's and the
+batch order's random states. A checkpoint that cannot be read (truncated by a kill, or not a
+checkpoint) raises a ``ValueError`` that names the file and what to do.
 """
 
 from __future__ import annotations
@@ -27,6 +32,17 @@ from difvar.representation.pairs import PairData
 from difvar.utils import PathLike, atomic_path, resolve_device, seed_everything, write_json
 
 CHECKPOINT = "rep.pt"
+PAIRS_ATTRS = ("env", "env_name", "sounds", "domain", "n_intents", "intent_names")
+
+
+def _torch_load(path: Path, device: str, fix: str) -> Any:
+    """``torch.load`` whose error names the file and says what to do (``fix``)."""
+    try:
+        return torch.load(path, map_location=device, weights_only=False)
+    except Exception as exc:  # zip / pickle / EOF errors of a truncated file
+        raise ValueError(
+            f"{path}: unreadable checkpoint (truncated or not a torch file: {exc}); {fix}"
+        ) from exc
 
 
 def split_by_episode(
@@ -165,14 +181,21 @@ def load_representation(path: PathLike, device: str = "cpu") -> DifVAR:
         p = p / CHECKPOINT
     if not p.is_file():
         raise FileNotFoundError(f"{p}: no Dif-VAR checkpoint (train one with `difvar train-rep`)")
-    payload = torch.load(p, map_location=device, weights_only=False)
-    if "state_dict" not in payload or "model_config" not in payload:
+    payload = _torch_load(
+        p, device, "train it again with `difvar train-rep` (or copy a complete file)"
+    )
+    if (
+        not isinstance(payload, dict)
+        or "state_dict" not in payload
+        or "model_config" not in payload
+    ):
         raise ValueError(f"{p}: not a Dif-VAR checkpoint (keys {sorted(payload)})")
     model_config = dict(payload["model_config"])
     model_config.setdefault("norm", "none")  # checkpoints from before encoder normalisation
     model = DifVAR(RepModelConfig.model_validate(model_config))
     model.load_state_dict(payload["state_dict"])
     model.intent_names = payload.get("intent_names", [])  # type: ignore[attr-defined]
+    model.pairs_attrs = payload.get("pairs_attrs", {})  # type: ignore[attr-defined]
     return model.to(device).eval()
 
 
@@ -258,16 +281,23 @@ def train_representation(
     )
     start_epoch, history = 0, []
     last = out / "last.pt"
+    gen = torch.Generator().manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
     if last.is_file():
-        ck = torch.load(last, map_location=device, weights_only=False)
+        ck = _torch_load(last, device, "delete it to train from the first epoch")
         if ck.get("config") == cfg.model_dump(mode="json") and ck.get("n_train") == len(train):
             model.load_state_dict(ck["state_dict"])
             opt.load_state_dict(ck["optimizer"])
             sched.load_state_dict(ck["scheduler"])
             start_epoch, history = ck["epoch"], ck["history"]
+            if "gen_state" in ck:
+                gen.set_state(ck["gen_state"])
+                rng.bit_generator.state = ck["rng_state"]
+            else:  # checkpoints from before the random states were saved
+                rng = np.random.default_rng(cfg.seed + start_epoch)
+            if progress and start_epoch < cfg.epochs:
+                print(f"resuming from epoch {start_epoch} of {cfg.epochs} ({last})", flush=True)
     writer = SummaryWriter(str(out / "tb"))
-    gen = torch.Generator().manual_seed(cfg.seed)
-    rng = np.random.default_rng(cfg.seed + start_epoch)
     t0 = time.time()
     columns = [
         TextColumn("{task.description}"),
@@ -320,6 +350,8 @@ def train_representation(
                         "history": history,
                         "config": cfg.model_dump(mode="json"),
                         "n_train": len(train),
+                        "gen_state": gen.get_state(),
+                        "rng_state": rng.bit_generator.state,
                     },
                     tmp,
                 )
@@ -348,7 +380,11 @@ def train_representation(
     save_representation(
         model,
         out / CHECKPOINT,
-        {"intent_names": list(data.attrs.get("intent_names", [])), "metrics": metrics},
+        {
+            "intent_names": list(data.attrs.get("intent_names", [])),
+            "pairs_attrs": {k: data.attrs[k] for k in PAIRS_ATTRS if k in data.attrs},
+            "metrics": metrics,
+        },
     )
     write_json(out / "rep-metrics.json", metrics)
     write_json(out / "history.json", history)

@@ -12,7 +12,13 @@ means "nothing of interest here" (the empty intent, S = 0).
 Images of other sizes are resized (bilinear) to ``image_size``; sounds of any rate, mono or
 stereo, are converted. Unmatched and unreadable files are all listed, by name, in one
 :class:`UserPairsError` — or, with ``skip_bad=True``, kept in ``UserPairs.problems`` and
-left out, so a caller can report them.
+left out, so a caller can report them. Both files of a pair are checked (a pair with a bad
+image and a bad sound names both).
+
+Only the first MFCC window (1 s) of a recording is heard, so a recording longer than
+``MAX_RECORDING_SECONDS`` is refused (trim it to the command) and one longer than
+``WARN_RECORDING_SECONDS`` is kept with a warning (``UserPairs.warnings``). A symlink that
+points outside the pair folder is refused: the folder must hold what it names.
 """
 
 from __future__ import annotations
@@ -30,6 +36,8 @@ from difvar.utils import PathLike
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 SOUND_SUFFIXES = (".wav", ".flac", ".ogg")
 NEGATIVE_TAG = ".neg"  # NAME.neg.wav: a sound of another intent (VAR's triplets)
+WARN_RECORDING_SECONDS = 1.5  # longer than 1.5 MFCC windows: the rest is not heard (warning)
+MAX_RECORDING_SECONDS = 4.0  # longer: refused, the command may lie after the first window
 
 
 class UserPairsError(ValueError):
@@ -50,6 +58,7 @@ class UserPairs:
         sounds: ``(K, l, m)`` float32 MFCC (zeros for a silent recording).
         names: ``K`` pair names (file stems).
         problems: ``(file, reason)`` of files left out (only with ``skip_bad=True``).
+        warnings: ``(file, reason)`` of files kept that the user should look at (long ones).
         negative_sounds: ``(K, l, m)`` MFCC of a sound of a *different* intent per image, when
             the user gave one (``NAME.neg.wav``; only VAR's triplet fine-tuning needs them).
     """
@@ -59,6 +68,7 @@ class UserPairs:
     names: list[str]
     problems: list[tuple[str, str]] = field(default_factory=list)
     negative_sounds: np.ndarray | None = None
+    warnings: list[tuple[str, str]] = field(default_factory=list)
 
     def __len__(self) -> int:
         return len(self.names)
@@ -82,12 +92,36 @@ def load_image(path: PathLike, size: int) -> np.ndarray:
 
 def sound_features(path: PathLike, cfg: MFCCConfig = DEFAULT_MFCC) -> np.ndarray:
     """MFCC of a user recording; silence gives the "no sound" zeros (the empty intent)."""
+    return _sound_and_warning(path, cfg)[0]
+
+
+def _sound_and_warning(path: PathLike, cfg: MFCCConfig) -> tuple[np.ndarray, str | None]:
+    """MFCC ``(l, m)`` of a recording and a warning; ``AudioError`` for a refused one."""
     try:
-        return mfcc(load_audio(path, cfg.sample_rate), cfg)
+        y = load_audio(path, cfg.sample_rate)
     except AudioError as exc:
         if exc.reason.startswith("silent"):
-            return np.zeros((cfg.n_frames, cfg.n_mfcc), np.float32)
+            return np.zeros((cfg.n_frames, cfg.n_mfcc), np.float32), None
         raise
+    seconds = len(y) / cfg.sample_rate
+    window = cfg.n_frames * cfg.hop_ms / 1000.0
+    if seconds > MAX_RECORDING_SECONDS:
+        raise AudioError(
+            path,
+            f"{seconds:.1f} s long, but only the first {window:.2f} s is heard; trim the "
+            "recording to the spoken command",
+        )
+    warning = None
+    if seconds > WARN_RECORDING_SECONDS:
+        warning = f"{seconds:.1f} s long; only the first {window:.2f} s is heard"
+    return mfcc(y, cfg), warning
+
+
+def _outside(p: Path, root: Path) -> bool:
+    """Whether ``p`` is a symlink whose target lies outside the folder ``root``."""
+    if not p.is_symlink():
+        return False
+    return root.resolve() not in p.resolve().parents
 
 
 def _folder_entries(root: Path) -> tuple[list[tuple[str, Path, Path]], list[tuple[str, str]]]:
@@ -97,6 +131,9 @@ def _folder_entries(root: Path) -> tuple[list[tuple[str, Path, Path]], list[tupl
     problems: list[tuple[str, str]] = []
     for p in sorted(root.iterdir()):
         if p.name.startswith(".") or p.is_dir():
+            continue
+        if _outside(p, root):
+            problems.append((p.name, f"a symlink to {p.resolve()}, outside the pair folder"))
             continue
         suffix = p.suffix.lower()
         if suffix in IMAGE_SUFFIXES:
@@ -162,24 +199,27 @@ def load_user_pairs(
     else:
         raise FileNotFoundError(f"{root}: not a folder of pairs nor a CSV manifest (image,sound)")
     images, sounds, names, negs = [], [], [], []
+    warnings: list[tuple[str, str]] = []
     for name, img, snd, neg in entries:
+        bad = len(problems)
         try:
             im = load_image(img, image_size)
         except Exception as exc:  # PIL raises several types for broken files
             problems.append((img.name, f"unreadable image ({exc})"))
-            continue
         try:
-            s = sound_features(snd, cfg)
+            s, warn = _sound_and_warning(snd, cfg)
+            if warn:
+                warnings.append((snd.name, warn))
         except AudioError as exc:
             problems.append((snd.name, exc.reason))
-            continue
         n = None
         if neg is not None:
             try:
-                n = sound_features(neg, cfg)
+                n = _sound_and_warning(neg, cfg)[0]
             except AudioError as exc:
                 problems.append((neg.name, exc.reason))
-                continue
+        if len(problems) > bad:
+            continue
         images.append(im)
         sounds.append(s)
         names.append(name)
@@ -190,5 +230,10 @@ def load_user_pairs(
         raise UserPairsError(root, problems or [(root.name, "no image-sound pairs found")])
     negatives = np.stack(negs).astype(np.float32) if all(n is not None for n in negs) else None
     return UserPairs(
-        np.stack(images), np.stack(sounds).astype(np.float32), names, problems, negatives
+        np.stack(images),
+        np.stack(sounds).astype(np.float32),
+        names,
+        problems,
+        negatives,
+        warnings,
     )

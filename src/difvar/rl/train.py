@@ -6,22 +6,36 @@
 * ``rep.pt`` (a copy of the frozen Dif-VAR, so the run folder is self-contained),
 * ``policy.zip`` (SB3 PPO), ``checkpoints/`` (periodic, for resume), ``tb/`` (TensorBoard),
 * ``progress.png`` (training success rate and intrinsic return).
+
+Checkpoints are written atomically every :func:`checkpoint_interval` env steps; a resume takes
+the newest one that is a complete zip file and names (and skips) any that is not. Before any
+work, :func:`rep_mismatches` refuses a representation made for another env, sound set, image
+size or set of intents.
 """
 
 from __future__ import annotations
 
 import shutil
+import sys
 import time
+import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 from stable_baselines3 import PPO
-from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
-from difvar.config import PPOConfig, RLConfig, save_config
+from difvar.config import (
+    CHECKPOINTS_PER_RUN,
+    MAX_CHECKPOINT_EVERY,
+    PPOConfig,
+    RLConfig,
+    save_config,
+)
+from difvar.envs import env_class
 from difvar.representation import load_representation
 from difvar.rl.policy import extractor_kwargs
 from difvar.rl.reward import IntrinsicRewardVecEnv
@@ -86,12 +100,104 @@ def build_policy_env(
     return VecMonitor(IntrinsicRewardVecEnv(venv, model, cfg.reward, device))
 
 
+def _say(msg: str) -> None:
+    """A line for the user on stderr (what training does: resume, skipped checkpoints)."""
+    print(msg, file=sys.stderr, flush=True)
+
+
+def checkpoint_interval(cfg: RLConfig) -> int:
+    """Env steps between checkpoints: ``cfg.checkpoint_every``, or about
+    ``CHECKPOINTS_PER_RUN`` per budget, at least one rollout (``n_steps * n_envs``) and at most
+    ``MAX_CHECKPOINT_EVERY``."""
+    if cfg.checkpoint_every is not None:
+        return int(cfg.checkpoint_every)
+    rollout = cfg.ppo.n_steps * cfg.n_envs
+    return int(min(MAX_CHECKPOINT_EVERY, max(rollout, cfg.steps // CHECKPOINTS_PER_RUN)))
+
+
+def readable_zip(path: Path) -> bool:
+    """Whether ``path`` is a complete zip file (every member's CRC checks)."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            return z.testzip() is None
+    except (zipfile.BadZipFile, OSError, EOFError):
+        return False
+
+
 def latest_checkpoint(run_dir: Path) -> Path | None:
-    """The newest ``checkpoints/ppo_<steps>_steps.zip`` of a run, if any."""
+    """The newest readable ``checkpoints/ppo_<steps>_steps.zip`` of a run, if any.
+
+    A truncated or corrupt checkpoint (a kill during a write by an older version) is named on
+    stderr and skipped for the previous good one.
+    """
     ck = sorted(
         (run_dir / "checkpoints").glob("ppo_*_steps.zip"), key=lambda p: int(p.stem.split("_")[1])
     )
-    return ck[-1] if ck else None
+    for path in reversed(ck):
+        if readable_zip(path):
+            return path
+        _say(f"warning: {path} is not a complete zip file (killed write?); skipping it")
+    return None
+
+
+class AtomicCheckpoint(BaseCallback):
+    """Saves ``checkpoints/ppo_<steps>_steps.zip`` every ``every`` env steps, atomically.
+
+    SB3's ``CheckpointCallback`` writes in place, so a kill mid-write leaves a truncated zip.
+    """
+
+    def __init__(self, every: int, folder: Path) -> None:
+        super().__init__()
+        self.every, self.folder = int(every), folder
+        self.next_at = 0
+
+    def _on_training_start(self) -> None:
+        self.next_at = (self.num_timesteps // self.every + 1) * self.every
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self.next_at:
+            save_checkpoint(self.model, self.folder)
+            self.next_at = (self.num_timesteps // self.every + 1) * self.every
+        return True
+
+
+def save_checkpoint(model: PPO, folder: Path) -> Path:
+    """Write ``folder/ppo_<num_timesteps>_steps.zip`` atomically; returns its path."""
+    path = folder / f"ppo_{model.num_timesteps}_steps.zip"
+    with atomic_path(path, suffix=".zip") as tmp:
+        model.save(tmp)
+    return path
+
+
+def rep_mismatches(rep_path: PathLike, cfg: RLConfig) -> list[str]:
+    """Why a Dif-VAR checkpoint does not fit ``cfg``: ``["sound set: wordset (rep) vs ..."]``.
+
+    Compares what the checkpoint records of its training pairs (env, sound set, intents) and its
+    image size with the env and sound set of ``cfg``; empty when they agree (or when an old
+    checkpoint does not record a field).
+    """
+    src = Path(rep_path)
+    src = src / REP_FILE if src.is_dir() else src
+    model = load_representation(src)
+    made = dict(getattr(model, "pairs_attrs", {}) or {})
+    env_cls = env_class(cfg.env)
+    out = []
+    if model.cfg.image_size != cfg.image_size:
+        out.append(f"image size: {model.cfg.image_size} ({src}) vs {cfg.image_size} (--image-size)")
+    env_made = made.get("env_name") or made.get("env")
+    if env_made and env_made not in (cfg.env, env_cls.__name__):
+        out.append(f"env: {env_made} ({src}) vs {cfg.env} (--env)")
+    if made.get("sounds") and made["sounds"] != cfg.sounds:
+        out.append(f"sound set: {made['sounds']} ({src}) vs {cfg.sounds} (--sounds)")
+    names = list(getattr(model, "intent_names", []) or [])
+    if names and names != list(env_cls.intent_names):
+        out.append(f"intents: {names} ({src}) vs {list(env_cls.intent_names)} ({cfg.env})")
+    elif int(model.centroids.shape[0]) != len(env_cls.intent_names):
+        out.append(
+            f"number of intents: {int(model.centroids.shape[0])} ({src}) vs "
+            f"{len(env_cls.intent_names)} ({cfg.env})"
+        )
+    return out
 
 
 def continued_ppo_settings(ppo: PPOConfig) -> dict[str, Any]:
@@ -147,10 +253,10 @@ def learn_and_save(
     """
     done_steps = int(model.num_timesteps) if resumed else 0
     remaining = max(0, cfg.steps - done_steps)
+    if resumed:
+        _say(f"resuming from step {done_steps} of {cfg.steps} ({run / 'checkpoints'})")
     curve = CurveCallback()
-    ckpt = CheckpointCallback(
-        max(1, cfg.checkpoint_every // cfg.n_envs), str(run / "checkpoints"), name_prefix="ppo"
-    )
+    ckpt = AtomicCheckpoint(checkpoint_interval(cfg), run / "checkpoints")
     t0 = time.time()
     if remaining:
         model.learn(
@@ -165,8 +271,7 @@ def learn_and_save(
         model.save(tmp)
     final_ck = run / "checkpoints" / f"ppo_{model.num_timesteps}_steps.zip"
     if not final_ck.is_file():
-        with atomic_path(final_ck, suffix=".zip") as tmp:
-            model.save(tmp)
+        save_checkpoint(model, run / "checkpoints")
     return curve, remaining, wall
 
 
@@ -191,10 +296,19 @@ def train_rl(
         env_overrides: env kwargs not stored in the YAML config (e.g. ``goal_sounds`` arrays).
     """
     run = Path(run_dir)
-    run.mkdir(parents=True, exist_ok=True)
-    save_config(cfg, run / "config.yaml")
     src = Path(rep_path)
     src = src / REP_FILE if src.is_dir() else src
+    bad = rep_mismatches(src, cfg)
+    if bad:
+        raise ValueError(
+            f"{src} was trained for other data than this run: {'; '.join(bad)}; "
+            "train a representation on pairs of this env and sound set (`difvar collect`, "
+            "`difvar train-rep`)"
+        )
+    if init_policy is not None and not readable_zip(Path(init_policy)):
+        raise ValueError(f"{init_policy}: not a complete policy zip file; retrain that run")
+    run.mkdir(parents=True, exist_ok=True)
+    save_config(cfg, run / "config.yaml")
     if src.resolve() != (run / REP_FILE).resolve():
         with atomic_path(run / REP_FILE, suffix=".pt") as tmp:
             shutil.copyfile(src, tmp)
