@@ -14,6 +14,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
+import click
 import typer
 from rich.console import Console
 from rich.table import Table
@@ -28,6 +29,9 @@ console = Console()
 
 def _mount() -> None:
     """Sub-command groups live beside the code they drive."""
+    from difvar.utils import import_quietly
+
+    import_quietly("pybullet")  # before the envs import it: no C banner in command output
     from difvar.audio.cli import app as sounds_app
     from difvar.envs.cli import render
     from difvar.experiments.cli import app as experiment_app
@@ -81,6 +85,8 @@ def guarded(fn: F) -> F:
             return fn(*args, **kwargs)
         try:
             return fn(*args, **kwargs)
+        except (typer.Exit, typer.Abort, click.ClickException):
+            raise
         except ValidationError as exc:
             _fail(_validation_line(exc))
         except KeyError as exc:  # unknown names in the registries

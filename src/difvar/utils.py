@@ -309,3 +309,34 @@ def prepare_run_folder(
     p.mkdir(parents=True, exist_ok=True)
     write_json(rec_path, record)
     return status
+
+
+def import_quietly(module: str) -> None:
+    """Import ``module`` with the process's stdout and stderr (fds 1, 2) silenced.
+
+    PyBullet prints a ``pybullet build time`` banner from C on import; a command prints what it
+    does, not that. Does nothing when the module is already imported; imports normally when
+    the fds cannot be duplicated.
+    """
+    import importlib
+    import sys
+
+    if module in sys.modules:
+        return
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        saved = [os.dup(1), os.dup(2)]
+    except (OSError, ValueError):
+        importlib.import_module(module)
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        os.dup2(devnull, 2)
+        importlib.import_module(module)
+    finally:
+        for fd, old in zip((1, 2), saved, strict=True):
+            os.dup2(old, fd)
+            os.close(old)
+        os.close(devnull)

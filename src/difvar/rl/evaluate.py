@@ -2,7 +2,8 @@
 
 For each seed, one env per intent runs with that goal intent fixed until it has completed
 ``episodes_per_intent`` episodes; an episode succeeds if ``info["is_success"]`` holds at its
-last step. The policy acts deterministically by default.
+last step. The policy acts deterministically by default. A rate without episodes is ``None``
+(JSON ``null``), never NaN.
 """
 
 from __future__ import annotations
@@ -45,8 +46,8 @@ def summarize(
     """The eval JSON: overall and per-intent success, episode counts, domain, env, method."""
     flat = [s for v in per_intent.values() for s in v]
     return {
-        "success_rate": float(np.mean(flat)) if flat else float("nan"),
-        "per_intent": {k: float(np.mean(v)) for k, v in per_intent.items()},
+        "success_rate": float(np.mean(flat)) if flat else None,
+        "per_intent": {k: float(np.mean(v)) if v else None for k, v in per_intent.items()},
         "episodes": len(flat),
         "episodes_per_intent": cfg.episodes_per_intent,
         "seeds": cfg.seeds,
