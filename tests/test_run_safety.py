@@ -36,10 +36,12 @@ def _cli(args: list[str]) -> tuple[int, str]:
 def _refused(args: list[str], *needles: str) -> str:
     code, out = _cli(args)
     assert code == 2, (code, out)
-    assert "Traceback" not in out and len(out.splitlines()) == 1, out
+    assert "Traceback" not in out, out
+    line = out.splitlines()[-1]  # earlier lines say what was read (e.g. the user pairs)
+    assert line.startswith("error:") and out.count("error:") == 1, out
     for n in needles:
-        assert n in out, (n, out)
-    return out
+        assert n in line, (n, out)
+    return line
 
 
 def _truncate(path: Path, keep: float = 0.5) -> None:
@@ -247,3 +249,24 @@ def test_a_really_killed_save_is_cleaned_by_the_next(row_pairs, tmp_path: Path) 
         pytest.skip("the save finished before it could be killed")
     save_pairs(tmp_path / "p.h5", row_pairs.subset(list(range(10))))
     assert not list(tmp_path.glob(".p.h5.*")) and len(load_pairs(tmp_path / "p.h5")) == 10
+
+
+def test_finetune_cli_resumes_and_refuses_other_pairs(tiny_run: Path, wordset: Path,
+                                                      tmp_path: Path) -> None:  # fmt: skip
+    from difvar.experiments.user import collect_user_pairs
+
+    p1 = collect_user_pairs("row", tmp_path / "u1", 12, seed=1)
+    p2 = collect_user_pairs("row", tmp_path / "u2", 6, seed=2)
+    before = path_sha256(tiny_run / "policy.zip")
+    out = tmp_path / "ft"
+    args = ["finetune", "--run", tiny_run, "--out", out, "--old-pairs", "32", "--rep-epochs", "1",
+            "--rl-steps", "64"]  # fmt: skip
+    code, text = _cli([*args, "--pairs", p1])
+    assert code == 0 and "fine-tuned" in text, text
+    assert read_json(out / "made-by.json")["inputs"]["pairs"]["path"] == str(p1.resolve())
+    code, text = _cli([*args, "--pairs", p1])
+    assert code == 0 and "continuing" in text, text
+    policy = path_sha256(out / "policy.zip")
+    _refused([*args, "--pairs", p2], "--pairs:", str(p1.resolve()), str(p2.resolve()))
+    assert path_sha256(out / "policy.zip") == policy
+    assert path_sha256(tiny_run / "policy.zip") == before
