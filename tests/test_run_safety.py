@@ -270,3 +270,16 @@ def test_finetune_cli_resumes_and_refuses_other_pairs(tiny_run: Path, wordset: P
     _refused([*args, "--pairs", p2], "--pairs:", str(p1.resolve()), str(p2.resolve()))
     assert path_sha256(out / "policy.zip") == policy
     assert path_sha256(tiny_run / "policy.zip") == before
+
+
+def test_collect_does_not_replace_other_pairs(wordset: Path, tmp_path: Path) -> None:
+    out = tmp_path / "p.h5"
+    code, text = _cli(["collect", "--out", out, "--n", "20"])
+    assert code == 0 and "wrote 20 pairs" in text, text
+    before = path_sha256(out)
+    code, text = _cli(["collect", "--out", out, "--n", "20"])
+    assert code == 0 and "nothing to do" in text and path_sha256(out) == before, text
+    _refused(["collect", "--out", out, "--n", "30", "--seed", "1"], "--n: 20", "vs 30", "--seed")
+    assert path_sha256(out) == before
+    code, text = _cli(["collect", "--out", out, "--n", "30", "--force"])
+    assert code == 0 and len(load_pairs(out)) == 30, text
