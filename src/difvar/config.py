@@ -90,9 +90,9 @@ class RepTrainConfig(StrictModel):
     num_threads: int = Field(
         1,
         ge=1,
-        description="torch CPU threads. 1 = bit-identical results from run to run (CPU "
-        "reductions split across threads change the float sums: 2 threads gave runs that "
-        "differed at 1e-7 in the loss); more is faster and nondeterministic",
+        description="torch CPU threads. 1 = the same bits on every run and machine; with more, "
+        "float sums split across threads depend on the thread count (issue 16 saw one of five "
+        "2-thread runs differ at 1e-7 in the loss)",
     )
 
 
