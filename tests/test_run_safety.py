@@ -283,3 +283,20 @@ def test_collect_does_not_replace_other_pairs(wordset: Path, tmp_path: Path) -> 
     assert path_sha256(out) == before
     code, text = _cli(["collect", "--out", out, "--n", "30", "--force"])
     assert code == 0 and len(load_pairs(out)) == 30, text
+
+
+def test_a_run_from_before_run_records_resumes_only_if_it_matches(tiny_rep: Path,
+                                                                  tmp_path: Path) -> None:  # fmt: skip
+    from difvar.config import save_config
+
+    legacy = tmp_path / "legacy"
+    legacy.mkdir()
+    save_config(RLConfig(steps=64, n_envs=1, checkpoint_every=50_000), legacy / "config.yaml")
+    shutil.copyfile(tiny_rep / "rep.pt", legacy / "rep.pt")
+    other = tmp_path / "other"
+    shutil.copytree(legacy, other)
+    args = ["--rep", tiny_rep, "--steps", "64", "--n-envs", "1"]
+    _refused(["train-rl", "--out", other, *args, "--reward", "i"], "no record", "--force")
+    code, text = _cli(["train-rl", "--out", legacy, *args])
+    assert code == 0 and "continuing" in text, text
+    assert (legacy / "policy.zip").is_file() and (legacy / "made-by.json").is_file()

@@ -278,7 +278,11 @@ def train_rep(
         "options": {**cfg.model_dump(mode="json", exclude={"device"}), "sounds": sounds},
         "inputs": {"pairs": _input(pairs, "pairs file")},
     }
-    if prepare_run_folder(out, record, force=force) == "resume":
+
+    def legacy(folder: Path) -> bool:
+        return _same_config(folder, cfg, ("num_threads",))
+
+    if prepare_run_folder(out, record, force=force, legacy_match=legacy) == "resume":
         console.print(f"{out}: same arguments as before; continuing it")
     metrics = do_train(pairs, out, cfg, sounds)
     table = Table("metric", "value", title=f"Dif-VAR ({out})")
@@ -314,7 +318,7 @@ def train_rl(
     from difvar.config import RLConfig
     from difvar.methods import get_method
     from difvar.pipeline import default_sounds
-    from difvar.utils import prepare_run_folder
+    from difvar.utils import file_sha256, prepare_run_folder
 
     _check_env(env)
     _check_sounds(sounds)
@@ -350,7 +354,20 @@ def train_rl(
         "options": cfg.model_dump(mode="json", exclude={"device"}),
         "inputs": inputs,
     }
-    status = prepare_run_folder(out, record, force=force, resumable=("steps",))
+
+    def legacy(folder: Path) -> bool:  # a run from before made-by.json: same config and rep.pt
+        rep_pt = rep / "rep.pt" if rep is not None and rep.is_dir() else rep
+        same_rep = (
+            rep_pt is None
+            or not (folder / "rep.pt").is_file()
+            or (rep_pt.is_file() and file_sha256(rep_pt) == file_sha256(folder / "rep.pt"))
+        )
+        ignore = ("steps", "checkpoint_every")  # a larger budget continues; checkpoints: no effect
+        return same_rep and _same_config(folder, cfg.model_copy(update={"method": method}), ignore)
+
+    status = prepare_run_folder(
+        out, record, force=force, resumable=("steps", "checkpoint_every"), legacy_match=legacy
+    )
     if status == "resume":
         console.print(f"{out}: same arguments as before; continuing it up to {steps} steps")
     ensure_corpus(sounds)
@@ -539,6 +556,18 @@ def demo(
     check_destination(out, folder=True)
 
     run_demo(out, DemoBudget(pairs=pairs, rep_epochs=rep_epochs, rl_steps=rl_steps, n_envs=n_envs))
+
+
+def _same_config(folder: Path, cfg: Any, ignore: tuple[str, ...] = ()) -> bool:
+    """Whether ``folder/config.yaml`` holds ``cfg`` (fields in ``ignore`` and ``device`` aside)."""
+    from difvar.config import load_config
+
+    try:
+        old = load_config(type(cfg), folder / "config.yaml")
+    except ValueError:
+        return False
+    skip = {"device", *ignore}
+    return old.model_dump(mode="json", exclude=skip) == cfg.model_dump(mode="json", exclude=skip)
 
 
 def _run_hash(run: Path) -> str:

@@ -11,7 +11,7 @@ import math
 import os
 import random
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -265,6 +265,7 @@ def prepare_run_folder(
     *,
     force: bool = False,
     resumable: tuple[str, ...] = (),
+    legacy_match: Callable[[Path], bool] | None = None,
 ) -> str:
     """Make ``out`` ready for a run made by ``record``; never mixes two runs in one folder.
 
@@ -273,6 +274,9 @@ def prepare_run_folder(
     (the folder's record matches: the run continues where it stopped) or ``"replaced"``
     (``force``: the folder's old contents were removed). Raises ``ValueError`` naming the
     fields that differ, or when ``out`` holds files that no difvar command made.
+
+    ``legacy_match(out)``: for a folder made before run records existed (``config.yaml``, no
+    ``made-by.json``), whether its config and inputs are this run's; then it resumes.
     """
     p = check_destination(out, folder=True)
     rec_path = p / RUN_RECORD
@@ -288,6 +292,8 @@ def prepare_run_folder(
                     f"{p} was made by other arguments ({'; '.join(diffs)}); rerun with the "
                     "same ones to resume, choose a new --out, or pass --force to start it over"
                 )
+        elif legacy_match is not None and (p / "config.yaml").is_file() and legacy_match(p):
+            status = "resume"
         elif not force or not (p / "config.yaml").is_file():
             hint = (
                 "pass --force to replace it or choose a new --out"
