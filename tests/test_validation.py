@@ -111,3 +111,12 @@ def test_evaluate_refuses_a_run_whose_env_was_changed(tiny_run: Path, tmp_path: 
     )
     save_config(cfg, run / "config.yaml")
     _refused(["evaluate", "--run", str(run)], "config.yaml and rep.pt disagree", "desk")
+
+
+def test_collect_user_pairs_never_replaces_a_folder_of_other_files(tmp_path: Path) -> None:
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    (photos / "holiday.jpg").write_bytes(b"x")
+    _refused(["collect-user-pairs", "--env", "row", "--out", str(photos), "--labels", "3"],
+             "holds other files", "new or empty")  # fmt: skip
+    assert (photos / "holiday.jpg").read_bytes() == b"x"
