@@ -120,3 +120,20 @@ def test_collect_user_pairs_never_replaces_a_folder_of_other_files(tmp_path: Pat
     _refused(["collect-user-pairs", "--env", "row", "--out", str(photos), "--labels", "3"],
              "holds other files", "new or empty")  # fmt: skip
     assert (photos / "holiday.jpg").read_bytes() == b"x"
+
+
+def test_quiet_output_silences_pybullet_c_prints(capfd: pytest.CaptureFixture[str]) -> None:
+    import pybullet as p
+    from pybullet_utils import bullet_client
+
+    from difvar.utils import quiet_output
+
+    with quiet_output():
+        client = bullet_client.BulletClient(connection_mode=p.DIRECT)
+    print("still here")
+    client.disconnect()
+    out = capfd.readouterr().out
+    assert "argv[0]=" not in out and "still here" in out
+    loud = bullet_client.BulletClient(connection_mode=p.DIRECT)  # the check can fail
+    loud.disconnect()
+    assert "argv[0]=" in capfd.readouterr().out

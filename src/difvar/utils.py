@@ -317,32 +317,42 @@ def prepare_run_folder(
     return status
 
 
-def import_quietly(module: str) -> None:
-    """Import ``module`` with the process's stdout and stderr (fds 1, 2) silenced.
+@contextmanager
+def quiet_output() -> Iterator[None]:
+    """Silence the process's stdout and stderr (fds 1 and 2, C-level writes included).
 
-    PyBullet prints a ``pybullet build time`` banner from C on import; a command prints what it
-    does, not that. Does nothing when the module is already imported; imports normally when
-    the fds cannot be duplicated.
+    For libraries that print from C: PyBullet's ``pybullet build time`` banner on import and
+    its ``argv[0]=`` line on every ``BulletClient(p.DIRECT)``. Python-level output inside the
+    block is flushed first and then silenced too; does nothing when the fds cannot be
+    duplicated.
     """
-    import importlib
     import sys
 
-    if module in sys.modules:
-        return
     try:
         sys.stdout.flush()
         sys.stderr.flush()
         saved = [os.dup(1), os.dup(2)]
     except (OSError, ValueError):
-        importlib.import_module(module)
+        yield
         return
     devnull = os.open(os.devnull, os.O_WRONLY)
     try:
         os.dup2(devnull, 1)
         os.dup2(devnull, 2)
-        importlib.import_module(module)
+        yield
     finally:
         for fd, old in zip((1, 2), saved, strict=True):
             os.dup2(old, fd)
             os.close(old)
         os.close(devnull)
+
+
+def import_quietly(module: str) -> None:
+    """Import ``module`` inside :func:`quiet_output` (no-op when it is already imported)."""
+    import importlib
+    import sys
+
+    if module in sys.modules:
+        return
+    with quiet_output():
+        importlib.import_module(module)
