@@ -255,13 +255,19 @@ class TaskRLConfig(StrictModel):
     cross-entropy is minimised on each PPO rollout after the PPO update, with the same optimizer.
     """
 
-    image_features: int = Field(128, description="NatureCNN output size for the image")
-    sound_features: int = Field(64, description="MFCC CNN output size for the goal sound (E2E)")
+    image_features: int = Field(128, ge=1, description="NatureCNN output size for the image")
+    sound_features: int = Field(
+        64, ge=1, description="MFCC CNN output size for the goal sound (E2E)"
+    )
     sound_channels: tuple[int, ...] = Field((16, 32, 64), description="MFCC CNN conv widths")
-    hidden: int = Field(128, description="width of the pi and vf hidden layers")
-    aux_image_coef: float = Field(1.0, description="weight of the view-intent loss; 0 = none")
-    aux_sound_coef: float = Field(1.0, description="weight of the goal-intent loss (E2E only)")
-    aux_epochs: int = Field(1, description="passes over each rollout for the auxiliary losses")
+    hidden: int = Field(128, ge=1, description="width of the pi and vf hidden layers")
+    aux_image_coef: float = Field(1.0, ge=0, description="weight of the view-intent loss; 0 = none")
+    aux_sound_coef: float = Field(
+        1.0, ge=0, description="weight of the goal-intent loss (E2E only)"
+    )
+    aux_epochs: int = Field(
+        1, ge=0, description="passes over each rollout for the auxiliary losses"
+    )
 
 
 class HierConfig(StrictModel):
@@ -274,20 +280,24 @@ class HierConfig(StrictModel):
     """
 
     groups: list[list[int]] | None = None
-    n_policies: int = Field(2, description="number of groups when groups is None")
-    features_dim: int | None = None
-    hidden: int | None = None
+    n_policies: int = Field(2, ge=1, description="number of groups when groups is None")
+    features_dim: int | None = Field(None, ge=1)
+    hidden: int | None = Field(None, ge=1)
     param_tolerance: float = Field(
-        0.03, description="max relative gap to the flat policy's parameter count"
+        0.03, ge=0, description="max relative gap to the flat policy's parameter count"
     )
 
 
 class VARConfig(StrictModel):
     """VAR (Chang et al. 2021): Dif-VAR's network trained with a triplet loss on (I, S+, S-)."""
 
-    margin: float = Field(0.5, description="triplet margin on squared distances of unit vectors")
-    alpha_triplet: float = 1.0
-    alpha_bce: float = Field(1.0, description="weight of the empty-intent BCE (gating, Eq. 3)")
+    margin: float = Field(
+        0.5, ge=0, description="triplet margin on squared distances of unit vectors"
+    )
+    alpha_triplet: float = Field(1.0, ge=0)
+    alpha_bce: float = Field(
+        1.0, ge=0, description="weight of the empty-intent BCE (gating, Eq. 3)"
+    )
     equal_label_budget: bool = Field(
         True,
         description="fine-tuning: use len(pairs) // 2 triplets so VAR gets as many labels "
@@ -301,9 +311,9 @@ class ANRConfig(StrictModel):
     asr_cache: str | None = Field(
         None, description="JSON file of cached transcripts (default: <run>/asr-transcripts.json)"
     )
-    ngram_min: int = Field(1, description="char n-gram range of the TF-IDF features")
-    ngram_max: int = 4
-    nlu_c: float = Field(10.0, description="inverse L2 strength of the logistic regression")
+    ngram_min: int = Field(1, ge=1, description="char n-gram range of the TF-IDF features")
+    ngram_max: int = Field(4, ge=1)
+    nlu_c: float = Field(10.0, gt=0, description="inverse L2 strength of the logistic regression")
     nlu_clean_text: bool = Field(
         True, description="also train the NLU on the manifest's transcripts (not only ASR output)"
     )
@@ -320,18 +330,18 @@ class Table1Config(StrictModel):
     methods: list[str] = Field(
         default_factory=lambda: ["anr", "e2e", "var", "difvar-flat", "difvar-hier", "oracle"]
     )
-    steps: int = Field(200_000, description="PPO env steps per method and seed")
-    seeds: int = 1
-    pairs: int = Field(20_000, description="training pairs for Dif-VAR and VAR")
-    rep_epochs: int = 10
-    n_envs: int = 4
+    steps: int = Field(200_000, ge=1, description="PPO env steps per method and seed")
+    seeds: int = Field(1, ge=1)
+    pairs: int = Field(20_000, ge=1, description="training pairs for Dif-VAR and VAR")
+    rep_epochs: int = Field(10, ge=1)
+    n_envs: int = Field(4, ge=1, le=MAX_ENVS)
     vec_env: Literal["sharded", "subproc", "dummy"] = "sharded"
-    episodes_per_intent: int = Field(50, description="test episodes per intent (paper: 50)")
-    eval_seeds: int = 1
+    episodes_per_intent: int = Field(50, ge=1, description="test episodes per intent (paper: 50)")
+    eval_seeds: int = Field(1, ge=1)
     eval_domain: Literal["original", "unseen"] = Field(
         "unseen", description="unseen = held-out speakers (Table 1's unheard commands)"
     )
-    seed: int = 0
+    seed: int = Field(0, ge=0)
     rep: str | None = Field(
         None, description="a trained Dif-VAR folder to reuse (all seeds) instead of training one"
     )
