@@ -14,6 +14,12 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from difvar.utils import PathLike, write_text_atomic
 
+MIN_IMAGE_SIZE = 16  # the image encoders' four stride-2 convs need at least 16 px
+MAX_IMAGE_SIZE = 512
+MAX_ENVS = 256  # parallel envs: more is a typo on any machine this runs on
+CHECKPOINTS_PER_RUN = 10  # RLConfig.checkpoint_every = None: about this many per budget
+MAX_CHECKPOINT_EVERY = 50_000
+
 
 class StrictModel(BaseModel):
     """Base config: unknown fields are errors (a typo must not be silently ignored)."""
@@ -35,7 +41,12 @@ class MFCCConfig(StrictModel):
 class RepModelConfig(StrictModel):
     """Dif-VAR network sizes (Sec. 3.1): encoders f^I, f^S, heads g^I, g^S, b^I."""
 
-    image_size: int = Field(64, description="input images are (3, image_size, image_size)")
+    image_size: int = Field(
+        64,
+        ge=MIN_IMAGE_SIZE,
+        le=MAX_IMAGE_SIZE,
+        description="input images are (3, image_size, image_size)",
+    )
     image_channels: tuple[int, ...] = (16, 32, 64, 128)
     sound_channels: tuple[int, ...] = (32, 64, 128)
     hidden_dim: int = Field(256, description="d_I = d_S, size of h^I and h^S")
@@ -55,23 +66,34 @@ class RepTrainConfig(StrictModel):
     """Training of Dif-VAR with SupCon + BCE (Eq. 2), or SSC + BCE when fine-tuning (Alg. 1)."""
 
     model: RepModelConfig = RepModelConfig()
-    epochs: int = 12
-    batch_size: int = 256
-    lr: float = 1e-3
-    weight_decay: float = 1e-5
+    epochs: int = Field(12, ge=1)
+    batch_size: int = Field(256, ge=2, description="pairs per step (contrastive needs two)")
+    lr: float = Field(1e-3, gt=0)
+    weight_decay: float = Field(1e-5, ge=0)
     temperature: float = Field(
         0.25,
+        gt=0,
         description="tau in Eq. 1 / Eq. 6. Measured on Row (README, 'Reward geometry'): at 0.1 "
         "the intents' centroids keep cosines from -0.41 to +0.31 (a wrong block can pay), at 0.25 "
         "they lie at -0.24 to -0.41, near a simplex; use the rectified rewards (i+, ic+) with it",
     )
-    alpha_contrastive: float = Field(1.0, description="alpha_1 in Eq. 2")
-    alpha_bce: float = Field(1.0, description="alpha_2 in Eq. 2")
-    val_fraction: float = Field(0.1, description="held-out fraction of pairs for image metrics")
-    image_shift: int = Field(2, description="max random image shift (px) used as augmentation")
-    seed: int = 0
+    alpha_contrastive: float = Field(1.0, ge=0, description="alpha_1 in Eq. 2")
+    alpha_bce: float = Field(1.0, ge=0, description="alpha_2 in Eq. 2")
+    val_fraction: float = Field(
+        0.1, ge=0, lt=1, description="held-out fraction of pairs for image metrics"
+    )
+    image_shift: int = Field(
+        2, ge=0, description="max random image shift (px) used as augmentation"
+    )
+    seed: int = Field(0, ge=0)
     device: str = "auto"
-    num_threads: int = 2
+    num_threads: int = Field(
+        1,
+        ge=1,
+        description="torch CPU threads. 1 = the same bits on every run and machine; with more, "
+        "float sums split across threads depend on the thread count (issue 16 saw one of five "
+        "2-thread runs differ at 1e-7 in the loss)",
+    )
 
 
 class CollectConfig(StrictModel):
@@ -80,43 +102,48 @@ class CollectConfig(StrictModel):
     env: str = "row"
     sounds: str = Field("", description="sound set; empty = the env's own default")
     domain: Literal["original", "unseen"] = "original"
-    n: int = 20000
-    steps_per_episode: int = Field(10, description="exploration states visited per scene layout")
-    seed: int = 0
-    image_size: int = 64
+    n: int = Field(20000, ge=1, description="number of pairs")
+    steps_per_episode: int = Field(
+        10, ge=1, description="exploration states visited per scene layout"
+    )
+    seed: int = Field(0, ge=0)
+    image_size: int = Field(64, ge=MIN_IMAGE_SIZE, le=MAX_IMAGE_SIZE)
 
 
 class PPOConfig(StrictModel):
     """Stable-Baselines3 PPO hyper-parameters."""
 
-    learning_rate: float = 3e-4
-    n_steps: int = Field(128, description="rollout steps per env between updates")
-    batch_size: int = 256
-    n_epochs: int = 4
-    gamma: float = 0.95
-    gae_lambda: float = 0.95
-    clip_range: float = 0.2
-    ent_coef: float = 0.01
-    vf_coef: float = 0.5
-    max_grad_norm: float = 0.5
+    learning_rate: float = Field(3e-4, gt=0)
+    n_steps: int = Field(128, ge=2, description="rollout steps per env between updates")
+    batch_size: int = Field(256, ge=2)
+    n_epochs: int = Field(4, ge=1)
+    gamma: float = Field(0.95, gt=0, le=1)
+    gae_lambda: float = Field(0.95, ge=0, le=1)
+    clip_range: float = Field(0.2, gt=0)
+    ent_coef: float = Field(0.01, ge=0)
+    vf_coef: float = Field(0.5, ge=0)
+    max_grad_norm: float = Field(0.5, gt=0)
     target_kl: float | None = Field(
         None,
+        gt=0,
         description="SB3's early stop of an update's epochs once the approximate KL passes "
         "1.5 x target_kl; None = never (training from scratch). Fine-tuning sets it "
         "(FinetuneConfig.rl_target_kl)",
     )
-    features_dim: int = Field(128, description="NatureCNN output (extractor 'nature')")
+    features_dim: int = Field(128, ge=1, description="NatureCNN output (extractor 'nature')")
     extractor: Literal["nature", "keypoints", "features"] = Field(
         "keypoints",
         description="image features: SB3 NatureCNN, a CNN with spatial soft-argmax keypoints, "
         "or an MLP layer on the frozen Dif-VAR image features h^I (difvar.rl.policy)",
     )
-    keypoints: int = Field(32, description="soft-argmax maps of the keypoints extractor")
-    appearance_dim: int = Field(64, description="keypoints extractor: pooled appearance vector")
-    features_width: int = Field(
-        256, description="features extractor: width of its layer on [h^I, v^I, v^S_g, M]"
+    keypoints: int = Field(32, ge=1, description="soft-argmax maps of the keypoints extractor")
+    appearance_dim: int = Field(
+        64, ge=1, description="keypoints extractor: pooled appearance vector"
     )
-    head_width: int = Field(128, description="hidden layer of the pi and vf heads")
+    features_width: int = Field(
+        256, ge=1, description="features extractor: width of its layer on [h^I, v^I, v^S_g, M]"
+    )
+    head_width: int = Field(128, ge=1, description="hidden layer of the pi and vf heads")
 
 
 class RLConfig(StrictModel):
@@ -125,8 +152,8 @@ class RLConfig(StrictModel):
     env: str = "row"
     sounds: str = "wordset"
     method: str = "difvar-flat"
-    steps: int = 200_000
-    n_envs: int = 8
+    steps: int = Field(200_000, ge=1, description="total PPO env steps")
+    n_envs: int = Field(8, ge=1, le=MAX_ENVS)
     vec_env: Literal["sharded", "subproc", "dummy"] = Field(
         "sharded", description="sharded = few workers with several envs each (see difvar.rl.vec)"
     )
@@ -135,12 +162,18 @@ class RLConfig(StrictModel):
         description="'i' = Eq. 4 (image only), 'ic' = Eq. 5 (adds the current sound); '+' "
         "rectifies each cosine term at 0 (wrong objects pay 0 like empty views; README)",
     )
-    image_size: int = 64
+    image_size: int = Field(64, ge=MIN_IMAGE_SIZE, le=MAX_IMAGE_SIZE)
     ppo: PPOConfig = PPOConfig()
-    checkpoint_every: int = Field(50_000, description="env steps between policy checkpoints")
-    seed: int = 0
+    checkpoint_every: int | None = Field(
+        None,
+        ge=1,
+        description="env steps between policy checkpoints (written atomically, for resume); "
+        f"None = steps / {CHECKPOINTS_PER_RUN}, at least one PPO rollout and at most "
+        f"{MAX_CHECKPOINT_EVERY}",
+    )
+    seed: int = Field(0, ge=0)
     device: str = "auto"
-    torch_threads: int = 1
+    torch_threads: int = Field(1, ge=1)
     env_kwargs: dict[str, Any] = Field(default_factory=dict)
 
 
@@ -148,15 +181,17 @@ class FinetuneConfig(StrictModel):
     """Fine-tuning by a non-expert (Alg. 1): user pairs D, old pairs D_old, then self-supervised RL."""
 
     old_pairs: int = Field(
-        2000, description="|D_old|: original training pairs mixed with the user's"
+        2000, ge=0, description="|D_old|: original training pairs mixed with the user's"
     )
-    rep_epochs: int = Field(15, description="epochs over D_new = D_old + D")
-    rep_lr: float = 3e-4
-    batch_size: int = 128
-    temperature: float = Field(0.25, description="tau of the SSC loss (Eq. 6)")
-    alpha_contrastive: float = 1.0
-    alpha_bce: float = 1.0
-    rl_steps: int = Field(100_000, description="self-supervised PPO steps in the deployment domain")
+    rep_epochs: int = Field(15, ge=1, description="epochs over D_new = D_old + D")
+    rep_lr: float = Field(3e-4, gt=0)
+    batch_size: int = Field(128, ge=2)
+    temperature: float = Field(0.25, gt=0, description="tau of the SSC loss (Eq. 6)")
+    alpha_contrastive: float = Field(1.0, ge=0)
+    alpha_bce: float = Field(1.0, ge=0)
+    rl_steps: int = Field(
+        100_000, ge=1, description="self-supervised PPO steps in the deployment domain"
+    )
     reward: Literal["i", "ic", "i+", "ic+"] | None = Field(
         None,
         description="RL fine-tuning reward; None = the trained run's. Alg. 1 uses r^i plus "
@@ -166,18 +201,20 @@ class FinetuneConfig(StrictModel):
     )
     rl_learning_rate: float = Field(
         1e-4,
+        gt=0,
         description="PPO learning rate of the RL fine-tuning (the trained policy's own, 3e-4 by "
         "default, let a near-deterministic Row policy jump: approximate KL 0.2-0.46 per update "
         "and training success 1.0 -> 0.37 within 20k steps; README, 'Fine-tuning')",
     )
     rl_target_kl: float | None = Field(
         0.02,
+        gt=0,
         description="PPO target_kl of the RL fine-tuning (early stop of an update's epochs); "
         "None = no limit",
     )
     domain: Literal["original", "unseen"] = Field("unseen", description="the deployment domain")
-    n_envs: int = 8
-    seed: int = 0
+    n_envs: int = Field(8, ge=1, le=MAX_ENVS)
+    seed: int = Field(0, ge=0)
     device: str = "auto"
 
 
@@ -192,10 +229,10 @@ class EvalConfig(StrictModel):
         description="who speaks the goal commands: training or unseen speakers (Table 1 = "
         "original place, unseen voices; Table 3 = unseen place, unseen voices)",
     )
-    episodes_per_intent: int = 50
-    seeds: int = 3
+    episodes_per_intent: int = Field(50, ge=1)
+    seeds: int = Field(3, ge=1)
     deterministic: bool = True
-    seed: int = 10_000
+    seed: int = Field(10_000, ge=0)
 
 
 M = TypeVar("M", bound=BaseModel)
@@ -229,13 +266,19 @@ class TaskRLConfig(StrictModel):
     cross-entropy is minimised on each PPO rollout after the PPO update, with the same optimizer.
     """
 
-    image_features: int = Field(128, description="NatureCNN output size for the image")
-    sound_features: int = Field(64, description="MFCC CNN output size for the goal sound (E2E)")
+    image_features: int = Field(128, ge=1, description="NatureCNN output size for the image")
+    sound_features: int = Field(
+        64, ge=1, description="MFCC CNN output size for the goal sound (E2E)"
+    )
     sound_channels: tuple[int, ...] = Field((16, 32, 64), description="MFCC CNN conv widths")
-    hidden: int = Field(128, description="width of the pi and vf hidden layers")
-    aux_image_coef: float = Field(1.0, description="weight of the view-intent loss; 0 = none")
-    aux_sound_coef: float = Field(1.0, description="weight of the goal-intent loss (E2E only)")
-    aux_epochs: int = Field(1, description="passes over each rollout for the auxiliary losses")
+    hidden: int = Field(128, ge=1, description="width of the pi and vf hidden layers")
+    aux_image_coef: float = Field(1.0, ge=0, description="weight of the view-intent loss; 0 = none")
+    aux_sound_coef: float = Field(
+        1.0, ge=0, description="weight of the goal-intent loss (E2E only)"
+    )
+    aux_epochs: int = Field(
+        1, ge=0, description="passes over each rollout for the auxiliary losses"
+    )
 
 
 class HierConfig(StrictModel):
@@ -248,20 +291,24 @@ class HierConfig(StrictModel):
     """
 
     groups: list[list[int]] | None = None
-    n_policies: int = Field(2, description="number of groups when groups is None")
-    features_dim: int | None = None
-    hidden: int | None = None
+    n_policies: int = Field(2, ge=1, description="number of groups when groups is None")
+    features_dim: int | None = Field(None, ge=1)
+    hidden: int | None = Field(None, ge=1)
     param_tolerance: float = Field(
-        0.03, description="max relative gap to the flat policy's parameter count"
+        0.03, ge=0, description="max relative gap to the flat policy's parameter count"
     )
 
 
 class VARConfig(StrictModel):
     """VAR (Chang et al. 2021): Dif-VAR's network trained with a triplet loss on (I, S+, S-)."""
 
-    margin: float = Field(0.5, description="triplet margin on squared distances of unit vectors")
-    alpha_triplet: float = 1.0
-    alpha_bce: float = Field(1.0, description="weight of the empty-intent BCE (gating, Eq. 3)")
+    margin: float = Field(
+        0.5, ge=0, description="triplet margin on squared distances of unit vectors"
+    )
+    alpha_triplet: float = Field(1.0, ge=0)
+    alpha_bce: float = Field(
+        1.0, ge=0, description="weight of the empty-intent BCE (gating, Eq. 3)"
+    )
     equal_label_budget: bool = Field(
         True,
         description="fine-tuning: use len(pairs) // 2 triplets so VAR gets as many labels "
@@ -275,9 +322,9 @@ class ANRConfig(StrictModel):
     asr_cache: str | None = Field(
         None, description="JSON file of cached transcripts (default: <run>/asr-transcripts.json)"
     )
-    ngram_min: int = Field(1, description="char n-gram range of the TF-IDF features")
-    ngram_max: int = 4
-    nlu_c: float = Field(10.0, description="inverse L2 strength of the logistic regression")
+    ngram_min: int = Field(1, ge=1, description="char n-gram range of the TF-IDF features")
+    ngram_max: int = Field(4, ge=1)
+    nlu_c: float = Field(10.0, gt=0, description="inverse L2 strength of the logistic regression")
     nlu_clean_text: bool = Field(
         True, description="also train the NLU on the manifest's transcripts (not only ASR output)"
     )
@@ -294,18 +341,18 @@ class Table1Config(StrictModel):
     methods: list[str] = Field(
         default_factory=lambda: ["anr", "e2e", "var", "difvar-flat", "difvar-hier", "oracle"]
     )
-    steps: int = Field(200_000, description="PPO env steps per method and seed")
-    seeds: int = 1
-    pairs: int = Field(20_000, description="training pairs for Dif-VAR and VAR")
-    rep_epochs: int = 10
-    n_envs: int = 4
+    steps: int = Field(200_000, ge=1, description="PPO env steps per method and seed")
+    seeds: int = Field(1, ge=1)
+    pairs: int = Field(20_000, ge=1, description="training pairs for Dif-VAR and VAR")
+    rep_epochs: int = Field(10, ge=1)
+    n_envs: int = Field(4, ge=1, le=MAX_ENVS)
     vec_env: Literal["sharded", "subproc", "dummy"] = "sharded"
-    episodes_per_intent: int = Field(50, description="test episodes per intent (paper: 50)")
-    eval_seeds: int = 1
+    episodes_per_intent: int = Field(50, ge=1, description="test episodes per intent (paper: 50)")
+    eval_seeds: int = Field(1, ge=1)
     eval_domain: Literal["original", "unseen"] = Field(
         "unseen", description="unseen = held-out speakers (Table 1's unheard commands)"
     )
-    seed: int = 0
+    seed: int = Field(0, ge=0)
     rep: str | None = Field(
         None, description="a trained Dif-VAR folder to reuse (all seeds) instead of training one"
     )
