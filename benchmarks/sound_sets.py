@@ -12,6 +12,15 @@ Training is a fixed 600 steps of 64 clips per set (one-cycle schedule), about 1.
 an idle 2-core machine; ``--reuse`` measures sets already built under ``--root`` (their
 ``build_seconds`` are those of that build).
 
+Beside the speaker split, each spoken set gets the honest proxies of issues #12 / #17
+(:mod:`difvar.representation.generalisation`, ``generalisation`` in the JSON): the same training
+at ``--proxy-steps`` per fold for the speaker split, leave-one-engine-out, leave-one-family-out
+and leave-phrasing-out (per intent). ``--proxy-only`` keeps the JSON's speaker-split numbers
+and measures only those:
+
+    OMP_NUM_THREADS=1 nice -n 5 .venv/bin/python benchmarks/sound_sets.py --reuse --proxy-only \
+        --sets wordset fsc
+
 writes ``benchmarks/results/sound_sets.json``. Sets are built under ``data/sounds-bench/`` so a
 run never replaces the sets other work uses in ``data/sounds/``.
 """
@@ -19,17 +28,19 @@ run never replaces the sets other work uses in ``data/sounds/``.
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import time
 from collections.abc import Iterator
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 
 from difvar.audio import CORPORA, SoundBank, build_corpus, read_manifest
 from difvar.config import RepModelConfig
+from difvar.representation.generalisation import ProxyConfig, augment_mfcc, sound_proxy
 from difvar.representation.losses import supcon_loss
 from difvar.representation.model import DifVAR
 from difvar.representation.train import nearest_centroid
@@ -52,42 +63,16 @@ CALIBRATION_LR_FRACTION = 0.1
 LR = 2e-3
 WEIGHT_DECAY = 1e-4
 TEMPERATURE = 0.1
-MAX_SHIFT_FRAMES = 8
-TIME_MASK_FRAMES = 6
-COEF_MASK = 4
-NOISE_STD = 0.15
-C0_GAIN_STD = 0.25  # in standardised units: loudness jitter
-STRETCH_RANGE = (0.8, 1.2)
+VIEW = ProxyConfig(batch=BATCH, lr=LR, weight_decay=WEIGHT_DECAY, temperature=TEMPERATURE)
+PROXY_STEPS = 300  # steps per leave-out fold (a fold per engine, family, phrasing fold)
+MULTI_PHRASING = ("fsc", "synthetic", "synthetic-pill", "mix-desk")
 
 
 def augment(
     x: torch.Tensor, mean: torch.Tensor, std: torch.Tensor, gen: torch.Generator
 ) -> torch.Tensor:
-    """One random view of a batch of MFCC ``(N, l, m)``: shift, masks, loudness, noise.
-
-    Works in standardised units (the encoder standardises again with the same statistics).
-    """
-    n, frames, coefs = x.shape
-    z = (x - mean) / std
-    # speaking-rate change: resample the frame axis by a random factor, keep `frames` frames
-    rate = float(torch.empty(1).uniform_(*STRETCH_RANGE, generator=gen))
-    stretched = F.interpolate(z.transpose(1, 2), scale_factor=rate, mode="linear")
-    pad = (z[:, -1:, :].transpose(1, 2)).expand(n, coefs, max(0, frames - stretched.shape[2]))
-    z = torch.cat([stretched, pad], dim=2)[:, :, :frames].transpose(1, 2)
-    shifts = torch.randint(-MAX_SHIFT_FRAMES, MAX_SHIFT_FRAMES + 1, (n,), generator=gen)
-    idx = (torch.arange(frames)[None, :] - shifts[:, None]).clamp(0, frames - 1)
-    z = torch.gather(z, 1, idx[:, :, None].expand(n, frames, coefs))
-    t0 = torch.randint(0, frames - TIME_MASK_FRAMES, (n,), generator=gen)
-    tw = torch.randint(0, TIME_MASK_FRAMES + 1, (n,), generator=gen)
-    t = torch.arange(frames)[None, :]
-    z = z.masked_fill(((t >= t0[:, None]) & (t < (t0 + tw)[:, None]))[:, :, None], 0.0)
-    c0 = torch.randint(1, coefs - COEF_MASK, (n,), generator=gen)
-    cw = torch.randint(0, COEF_MASK + 1, (n,), generator=gen)
-    c = torch.arange(coefs)[None, :]
-    z = z.masked_fill(((c >= c0[:, None]) & (c < (c0 + cw)[:, None]))[:, None, :], 0.0)
-    z[:, :, 0] += C0_GAIN_STD * torch.randn(n, 1, generator=gen)
-    z = z + NOISE_STD * torch.randn(z.shape, generator=gen)
-    return z * std + mean
+    """One random view of a batch of MFCC ``(N, l, m)``: shift, masks, loudness, noise."""
+    return augment_mfcc(x, mean, std, gen, VIEW)
 
 
 def sound_accuracy(root: Path, max_steps: int, max_seconds: float, seed: int) -> dict[str, float]:
@@ -199,11 +184,23 @@ def main() -> None:
     ap.add_argument(
         "--max-train-seconds", type=float, default=3600.0, help="fewer steps if slower than this"
     )
+    ap.add_argument(
+        "--proxy-steps",
+        type=int,
+        default=PROXY_STEPS,
+        help="steps per leave-one-engine/family/phrasing-out fold (0: skip the proxies)",
+    )
+    ap.add_argument(
+        "--proxy-only",
+        action="store_true",
+        help="keep --out's speaker-split numbers, (re)measure only the leave-out proxies",
+    )
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
-    torch.set_num_threads(2)
-    results: dict[str, object] = {}
+    torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", "2")))
+    old = read_json(args.out) if args.out.is_file() else {}
+    results: dict[str, object] = dict(old.get("sets", {})) if args.proxy_only else {}
     for name in args.sets:
         root = args.root / name
         if not (args.reuse and (root / "manifest.csv").is_file()):
@@ -221,24 +218,37 @@ def main() -> None:
         for key in ("rejected_notes", "refit_clips", "real_clips", "voices"):
             if key in info:
                 rec[key] = info[key]
-        if len(CORPORA[name].intents) > 1:
+        if args.proxy_only and name in results:
+            rec = {k: v for k, v in results[name].items() if k != "generalisation"}
+        elif len(CORPORA[name].intents) > 1:
             rec.update(sound_accuracy(root, args.steps, args.max_train_seconds, args.seed))
         else:
             rec["unseen_accuracy"] = None
             rec["note"] = "one intent: nothing to classify (used by mix-desk)"
+        if args.proxy_steps > 0 and len(CORPORA[name].intents) > 1:
+            cfg = replace(VIEW, steps=args.proxy_steps, seed=args.seed)
+            rec["generalisation"] = sound_proxy(root, cfg, progress=True)
         results[name] = rec
         print(name, {k: rec[k] for k in ("clips", "build_seconds", "unseen_accuracy")}, flush=True)
     write_json(
         args.out,
         {
-            "command": "OMP_NUM_THREADS=2 .venv/bin/python benchmarks/sound_sets.py"
+            "command": old.get("command")
+            if args.proxy_only
+            else "OMP_NUM_THREADS=2 .venv/bin/python benchmarks/sound_sets.py"
             + (" --reuse" if args.reuse else ""),
+            "proxy_command": "OMP_NUM_THREADS=1 nice -n 5 .venv/bin/python benchmarks/sound_sets.py "
+            f"--reuse --proxy-only --proxy-steps {args.proxy_steps} --sets ...",
             "steps_per_set": args.steps,
-            "machine": f"{platform.machine()}, {__import__('os').cpu_count()} CPU cores, CPU only",
+            "machine": f"{platform.machine()}, {os.cpu_count()} CPU cores, CPU only",
             "note": (
                 "build_seconds of a mix counts only assembling it (its component sets are built "
                 "first, above). Accuracy: Dif-VAR sound branch, SupCon among sounds on train, "
-                "nearest centroid on unseen speakers / instruments / recordings."
+                "nearest centroid on unseen speakers / instruments / recordings. generalisation: "
+                "the same training at proxy_steps per fold (difvar.representation."
+                "generalisation): speaker split, leave-one-engine-out, leave-one-family-out "
+                "(a recorded person over engines; all recorded voices), leave-phrasing-out "
+                "(texts of each intent dealt into folds; unseen speakers saying held-out texts)."
             ),
             "sets": results,
         },

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from difvar.audio.features import DEFAULT_MFCC, AudioError, load_audio, mfcc
+from difvar.audio.vad import prepare_recording
 from difvar.config import MFCCConfig
 from difvar.utils import PathLike
 
@@ -83,7 +84,8 @@ def load_image(path: PathLike, size: int) -> np.ndarray:
 def sound_features(path: PathLike, cfg: MFCCConfig = DEFAULT_MFCC) -> np.ndarray:
     """MFCC of a user recording; silence gives the "no sound" zeros (the empty intent)."""
     try:
-        return mfcc(load_audio(path, cfg.sample_rate), cfg)
+        # real recordings: the command only, found by voice activity, levelled (difvar.audio.vad)
+        return mfcc(prepare_recording(load_audio(path, cfg.sample_rate), cfg), cfg)
     except AudioError as exc:
         if exc.reason.startswith("silent"):
             return np.zeros((cfg.n_frames, cfg.n_mfcc), np.float32)
