@@ -39,6 +39,7 @@ from difvar.config import MFCCConfig
 
 VAD_RATES = (8000, 16000, 32000, 48000)  # sample rates WebRTC's VAD accepts
 INT16_MAX = 32767
+MIN_ROOM_MS = 200  # the room's level is measured outside the utterance when this much is there
 MIN_TOP_DB = 10.0  # the edge trim keeps at least what is within 10 dB of the peak
 
 
@@ -50,7 +51,8 @@ class VADConfig:
         aggressiveness: WebRTC mode 0 (keeps most) .. 3 (drops most non-speech).
         frame_ms: analysis frame, 10, 20 or 30 ms (WebRTC's choices).
         floor_db: a speech frame must be this many dB above the noise floor (the 10th
-            percentile of frame energies).
+            percentile of frame energies); in recordings shorter than ``floor_min_ms`` at
+            most ``gate_below_peak_db`` below the loudest frame (a clean clip has no floor).
         min_speech_ms: shorter speech runs are clicks, dropped.
         merge_gap_ms: runs separated by less than this are one utterance.
         pad_ms: kept before and after the utterance (soft onsets, final consonants) before
@@ -61,9 +63,11 @@ class VADConfig:
     frame_ms: int = 30
     floor_db: float = 12.0
     min_speech_ms: int = 90
-    merge_gap_ms: int = 350
+    merge_gap_ms: int = 500
     pad_ms: int = 120
     edge_db: float = 8.0
+    gate_below_peak_db: float = 30.0
+    floor_min_ms: int = 1500
 
 
 DEFAULT_VAD = VADConfig()
@@ -105,8 +109,12 @@ def speech_flags(y: np.ndarray, sr: int, cfg: VADConfig = DEFAULT_VAD) -> np.nda
     pcm = (np.clip(frames, -1.0, 1.0) * INT16_MAX).astype("<i2")
     flags = np.array([vad.is_speech(f.tobytes(), sr) for f in pcm])
     energy_db = 10 * np.log10(np.mean(frames**2, axis=1) + 1e-12)
-    floor = np.percentile(energy_db, 10)
-    return flags & (energy_db >= floor + cfg.floor_db)
+    gate = np.percentile(energy_db, 10) + cfg.floor_db
+    if len(frames) * cfg.frame_ms < cfg.floor_min_ms:
+        # a short clip may be all speech (a clean, trimmed clip): its quietest frames are then
+        # speech, so the gate asks no more than ``gate_below_peak_db`` below the loudest one
+        gate = min(gate, energy_db.max() - cfg.gate_below_peak_db)
+    return flags & (energy_db >= gate)
 
 
 def _runs(flags: np.ndarray) -> list[tuple[int, int]]:
@@ -148,17 +156,22 @@ def _tighten(y: np.ndarray, start: int, end: int, sr: int, cfg: VADConfig) -> tu
     """Trim the padded utterance as the sets' TTS clips are trimmed, above the room's noise.
 
     The sets cut TTS output with librosa's trim at 35 dB below the peak (RMS over 2048-sample
-    frames). Here the threshold is raised, when needed, to ``edge_db`` above the recording's
-    noise floor (10th percentile of the same RMS frames), so room noise is not kept as speech.
+    frames). Here the threshold is raised, when needed, to ``edge_db`` above the room's level
+    (median RMS of what lies outside the utterance, when there is ``MIN_ROOM_MS`` of it), so
+    room noise is not kept as speech.
     """
     import librosa
 
-    rms_all = librosa.feature.rms(y=y.astype(np.float32), frame_length=2048, hop_length=512)[0]
     cut = y[start:end].astype(np.float32)
     if not len(cut) or not np.any(cut):
         return start, end
     peak = float(librosa.feature.rms(y=cut, frame_length=2048, hop_length=512)[0].max())
-    floor = float(np.percentile(rms_all, 10))
+    room = np.concatenate([y[:start], y[end:]]).astype(np.float32)
+    if len(room) >= sr * MIN_ROOM_MS // 1000:  # enough of the room heard to know its level
+        rms = librosa.feature.rms(y=room, frame_length=2048, hop_length=512)[0]
+        floor = float(np.percentile(rms, 50))
+    else:
+        floor = 0.0
     headroom_db = 20 * np.log10(peak / max(floor, 1e-10)) - cfg.edge_db
     top_db = float(np.clip(headroom_db, MIN_TOP_DB, SILENCE_TOP_DB))
     _, (a, b) = librosa.effects.trim(cut, top_db=top_db)
