@@ -81,6 +81,9 @@ def train_rep(
     ] = None,
     seed: int = 0,
     device: str = "auto",
+    proxy_steps: Annotated[
+        int, typer.Option(help="steps per leave-one-engine/phrasing-out fold (0 = none)")
+    ] = 0,
 ) -> None:
     """Train Dif-VAR (SupCon + BCE); resumes from OUT/last.pt."""
     from difvar.config import RepModelConfig, RepTrainConfig
@@ -94,6 +97,7 @@ def train_rep(
         temperature=temperature,
         seed=seed,
         device=device,
+        proxy_steps=proxy_steps,
     )
     metrics = do_train(pairs, out, cfg, sounds)
     table = Table("metric", "value", title=f"Dif-VAR ({out})")

@@ -72,6 +72,13 @@ class RepTrainConfig(StrictModel):
     seed: int = 0
     device: str = "auto"
     num_threads: int = 2
+    proxy_steps: int = Field(
+        0,
+        ge=0,
+        description="steps per fold of the leave-one-engine/family/phrasing-out sound proxies "
+        "written to rep-metrics.json (difvar.representation.generalisation; ~300 is enough to "
+        "rank voices and wordings); 0 = only the unseen split's breakdown by engine and wording",
+    )
 
 
 class CollectConfig(StrictModel):

@@ -450,3 +450,41 @@ def unseen_breakdown(
         out["held_out_phrasings"] = accuracy_report(pred[held], y[held], sc.intents)
         out["training_phrasings"] = accuracy_report(pred[~held], y[~held], sc.intents)
     return out
+
+
+def rep_generalisation(model: DifVAR, data: Any, cfg: Any) -> dict[str, Any]:
+    """What ``train_representation`` adds to ``rep-metrics.json`` for issues #12 / #17.
+
+    Args:
+        model: the trained Dif-VAR (its centroids set); ``data``: the :class:`PairData` it was
+            trained on (``attrs["sounds"]`` names the sound set); ``cfg``: its
+            ``RepTrainConfig`` (``proxy_steps``, ``model``, ``seed``).
+
+    Returns ``{"sound_unseen_breakdown": ...}`` (the trained model's unseen-speaker accuracy by
+    engine, family and wording) and, when ``cfg.proxy_steps > 0``, ``"sound_proxy"``: the
+    leave-one-engine / family / phrasing-out accuracies of :func:`sound_proxy` (a sound branch
+    of the same architecture trained per fold). Nothing when the set is not built here.
+    """
+    from difvar.audio.corpora import corpus_dir
+
+    name = str(data.attrs.get("sounds", "")) if hasattr(data, "attrs") else ""
+    if not name:
+        return {}
+    root = corpus_dir(name)
+    if not (root / "manifest.csv").is_file():
+        return {}
+    centroids = model.centroids.detach().cpu().numpy()
+    intents = list(dict.fromkeys(c.intent for c in read_manifest(root / "manifest.csv")))
+    if len(intents) != len(centroids):
+        return {}
+    cpu = DifVAR(model.cfg)
+    cpu.load_state_dict({k: v.detach().cpu() for k, v in model.state_dict().items()})
+    out: dict[str, Any] = {
+        "sound_unseen_breakdown": unseen_breakdown(
+            root, lambda f: embed_sounds(cpu, f), centroids, intents
+        )
+    }
+    if cfg.proxy_steps > 0:
+        proxy = ProxyConfig(steps=int(cfg.proxy_steps), seed=int(cfg.seed), model=cfg.model)
+        out["sound_proxy"] = sound_proxy(root, proxy)
+    return out

@@ -21,6 +21,7 @@ import torch
 from torch import nn
 
 from difvar.config import RepModelConfig, RepTrainConfig, save_config
+from difvar.representation.generalisation import rep_generalisation
 from difvar.representation.losses import empty_bce_loss, ssc_loss, supcon_loss
 from difvar.representation.model import DifVAR
 from difvar.representation.pairs import PairData
@@ -345,6 +346,8 @@ def train_representation(
             model, unseen_sounds[0], unseen_sounds[1], device
         )
         metrics["unseen_clips"] = int(len(unseen_sounds[1]))
+    # issues #12/#17: unseen accuracy by engine and wording; leave-one-engine/phrasing-out proxies
+    metrics.update(rep_generalisation(model, data, cfg))
     save_representation(
         model,
         out / CHECKPOINT,
