@@ -19,6 +19,9 @@ Registered sets (:data:`CORPORA`), intents in environment order:
 ``ambient``        dog bark, jackhammer, clock alarm (real recordings + procedural sounds)
 ``mix-row``        first..fourth block = word / note / ambient sound (see :mod:`.mix`)
 ``mix-desk``       activate light, deactivate light, mute alarm, bring pill case
+``fsc-grammar``    the fsc intents from a phrasing grammar (hundreds of wordings per intent, a
+                   held-out part said only by unseen speakers; :mod:`.grammar`)
+``mix-desk-grammar`` mix-desk with its light commands from ``fsc-grammar``
 =================  ======================================================================
 
 Speakers are split by person (TTS voice), instrument or recording source: nothing heard in
@@ -53,8 +56,9 @@ from difvar.audio.convert import (
     write_clip,
 )
 from difvar.audio.features import DEFAULT_MFCC, file_mfcc, load_audio, mfcc_key, save_features
+from difvar.audio.grammar import builtin_grammar
 from difvar.audio.manifest import SPLITS, Clip, read_manifest, write_manifest
-from difvar.audio.mix import MIX_DESK, MIX_ROW, MixSpec, assemble_mix
+from difvar.audio.mix import MIX_DESK, MIX_DESK_GRAMMAR, MIX_ROW, MixSpec, assemble_mix
 from difvar.audio.notes import NOTES, NoteSetSpec, render_note_set
 from difvar.audio.voices import (
     Prosody,
@@ -144,6 +148,19 @@ SYNTHETIC_PILL = SpeechCorpusSpec(
     takes=4,
     description="Synthetic 'bring pill case' commands (the Desk env's fourth intent)",
 )
+_FSC_GRAMMAR = builtin_grammar("fsc")
+FSC_GRAMMAR = SpeechCorpusSpec(
+    name="fsc-grammar",
+    intents=_FSC_GRAMMAR.intents,
+    phrases=_FSC_GRAMMAR.train,
+    unseen_phrases=_FSC_GRAMMAR.held_out,
+    takes=6,
+    description=(
+        "The fsc intents said in hundreds of ways (difvar/audio/data/fsc_grammar.yaml: verbs, "
+        "objects, politeness, fillers, word order); unseen speakers also use the grammar's "
+        'held-out part (new verbs, indirect requests: "it\'s dark in here")'
+    ),
+)
 NSYNTH = NoteSetSpec(
     name="nsynth",
     notes=dict(NOTES),
@@ -172,6 +189,8 @@ CORPORA: dict[str, SoundSetSpec] = {
         AMBIENT,
         MIX_ROW,
         MIX_DESK,
+        FSC_GRAMMAR,
+        MIX_DESK_GRAMMAR,
     )
 }
 

@@ -17,6 +17,7 @@ fourth block      "three"         F4          (none: the paper's ambient sets ha
 
 ``mix-desk`` (Desk env): activate light = FSC light-on phrases, deactivate light = FSC light-off
 phrases, mute alarm = clock alarm sounds (ambient), bring pill case = synthetic pill-case phrases.
+``mix-desk-grammar`` takes its light commands from ``fsc-grammar`` instead.
 """
 
 from __future__ import annotations
@@ -96,6 +97,17 @@ MIX_DESK = MixSpec(
         "bring pill case": (MixSource("synthetic-pill", "bring pill case"),),
     },
     description="Desk mix: FSC light commands, clock alarms, synthetic pill-case phrases",
+)
+
+MIX_DESK_GRAMMAR = MixSpec(
+    name="mix-desk-grammar",
+    intents=MIX_DESK.intents,
+    sources={
+        **MIX_DESK.sources,
+        "activate light": (MixSource("fsc-grammar", "activate light"),),
+        "deactivate light": (MixSource("fsc-grammar", "deactivate light"),),
+    },
+    description="mix-desk with its light commands from fsc-grammar's many phrasings",
 )
 
 

@@ -368,6 +368,8 @@ def sound_proxy(
     """Every leave-out proxy of the set at ``root``; see the module docstring for the protocol.
 
     Returns ``{"speaker_split": report (the set's own split, same budget),
+    "held_out_wordings": the same model on unseen speakers' held-out texts (when the set has
+    some: a grammar's held-out part, ``unseen_phrases``),
     "leave_one_engine_out": {engine: report, ..., "worst": ...},
     "leave_one_family_out": {...}, "leave_phrasing_out": {"accuracy", "per_intent",
     "worst_intent", "folds", "clips", "texts_per_fold"}, "proxy_steps"}`` (a kind with no
@@ -380,6 +382,10 @@ def sound_proxy(
         fold = speaker_fold(sc)
         pred, _ = run_fold(sc, fold, cfg)
         out["speaker_split"] = accuracy_report(pred, sc.labels[fold.test], sc.intents)
+        if sc.held_phrases:  # the set's held-out wordings (a grammar's held-out part)
+            held = np.isin(sc.text[fold.test], sorted(sc.held_phrases))
+            rep = accuracy_report(pred[held], sc.labels[fold.test][held], sc.intents)
+            out["held_out_wordings"] = {**rep, "texts": len(sc.held_phrases)}
         if progress:
             print(f"  speaker_split: {out['speaker_split']['accuracy']}", flush=True)
     for kind, key, make in (
