@@ -44,6 +44,7 @@ ESPEAK_FAMILY = "espeak-ng"
 RECORDED_FAMILY = "recorded"  # every voice built from a recorded person (flite, festival, ...)
 SPEECH_ENGINES_MIN_CLIPS = 8  # an engine / family with fewer clips is not a fold
 EMBED_BATCH = 512
+TELEPHONE_BAND_HZ = (300.0, 3400.0)
 
 
 @dataclass(frozen=True)
@@ -56,6 +57,11 @@ class ProxyConfig:
         max_shift_frames / time_mask_frames / coef_mask / noise_std / c0_gain_std /
             stretch_range: the MFCC view augmentation (standardised units; masks are
             SpecAugment-style time and coefficient masks; c0 gain = loudness jitter).
+        vtlp: vocal-tract-length perturbation: each clip's spectral envelope is warped along
+            the mel axis by a factor drawn from ``[1 - vtlp, 1 + vtlp]`` (0 = off).
+        band_limit_p: probability that a clip is heard through a telephone band (300-3400 Hz;
+            mel bands outside it fall to the clip's floor).
+        n_mels / sample_rate: the mel bands and rate the MFCC were made with (to undo the DCT).
         folds: phrasing folds for leave-phrasing-out.
         seed: seeds torch, numpy and the batch order.
     """
@@ -74,6 +80,10 @@ class ProxyConfig:
     folds: int = 3
     seed: int = 0
     model: RepModelConfig = field(default_factory=RepModelConfig)
+    vtlp: float = 0.0
+    band_limit_p: float = 0.0
+    n_mels: int = 64
+    sample_rate: int = 16000
 
 
 def augment_mfcc(
@@ -84,6 +94,8 @@ def augment_mfcc(
     Works in standardised units (the encoder standardises again with the same statistics).
     """
     n, frames, coefs = x.shape
+    if cfg.vtlp > 0 or cfg.band_limit_p > 0:
+        x = spectral_view(x, gen, cfg)
     z = (x - mean) / std
     rate = float(torch.empty(1).uniform_(*cfg.stretch_range, generator=gen))
     stretched = F.interpolate(z.transpose(1, 2), scale_factor=rate, mode="linear")
@@ -106,6 +118,48 @@ def augment_mfcc(
     z[:, :, 0] += cfg.c0_gain_std * torch.randn(n, 1, generator=gen)
     z = z + cfg.noise_std * torch.randn(z.shape, generator=gen)
     return z * std + mean
+
+
+def _dct(n_mfcc: int, n_mels: int) -> torch.Tensor:
+    """The orthonormal DCT-II rows librosa's MFCC uses, ``(n_mfcc, n_mels)``."""
+    k = torch.arange(n_mfcc, dtype=torch.float64)[:, None]
+    m = torch.arange(n_mels, dtype=torch.float64)[None, :]
+    d = torch.cos(torch.pi * k * (2 * m + 1) / (2 * n_mels)) * (2.0 / n_mels) ** 0.5
+    d[0] /= 2**0.5
+    return d.float()
+
+
+def spectral_view(x: torch.Tensor, gen: torch.Generator, cfg: ProxyConfig) -> torch.Tensor:
+    """VTLP and telephone band-limiting of MFCC ``(N, l, m)`` through their log-mel envelope.
+
+    The MFCC are taken back to the (smoothed) log-mel envelope by the transposed DCT, warped
+    and / or band-limited there, and brought back; silent (all-zero) frames stay zero.
+    """
+    import librosa
+
+    n, _, coefs = x.shape
+    d = _dct(coefs, cfg.n_mels)
+    mel = x @ d  # (N, l, n_mels): the envelope the coefficients describe
+    if cfg.vtlp > 0:
+        alpha = 1 + cfg.vtlp * (2 * torch.rand(n, generator=gen) - 1)
+        src = torch.arange(cfg.n_mels, dtype=torch.float32)[None, :] / alpha[:, None]
+        src = src.clamp(0, cfg.n_mels - 1)
+        lo = src.floor().long()
+        hi = (lo + 1).clamp(max=cfg.n_mels - 1)
+        w = (src - lo)[:, None, :]
+        mel = (
+            torch.gather(mel, 2, lo[:, None, :].expand_as(mel)) * (1 - w)
+            + torch.gather(mel, 2, hi[:, None, :].expand_as(mel)) * w
+        )
+    if cfg.band_limit_p > 0:
+        freqs = torch.as_tensor(librosa.mel_frequencies(cfg.n_mels, fmax=cfg.sample_rate / 2))
+        outside = (freqs < TELEPHONE_BAND_HZ[0]) | (freqs > TELEPHONE_BAND_HZ[1])
+        pick = torch.rand(n, generator=gen) < cfg.band_limit_p
+        floor = mel.amin(dim=2, keepdim=True)
+        limited = torch.where(outside[None, None, :].float().bool(), floor, mel)
+        mel = torch.where(pick[:, None, None], limited, mel)
+    out = mel @ d.T
+    return torch.where((x != 0).any(dim=2, keepdim=True), out, torch.zeros_like(out))
 
 
 def train_sound_branch(
