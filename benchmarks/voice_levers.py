@@ -19,7 +19,13 @@ from pathlib import Path
 
 import torch
 
-from difvar.representation.generalisation import ProxyConfig, sound_proxy
+from difvar.representation.generalisation import (
+    ProxyConfig,
+    SetClips,
+    accuracy_report,
+    engine_folds,
+    run_fold,
+)
 from difvar.utils import project_root, read_json, write_json
 
 BASE = ProxyConfig(batch=64, lr=2e-3, weight_decay=1e-4, temperature=0.1, steps=300)
@@ -41,6 +47,7 @@ def main() -> None:
         "--out", type=Path, default=project_root() / "benchmarks/results/voice_levers.json"
     )
     ap.add_argument("--steps", type=int, default=BASE.steps)
+    ap.add_argument("--engines", nargs="*", default=None, help="held-out engines (default all)")
     args = ap.parse_args()
     torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", "2")))
     old = read_json(args.out) if args.out.is_file() else {}
@@ -48,21 +55,30 @@ def main() -> None:
     for name in args.sets:
         for lever in args.levers:
             cfg = replace(BASE, steps=args.steps, **LEVERS[lever])  # type: ignore[arg-type]
-            rep = sound_proxy(args.root / name, cfg, kinds=("engine",))["leave_one_engine_out"]
-            engines = {k: v["accuracy"] for k, v in rep.items() if k != "worst"}
+            sc = SetClips.load(args.root / name)
+            engines = {}
+            for fold in engine_folds(sc):
+                if args.engines and fold.name not in args.engines:
+                    continue
+                pred, _ = run_fold(sc, fold, cfg)
+                engines[fold.name] = accuracy_report(pred, sc.labels[fold.test], sc.intents)[
+                    "accuracy"
+                ]
             row = {
                 **engines,
-                "worst": rep["worst"],
+                "worst": min(engines.values()),
                 "mean": round(sum(engines.values()) / len(engines), 4),
                 "settings": LEVERS[lever],
             }
-            results.setdefault(name, {})[lever] = row
+            results.setdefault(name, {}).setdefault(lever, {}).update(row)
             print(name, lever, row, flush=True)
             write_json(
                 args.out,
                 {
                     "command": "OMP_NUM_THREADS=1 nice -n 5 .venv/bin/python "
-                    "benchmarks/voice_levers.py --sets " + " ".join(args.sets),
+                    "benchmarks/voice_levers.py --sets "
+                    + " ".join(args.sets)
+                    + (" --engines " + " ".join(args.engines) if args.engines else ""),
                     "steps": args.steps,
                     "note": "sound-only SupCon per leave-one-engine-out fold (train on the other "
                     "engines' training voices), nearest centroid on the held-out engine; run "
