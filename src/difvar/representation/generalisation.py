@@ -42,7 +42,7 @@ from difvar.utils import PathLike, seed_everything
 
 ESPEAK_FAMILY = "espeak-ng"
 RECORDED_FAMILY = "recorded"  # every voice built from a recorded person (flite, festival, ...)
-SPEECH_ENGINES_MIN_CLIPS = 8  # an engine / family with fewer clips is not a fold
+MIN_TEST_CLIPS = 8  # an engine / family with fewer testable clips is not a fold
 EMBED_BATCH = 512
 TELEPHONE_BAND_HZ = (300.0, 3400.0)
 
@@ -333,13 +333,15 @@ def _group_fold(sc: SetClips, kind: str, name: str, held: np.ndarray) -> Fold | 
     train = np.flatnonzero((sc.split == "train") & ~held)
     said = set(sc.text[train].tolist())
     test = np.flatnonzero(held & np.isin(sc.text, list(said)))
-    if len(test) < SPEECH_ENGINES_MIN_CLIPS or not _covers(sc, train):
+    if len(test) < MIN_TEST_CLIPS or not _covers(sc, train):
         return None
     return Fold(kind, name, train, test)
 
 
 def engine_folds(sc: SetClips) -> list[Fold]:
-    """Leave-one-engine-out over the engines with a person family (TTS engines)."""
+    """Leave-one-engine-out over the manifest's engines (TTS engines; in a mix also each
+    non-speech source, e.g. ambient ``recording`` / ``procedural``), where the rest still
+    covers every intent."""
     engines = sorted({e for e, f in zip(sc.engine, sc.family, strict=True) if f and e})
     out = [_group_fold(sc, "engine", e, sc.engine == e) for e in engines if len(engines) > 1]
     return [f for f in out if f is not None]
@@ -350,7 +352,6 @@ def family_folds(sc: SetClips) -> list[Fold]:
 
     espeak-ng is one engine and one family, so its fold is the engine fold and is not repeated.
     """
-    speech = np.isin(sc.engine, sorted({e for e in sc.engine if e}))
     fams: dict[str, set[str]] = {}
     for e, f in zip(sc.engine, sc.family, strict=True):
         fams.setdefault(f, set()).add(e)
@@ -359,7 +360,7 @@ def family_folds(sc: SetClips) -> list[Fold]:
         for f, es in sorted(fams.items())
         if f != ESPEAK_FAMILY and len(es) > 1
     ]
-    recorded = speech & (sc.engine != ESPEAK_FAMILY) & (sc.text != "")
+    recorded = (sc.engine != ESPEAK_FAMILY) & (sc.text != "")  # spoken, not formant-synthesised
     if recorded.any() and (sc.engine == ESPEAK_FAMILY).any():
         out.append(_group_fold(sc, "family", RECORDED_FAMILY, recorded))
     return [f for f in out if f is not None]
