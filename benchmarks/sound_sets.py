@@ -56,6 +56,8 @@ SETS = (
     "ambient",
     "mix-row",
     "mix-desk",
+    "fsc-grammar",
+    "mix-desk-grammar",
 )
 BATCH = 64
 CALIBRATION_STEPS = 10
@@ -65,7 +67,6 @@ WEIGHT_DECAY = 1e-4
 TEMPERATURE = 0.1
 VIEW = ProxyConfig(batch=BATCH, lr=LR, weight_decay=WEIGHT_DECAY, temperature=TEMPERATURE)
 PROXY_STEPS = 300  # steps per leave-out fold (a fold per engine, family, phrasing fold)
-MULTI_PHRASING = ("fsc", "synthetic", "synthetic-pill", "mix-desk")
 
 
 def augment(

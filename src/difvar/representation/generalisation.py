@@ -540,11 +540,11 @@ def rep_generalisation(model: DifVAR, data: Any, cfg: Any) -> dict[str, Any]:
         return {}
     cpu = DifVAR(model.cfg)
     cpu.load_state_dict({k: v.detach().cpu() for k, v in model.state_dict().items()})
-    out: dict[str, Any] = {
-        "sound_unseen_breakdown": unseen_breakdown(
-            root, lambda f: embed_sounds(cpu, f), centroids, intents
-        )
-    }
+    try:  # an extra metric must not lose a finished training run
+        breakdown = unseen_breakdown(root, lambda f: embed_sounds(cpu, f), centroids, intents)
+    except (OSError, ValueError, KeyError) as exc:
+        return {"sound_unseen_breakdown": f"not measured: {exc}"}
+    out: dict[str, Any] = {"sound_unseen_breakdown": breakdown}
     if cfg.proxy_steps > 0:
         proxy = ProxyConfig(steps=int(cfg.proxy_steps), seed=int(cfg.seed), model=cfg.model)
         out["sound_proxy"] = sound_proxy(root, proxy)
