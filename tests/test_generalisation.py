@@ -155,9 +155,9 @@ def test_spectral_view_warps_the_envelope(wordset: Path) -> None:
     phone = spectral_view(x, gen, ProxyConfig(band_limit_p=1.0))
     for v in (warped, phone):
         assert not v[0, -10:].any() and float((v - x).norm() / x.norm()) > 0.05
-    # telephone band: above 3.4 kHz the envelope is (nearly) flat, at the clip's floor
     d = _dct(x.shape[2], 64)
-    before, after = (x @ d)[0, :20].numpy(), (phone @ d)[0, :20].numpy()
+    before, after = (x @ d)[0, :-10].numpy(), (phone @ d)[0, :-10].numpy()
     high = librosa.mel_frequencies(64, fmax=8000) > 3400
-    spread = np.ptp(after[:, high], axis=1).mean()
-    assert spread < 0.25 * np.ptp(before[:, high], axis=1).mean()
+    floor = before.min(axis=1, keepdims=True)
+    # the high band's height above the frame's floor (dB) all but vanishes
+    assert (after[:, high] - floor).mean() < 0.1 * (before[:, high] - floor).mean()
