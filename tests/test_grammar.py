@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from difvar.audio import CORPORA
@@ -91,3 +92,21 @@ def test_load_grammar_file(tmp_path: Path) -> None:
     p.write_text("intents: [unclosed\n")
     with pytest.raises(GrammarError, match="g.yaml: cannot read"):
         load_grammar(p)
+
+
+def test_unseen_speakers_say_the_held_out_grammar_half_the_time() -> None:
+    from dataclasses import replace
+
+    from difvar.audio.corpora import _voice_jobs
+    from difvar.audio.voices import Voice
+
+    spec = replace(CORPORA["fsc-grammar"], takes=200)
+    unseen, train = Voice("flite", "rms", "rms"), Voice("flite", "awb", "awb")
+    jobs = _voice_jobs(spec, unseen, seed=0)
+    held = [text in spec.unseen_phrases[intent] for intent, text, *_ in jobs]
+    assert 0.4 < np.mean(held) < 0.6
+    assert not any(
+        text in spec.unseen_phrases[intent] for intent, text, *_ in _voice_jobs(spec, train, 0)
+    )
+    # the original sets draw as before: uniformly over all of an unseen speaker's phrasings
+    assert CORPORA["fsc"].unseen_phrase_share is None

@@ -87,6 +87,9 @@ class SpeechCorpusSpec:
         takes: utterances per (voice, intent).
         n_espeak: espeak-ng persons (accent + variant); all flite/festival voices are added.
         augment: apply noise / gain / stretch / pitch / shift augmentation.
+        unseen_phrase_share: chance that an unseen speaker's take uses a held-out phrasing;
+            ``None`` = draw uniformly over all its phrasings (the original sets). A grammar
+            has hundreds of training wordings, so a uniform draw would rarely say a held-out one.
 
     Utterances longer than the MFCC window are spoken again faster (and, if still too long,
     time-compressed), so the whole command is heard; the manifest's ``fit`` column says so.
@@ -102,6 +105,7 @@ class SpeechCorpusSpec:
     description: str = ""
     kind: str = "speech"
     size_options: tuple[str, ...] = ("n_espeak", "takes")
+    unseen_phrase_share: float | None = None
 
 
 SoundSetSpec = SpeechCorpusSpec | NoteSetSpec | AmbientSetSpec | MixSpec
@@ -155,6 +159,7 @@ FSC_GRAMMAR = SpeechCorpusSpec(
     phrases=_FSC_GRAMMAR.train,
     unseen_phrases=_FSC_GRAMMAR.held_out,
     takes=6,
+    unseen_phrase_share=0.5,
     description=(
         "The fsc intents said in hundreds of ways (difvar/audio/data/fsc_grammar.yaml: verbs, "
         "objects, politeness, fillers, word order); unseen speakers also use the grammar's "
@@ -251,8 +256,14 @@ def _voice_jobs(
         texts = list(spec.phrases[intent])
         if split == "unseen":
             texts += list(spec.unseen_phrases.get(intent, ()))
+        own = list(spec.phrases[intent])
+        held = list(spec.unseen_phrases.get(intent, ())) if split == "unseen" else []
         for take in range(spec.takes):
-            text = texts[int(rng.integers(len(texts)))]
+            if spec.unseen_phrase_share is not None and held:
+                pool = held if rng.random() < spec.unseen_phrase_share else own
+                text = pool[int(rng.integers(len(pool)))]
+            else:
+                text = texts[int(rng.integers(len(texts)))]
             prosody = Prosody(
                 rate=float(rng.uniform(0.8, 1.25)), pitch=float(rng.uniform(0.75, 1.3))
             )

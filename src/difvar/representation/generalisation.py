@@ -291,6 +291,9 @@ class SetClips:
             for c in clips
             if c.split == "unseen" and c.extra.get("text", "") not in train_texts
         }
+        spec_held = _spec_unseen_phrases(root)
+        if spec_held is not None:  # a set's declared held-out wordings (a grammar's held-out part)
+            held &= spec_held
         return cls(
             features=np.stack([feats[index[c.path]] for c in clips]).astype(np.float32),
             labels=np.array([intents.index(c.intent) for c in clips], np.int64),
@@ -303,6 +306,21 @@ class SetClips:
             intents=list(intents),
             held_phrases=held - {""},
         )
+
+
+def _spec_unseen_phrases(root: Path) -> set[str] | None:
+    """The registered set's ``unseen_phrases`` (by ``corpus.json``'s name), if it has any.
+
+    With hundreds of phrasings many training wordings are, by chance, said only by unseen
+    speakers; they are not "held out" and must not count as such.
+    """
+    from difvar.audio.corpora import CORPORA
+    from difvar.utils import read_json
+
+    info = root / "corpus.json"
+    spec = CORPORA.get(str(read_json(info).get("name", ""))) if info.is_file() else None
+    phrases = getattr(spec, "unseen_phrases", None)
+    return {p for ps in phrases.values() for p in ps} if phrases else None
 
 
 @dataclass(frozen=True)
