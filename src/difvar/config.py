@@ -76,8 +76,8 @@ class RepTrainConfig(StrictModel):
         0,
         ge=0,
         description="steps per fold of the leave-one-engine/family/phrasing-out sound proxies "
-        "written to rep-metrics.json (difvar.representation.generalisation; ~300 is enough to "
-        "rank voices and wordings); 0 = only the unseen split's breakdown by engine and wording",
+        "written to rep-metrics.json (difvar.representation.generalisation; 300 is the budget "
+        "of benchmarks/sound_sets.py); 0 = only the unseen split's breakdown by engine and wording",
     )
 
 
