@@ -39,20 +39,22 @@ def _import(kind: str, src: Path, out: Path, **kw: object) -> Path:
 def test_long_recordings_are_refused_or_warned_by_file(tmp_path: Path) -> None:
     sr = 16000
     late = np.zeros(60 * sr, np.float32)
-    late[30 * sr : 31 * sr] = tone(sr, 1.0, 300)  # speech at 30 s of 60 s
+    late[30 * sr : 31 * sr] = tone(sr, 1.0, 300)  # a sound at 30 s of 60 s
     _image(tmp_path / "late.png")
     sf.write(tmp_path / "late.wav", late, sr)
-    _image(tmp_path / "slow.png")
-    sf.write(tmp_path / "slow.wav", tone(sr, 2.5, 300), sr)
+    _image(tmp_path / "endless.png")
+    sf.write(tmp_path / "endless.wav", np.tile(tone(sr, 1.0, 300), 121), sr)
     _image(tmp_path / "ok.png")
     sf.write(tmp_path / "ok.wav", tone(sr, 0.8, 300), sr)
     with pytest.raises(UserPairsError) as e:
         load_user_pairs(tmp_path)
-    assert [f for f, _ in e.value.problems] == ["late.wav"]
-    assert "60.0 s long" in e.value.problems[0][1] and "trim" in e.value.problems[0][1]
+    assert [f for f, _ in e.value.problems] == ["endless.wav"]
+    assert "121.0 s long" in e.value.problems[0][1] and "trim" in e.value.problems[0][1]
     kept = load_user_pairs(tmp_path, skip_bad=True)
-    assert kept.names == ["ok", "slow"]
-    assert kept.warnings == [("slow.wav", "2.5 s long; only the first 1.00 s is heard")]
+    assert kept.names == ["late", "ok"]
+    assert kept.warnings == [("late.wav", "60.0 s long; the command was taken where the voice is")]
+    # the late sound is heard, not the silent first second
+    assert np.abs(kept.sounds[kept.names.index("late")]).max() > 0
 
 
 def test_symlinks_out_of_the_folder_and_both_bad_files(tmp_path: Path) -> None:

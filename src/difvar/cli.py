@@ -250,6 +250,9 @@ def train_rep(
     seed: int = 0,
     device: str = "auto",
     force: Annotated[bool, typer.Option(help="start OUT over if other arguments made it")] = False,
+    proxy_steps: Annotated[
+        int, typer.Option(help="steps per leave-one-engine/phrasing-out fold (0 = none)")
+    ] = 0,
 ) -> None:
     """Train Dif-VAR (SupCon + BCE); resumes from OUT/last.pt."""
     from difvar.config import RepModelConfig, RepTrainConfig
@@ -266,6 +269,7 @@ def train_rep(
         temperature=temperature,
         seed=seed,
         device=device,
+        proxy_steps=proxy_steps,
     )
     info = pairs_info(pairs)
     if sounds and info.get("sounds") and info["sounds"] != sounds:

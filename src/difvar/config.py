@@ -91,8 +91,15 @@ class RepTrainConfig(StrictModel):
         1,
         ge=1,
         description="torch CPU threads. 1 = the same bits on every run and machine; with more, "
-        "float sums split across threads depend on the thread count (issue 16 saw one of five "
+        "float sums split across threads depend on the thread count (one of five "
         "2-thread runs differ at 1e-7 in the loss)",
+    )
+    proxy_steps: int = Field(
+        0,
+        ge=0,
+        description="steps per fold of the leave-one-engine/family/phrasing-out sound proxies "
+        "written to rep-metrics.json (difvar.representation.generalisation; 300 is the budget "
+        "of benchmarks/sound_sets.py); 0 = only the unseen split's breakdown by engine and wording",
     )
 
 

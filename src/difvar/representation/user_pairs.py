@@ -15,9 +15,10 @@ stereo, are converted. Unmatched and unreadable files are all listed, by name, i
 left out, so a caller can report them. Both files of a pair are checked (a pair with a bad
 image and a bad sound names both).
 
-Only the first MFCC window (1 s) of a recording is heard, so a recording longer than
-``MAX_RECORDING_SECONDS`` is refused (trim it to the command) and one longer than
-``WARN_RECORDING_SECONDS`` is kept with a warning (``UserPairs.warnings``). A symlink that
+A recording is cut to the command by voice activity (``difvar.audio.vad``: WebRTC VAD,
+levelled, fitted to the 1 s MFCC window), so a command in the middle of a longer recording is
+heard; one longer than ``MAX_RECORDING_SECONDS`` is refused (not one command) and one longer
+than ``WARN_RECORDING_SECONDS`` is kept with a warning (``UserPairs.warnings``). A symlink that
 points outside the pair folder is refused: the folder must hold what it names.
 """
 
@@ -30,14 +31,15 @@ from pathlib import Path
 import numpy as np
 
 from difvar.audio.features import DEFAULT_MFCC, AudioError, load_audio, mfcc
+from difvar.audio.vad import prepare_recording
 from difvar.config import MFCCConfig
 from difvar.utils import PathLike
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 SOUND_SUFFIXES = (".wav", ".flac", ".ogg")
 NEGATIVE_TAG = ".neg"  # NAME.neg.wav: a sound of another intent (VAR's triplets)
-WARN_RECORDING_SECONDS = 1.5  # longer than 1.5 MFCC windows: the rest is not heard (warning)
-MAX_RECORDING_SECONDS = 4.0  # longer: refused, the command may lie after the first window
+WARN_RECORDING_SECONDS = 5.0  # longer: kept, with a warning that voice activity found the command
+MAX_RECORDING_SECONDS = 120.0  # longer: refused, not one command
 
 
 class UserPairsError(ValueError):
@@ -104,17 +106,17 @@ def _sound_and_warning(path: PathLike, cfg: MFCCConfig) -> tuple[np.ndarray, str
             return np.zeros((cfg.n_frames, cfg.n_mfcc), np.float32), None
         raise
     seconds = len(y) / cfg.sample_rate
-    window = cfg.n_frames * cfg.hop_ms / 1000.0
     if seconds > MAX_RECORDING_SECONDS:
         raise AudioError(
             path,
-            f"{seconds:.1f} s long, but only the first {window:.2f} s is heard; trim the "
-            "recording to the spoken command",
+            f"{seconds:.1f} s long, more than {MAX_RECORDING_SECONDS:.0f} s for one command; "
+            "trim the recording to the spoken command",
         )
     warning = None
     if seconds > WARN_RECORDING_SECONDS:
-        warning = f"{seconds:.1f} s long; only the first {window:.2f} s is heard"
-    return mfcc(y, cfg), warning
+        warning = f"{seconds:.1f} s long; the command was taken where the voice is"
+    # real recordings: the command only, found by voice activity, levelled (difvar.audio.vad)
+    return mfcc(prepare_recording(y, cfg), cfg), warning
 
 
 def _outside(p: Path, root: Path) -> bool:

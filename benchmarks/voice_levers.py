@@ -1,0 +1,92 @@
+"""Augmentation levers against new voices (issue #12 item 2), on the leave-one-engine-out proxy.
+
+Each lever changes only how the sound branch's training views are drawn
+(:class:`difvar.representation.generalisation.ProxyConfig`); the folds, steps and seed are those
+of ``benchmarks/sound_sets.py``'s proxy, so the lever-free row equals its ``generalisation``.
+
+    OMP_NUM_THREADS=1 nice -n 5 .venv/bin/python benchmarks/voice_levers.py --sets wordset
+
+writes ``benchmarks/results/voice_levers.json`` (per set, per lever: accuracy per held-out
+engine, the worst, and the mean).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from dataclasses import replace
+from pathlib import Path
+
+import torch
+
+from difvar.representation.generalisation import (
+    ProxyConfig,
+    SetClips,
+    accuracy_report,
+    engine_folds,
+    run_fold,
+)
+from difvar.utils import project_root, read_json, write_json
+
+BASE = ProxyConfig(batch=64, lr=2e-3, weight_decay=1e-4, temperature=0.1, steps=300)
+LEVERS: dict[str, dict[str, object]] = {
+    "none (sound_sets proxy)": {},
+    "vtlp 0.1": {"vtlp": 0.1},
+    "telephone band p=0.3": {"band_limit_p": 0.3},
+    "vtlp 0.1 + telephone p=0.3": {"vtlp": 0.1, "band_limit_p": 0.3},
+    "no SpecAugment masks": {"time_mask_frames": 0, "coef_mask": 0},
+}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--sets", nargs="*", default=["wordset"])
+    ap.add_argument("--levers", nargs="*", default=list(LEVERS))
+    ap.add_argument("--root", type=Path, default=project_root() / "data" / "sounds-bench")
+    ap.add_argument(
+        "--out", type=Path, default=project_root() / "benchmarks/results/voice_levers.json"
+    )
+    ap.add_argument("--steps", type=int, default=BASE.steps)
+    ap.add_argument("--engines", nargs="*", default=None, help="held-out engines (default all)")
+    args = ap.parse_args()
+    torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", "2")))
+    old = read_json(args.out) if args.out.is_file() else {}
+    results: dict[str, dict[str, object]] = old.get("sets", {})
+    for name in args.sets:
+        for lever in args.levers:
+            cfg = replace(BASE, steps=args.steps, **LEVERS[lever])  # type: ignore[arg-type]
+            sc = SetClips.load(args.root / name)
+            engines = {}
+            for fold in engine_folds(sc):
+                if args.engines and fold.name not in args.engines:
+                    continue
+                pred, _ = run_fold(sc, fold, cfg)
+                engines[fold.name] = accuracy_report(pred, sc.labels[fold.test], sc.intents)[
+                    "accuracy"
+                ]
+            row = {
+                **engines,
+                "worst": min(engines.values()),
+                "mean": round(sum(engines.values()) / len(engines), 4),
+                "settings": LEVERS[lever],
+            }
+            results.setdefault(name, {}).setdefault(lever, {}).update(row)
+            print(name, lever, row, flush=True)
+            write_json(
+                args.out,
+                {
+                    "command": "OMP_NUM_THREADS=1 nice -n 5 .venv/bin/python "
+                    "benchmarks/voice_levers.py --sets "
+                    + " ".join(args.sets)
+                    + (" --engines " + " ".join(args.engines) if args.engines else ""),
+                    "steps": args.steps,
+                    "note": "sound-only SupCon per leave-one-engine-out fold (train on the other "
+                    "engines' training voices), nearest centroid on the held-out engine; run "
+                    "beside other jobs on a 2-core machine (timings not comparable)",
+                    "sets": results,
+                },
+            )
+
+
+if __name__ == "__main__":
+    main()
