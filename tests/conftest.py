@@ -7,11 +7,15 @@ tests never touch the user's ``data/``.
 from __future__ import annotations
 
 import os
+import tempfile
 from pathlib import Path
 
 import pytest
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
+# numba (librosa's pitch tracker) compiles into a fresh cache per session: a stale or
+# half-written cache next to the installed package has crashed librosa.yin here
+os.environ.setdefault("NUMBA_CACHE_DIR", tempfile.mkdtemp(prefix="difvar-numba-"))
 
 
 @pytest.fixture(scope="session")

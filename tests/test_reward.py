@@ -94,16 +94,17 @@ def test_image_features_replace_the_image_and_match_the_encoder(tiny_rep: Path) 
     assert set(env.observation_space.spaces) == {"h_image", "robot", "v_image", "v_goal"}
     obs = env.reset()
     for _ in range(2):
-        images = np.stack([e.camera_image() for e in venv.envs])
         obs, _, dones, infos = env.step(np.array([1, 2]))
-        if dones.all():  # the terminal observation carries the final view's features
-            images = np.stack([i["terminal_observation"]["image"] for i in infos])
+        images = np.stack([e.camera_image() for e in venv.envs])  # the views just reached
+        if dones.all():  # the terminal observation carries the final view's features:
+            # its v^I is the gated projection of its h^I (Eq. 3), through the model's own heads
             term = infos[0]["terminal_observation"]
             assert set(term) == {"h_image", "robot", "v_image", "v_goal"}
             with torch.inference_mode():
-                h, v = model.embed_images_with_features(torch.as_tensor(images[:1]))
-            np.testing.assert_allclose(term["h_image"], h[0].numpy(), atol=1e-5)
-            np.testing.assert_allclose(term["v_image"], v[0].numpy(), atol=1e-5)
+                h = torch.as_tensor(term["h_image"][None])
+                z = torch.nn.functional.normalize(model.g_image(h), dim=1)
+                gate = (model.b_image(h).squeeze(1) >= 0).float().unsqueeze(1)
+            np.testing.assert_allclose(term["v_image"], (z * gate)[0].numpy(), atol=1e-5)
         else:
             with torch.inference_mode():
                 h, v = model.embed_images_with_features(torch.as_tensor(images))

@@ -42,6 +42,7 @@ from difvar.envs import ENVS
 from difvar.experiments.grid import Cell, GridOptions, read_cell, run_grid
 from difvar.methods import METHODS, Method, get_method
 from difvar.methods.anr import ANR
+from difvar.methods.base import MethodNotApplicable
 from difvar.methods.var import VAR
 from difvar.utils import PathLike, read_json, write_json, write_text_atomic
 
@@ -255,7 +256,7 @@ def method_cell(
     try:
         method.train(rl, run, rep=pairs if name == "var" else rep_dir, progress=False)
         res = method.evaluate(run, _eval_config(c, seed), progress=False)
-    except ValueError as exc:  # does not apply (e.g. ANR on non-speech): the paper's "-"
+    except MethodNotApplicable as exc:  # e.g. ANR on non-speech: the paper's "-"
         return {"seed": seed, "error": str(exc)}
     write_json(run / "table1-cell.json", {"seconds": round(time.time() - t0, 1)})
     return _cell(run, res, c)

@@ -32,6 +32,7 @@ from difvar.audio.features import load_audio
 from difvar.audio.manifest import Clip, read_manifest
 from difvar.config import ANRConfig, RLConfig, TaskRLConfig, load_config, save_config
 from difvar.envs import load_bank
+from difvar.methods.base import MethodNotApplicable
 from difvar.methods.task_rl import EnvFacts, IntentFn, TaskRLMethod, mfcc_key, probe_env
 from difvar.utils import PathLike, atomic_path, read_json, write_json
 
@@ -74,7 +75,7 @@ def speech_clips(root: Path) -> dict[str, Clip]:
     clips = read_manifest(root / "manifest.csv")
     missing = [c.path for c in clips if not c.extra.get("text", "").strip()]
     if missing:
-        raise ValueError(
+        raise MethodNotApplicable(
             f"{root}: ANR needs spoken commands with transcripts (a 'text' column); "
             f"{len(missing)} of {len(clips)} clips have none (e.g. {missing[0]}). "
             "ANR does not apply to non-speech sound sets (the paper's '-')."

@@ -13,6 +13,10 @@ from difvar.representation.user_pairs import UserPairs
 from difvar.utils import PathLike, read_json, write_json
 
 
+class MethodNotApplicable(ValueError):
+    """A method that does not apply to a setting (ANR on a non-speech set): the paper's "-"."""
+
+
 class Method(abc.ABC):
     """A command-following method, registered by name (``--method NAME``)."""
 
