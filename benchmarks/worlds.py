@@ -142,10 +142,10 @@ def main() -> None:
         ppo=PPOConfig(extractor=args.extractor),
         checkpoint_every=args.eval_every,
     )  # type: ignore[arg-type]
-    done = {p["steps"] for p in curve}
     target = args.eval_every
     while target <= args.steps:
-        if target not in done:
+        # a point is done once the policy has passed its target (PPO overshoots by a rollout)
+        if not any(p["steps"] >= target for p in curve):
             t = time.time()
             info = get_method(METHOD).train(
                 cfg.model_copy(update={"steps": target}), policy, rep=rep
