@@ -38,7 +38,7 @@ from difvar.utils import write_json  # noqa: E402
 RESULTS = Path(__file__).parent / "results"
 
 
-def run_episodes(env: CommandEnv, episodes: int, policy: str, seed: int) -> dict[str, Any]:
+def episode_stats(env: CommandEnv, episodes: int, policy: str, seed: int) -> dict[str, Any]:
     """``episodes`` episodes of ``policy`` (``random`` or ``solver``), goals cycling over intents."""
     env.action_space.seed(seed)
     success, seen, seen_steps, steps_total, first_success = [], [], 0, 0, []
@@ -95,8 +95,8 @@ def main() -> None:
             env = make_env(name, domain=domain, **kwargs)
             t0 = time.time()
             res[name][domain] = {
-                "random": run_episodes(env, args.episodes, "random", args.seed),
-                "solver": run_episodes(env, args.solver_episodes, "solver", args.seed + 1),
+                "random": episode_stats(env, args.episodes, "random", args.seed),
+                "solver": episode_stats(env, args.solver_episodes, "solver", args.seed + 1),
                 "episode_length": env.episode_length,
                 "wall_seconds": round(time.time() - t0, 1),
             }
