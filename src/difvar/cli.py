@@ -581,7 +581,7 @@ def demo(
     out: Path = Path("runs/demo"),
     pairs: int = 12_000,
     rep_epochs: int = 10,
-    rl_steps: int = 250_000,
+    rl_steps: int = 150_000,
     n_envs: int = 8,
 ) -> None:
     """The main job: sounds -> pairs -> Dif-VAR -> PPO -> success on unseen speakers."""

@@ -66,7 +66,9 @@ class DemoBudget:
 
     pairs: int = 12_000
     rep_epochs: int = 10
-    rl_steps: int = 250_000
+    rl_steps: int = (
+        150_000  # 92.5 % on unseen speakers at 150k (benchmarks/results/demo_2core_loaded.json)
+    )
     n_envs: int = 8
     extractor: str = "features"  # MLP on the frozen Dif-VAR image features: ~2x PPO steps/s
     episodes_per_intent: int = 50
