@@ -1,7 +1,7 @@
 env: row
 sounds: wordset
 method: difvar-flat
-steps: 750000
+steps: 1000000
 n_envs: 8
 vec_env: sharded
 reward: ic+
