@@ -23,6 +23,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
+from stable_baselines3.common.vec_env import VecMonitor  # noqa: E402
 
 from difvar.audio import ensure_corpus  # noqa: E402
 from difvar.config import PPOConfig, RepModelConfig, RLConfig  # noqa: E402
@@ -30,7 +31,7 @@ from difvar.envs import make_env  # noqa: E402
 from difvar.representation import DifVAR, load_representation  # noqa: E402
 from difvar.representation.train import save_representation  # noqa: E402
 from difvar.rl import IntrinsicRewardVecEnv, make_vec_env  # noqa: E402
-from difvar.rl.train import build_policy_env, make_ppo  # noqa: E402
+from difvar.rl.train import intrinsic_env, make_ppo  # noqa: E402
 from difvar.utils import write_json  # noqa: E402
 
 RESULTS = Path(__file__).parent / "results"
@@ -86,7 +87,7 @@ def ppo_steps_per_s(
         ppo=PPOConfig(extractor=extractor),  # type: ignore[arg-type]
     )
     with tempfile.TemporaryDirectory() as tmp:
-        venv = build_policy_env(cfg, rep_path)
+        venv = VecMonitor(intrinsic_env(cfg, rep_path))
         model = make_ppo(cfg, venv, Path(tmp), "cpu")
         model.learn(cfg.ppo.n_steps * n_envs)  # warm-up: one rollout + update
         t = time.perf_counter()
@@ -104,7 +105,7 @@ def ms_per_action(model: DifVAR, rep_path: Path) -> dict[str, float]:
     torch.set_num_threads(1)
     cfg = RLConfig(n_envs=1, vec_env="dummy")
     with tempfile.TemporaryDirectory() as tmp:
-        venv = build_policy_env(cfg, rep_path)
+        venv = VecMonitor(intrinsic_env(cfg, rep_path))
         ppo = make_ppo(cfg, venv, Path(tmp), "cpu")
         raw = make_env("row")
         obs, _ = raw.reset(seed=0)

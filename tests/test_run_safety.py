@@ -22,7 +22,8 @@ from difvar.config import FinetuneConfig, PPOConfig, RLConfig
 from difvar.methods.base import run_config
 from difvar.methods.finetune import check_finetune_inputs
 from difvar.representation import load_pairs, load_representation, save_pairs
-from difvar.rl.train import checkpoint_interval, latest_checkpoint, rep_mismatches, train_rl
+from difvar.rl.ppo import checkpoint_interval, latest_checkpoint
+from difvar.rl.train import rep_mismatches, train_rl
 from difvar.utils import path_sha256, prepare_run_folder, read_json, write_json
 
 runner = CliRunner()
@@ -68,9 +69,9 @@ def test_finetune_never_writes_into_its_input_run(tiny_run: Path, tmp_path: Path
              "is the trained run")  # fmt: skip
     assert (path_sha256(tiny_run / "policy.zip"), path_sha256(tiny_run / "rep.pt")) == before
     with pytest.raises(ValueError, match="cannot be the trained run"):
-        from difvar.methods.finetune import finetune_difvar
+        from difvar.methods import get_method
 
-        finetune_difvar(tiny_run, None, tiny_run, FinetuneConfig())  # type: ignore[arg-type]
+        get_method("difvar-flat").finetune(tiny_run, None, tiny_run, FinetuneConfig())  # type: ignore[arg-type]
 
 
 def test_run_record_resumes_or_names_what_differs(tmp_path: Path) -> None:

@@ -1,13 +1,17 @@
 """Typed configuration for every stage (pydantic), with YAML in and out.
 
 Every run directory holds its resolved config (``config.yaml``), so a run can be read,
-resumed and reproduced from its folder alone.
+resumed and reproduced from its folder alone. The names a config accepts are typed here once
+(:data:`EnvName`, :data:`MethodName`, :data:`RewardKind`, :data:`Domain`, ...); the command line
+builds its options from these fields (:mod:`difvar.options`), so its choices, defaults and help
+are the configs'.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, TypeVar
+from typing import Any, Literal, TypeVar, get_args
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field
@@ -19,6 +23,54 @@ MAX_IMAGE_SIZE = 512
 MAX_ENVS = 256  # parallel envs: more is a typo on any machine this runs on
 CHECKPOINTS_PER_RUN = 10  # RLConfig.checkpoint_every = None: about this many per budget
 MAX_CHECKPOINT_EVERY = 50_000
+EVAL_SEED_STRIDE = 1000  # evaluation seed s runs its envs from EvalConfig.seed + 1000 s
+
+EnvName = Literal["row", "desk", "home", "row-real"]
+"""The worlds (registered in :data:`difvar.envs.ENVS`)."""
+MethodName = Literal["difvar-flat", "difvar-hier", "var", "e2e", "anr", "oracle"]
+"""The methods (registered in :data:`difvar.methods.METHODS`)."""
+Domain = Literal["original", "unseen"]
+"""The place: the training visuals, or an unseen one (deployment)."""
+Voices = Literal["train", "unseen"]
+"""Who speaks the goal commands: training speakers or unseen ones (the paper's test)."""
+VecEnvKind = Literal["sharded", "subproc", "dummy"]
+"""How parallel envs run (see :func:`difvar.rl.vec.make_vec_env`)."""
+Extractor = Literal["nature", "keypoints", "features"]
+"""The policy's image features (see :mod:`difvar.rl.policy`)."""
+Norm = Literal["none", "group"]
+"""Normalisation after each conv of Dif-VAR's encoders."""
+RewardKind = Literal["i", "ic", "i+", "ic+"]
+"""Dif-VAR's intrinsic reward (Sec. 3.2); :data:`REWARD_KINDS` says what each pays."""
+
+
+@dataclass(frozen=True)
+class RewardSpec:
+    """What a reward kind pays, per step, from v^I_t, v^S_t and the goal's v^S_g."""
+
+    current_sound: bool  # adds v^S_t . v^S_g: uses the simulator's sound trigger S_t (Eq. 5)
+    rectified: bool  # every cosine term is max(0, .)
+    doc: str
+
+
+REWARD_KINDS: dict[str, RewardSpec] = {
+    "i": RewardSpec(False, False, "Eq. 4: r = v^I_t . v^S_g (the image only)"),
+    "ic": RewardSpec(
+        True, False, "Eq. 5: r = v^I_t . v^S_g + v^S_t . v^S_g (adds the current sound)"
+    ),
+    "i+": RewardSpec(False, True, "Eq. 4 rectified: r = max(0, v^I_t . v^S_g)"),
+    "ic+": RewardSpec(
+        True,
+        True,
+        "Eq. 5 rectified: r = max(0, v^I_t . v^S_g) + max(0, v^S_t . v^S_g). A trained Dif-VAR "
+        "puts other intents at negative cosines, so under Eq. 4/5 a wrong object costs reward "
+        "while an empty view pays 0; rectified, wrong objects are as neutral as empty views",
+    ),
+}
+assert set(REWARD_KINDS) == set(get_args(RewardKind))
+
+REWARD_HELP = "intrinsic reward: " + "; ".join(
+    f"{k} = {v.doc.split(':')[0]}" for k, v in REWARD_KINDS.items()
+)
 
 
 class StrictModel(BaseModel):
@@ -54,11 +106,10 @@ class RepModelConfig(StrictModel):
     embed_dim: int = Field(32, description="d, size of z^I and z^S on the unit sphere")
     n_frames: int = 100
     n_mfcc: int = 40
-    norm: Literal["none", "group"] = Field(
-        "group",
-        description="normalisation after each encoder conv: 'group' = GroupNorm (8 groups). "
-        "Without it the image encoder died (constant output) on Desk and Row-real pairs; "
-        "checkpoints saved before this field existed load as 'none'",
+    # Without normalisation the image encoder died (constant output) on Desk and Row-real
+    # pairs; checkpoints saved before this field existed load as 'none'.
+    norm: Norm = Field(
+        "group", description="normalisation after each encoder conv: group = GroupNorm (8 groups)"
     )
 
 
@@ -70,13 +121,10 @@ class RepTrainConfig(StrictModel):
     batch_size: int = Field(256, ge=2, description="pairs per step (contrastive needs two)")
     lr: float = Field(1e-3, gt=0)
     weight_decay: float = Field(1e-5, ge=0)
-    temperature: float = Field(
-        0.25,
-        gt=0,
-        description="tau in Eq. 1 / Eq. 6. Measured on Row (README, 'Reward geometry'): at 0.1 "
-        "the intents' centroids keep cosines from -0.41 to +0.31 (a wrong block can pay), at 0.25 "
-        "they lie at -0.24 to -0.41, near a simplex; use the rectified rewards (i+, ic+) with it",
-    )
+    # Measured on Row (docs/design.md, "Reward geometry"): at 0.1 the intents' centroids keep
+    # cosines from -0.41 to +0.31 (a wrong block can pay), at 0.25 they lie at -0.24 to -0.41,
+    # near a simplex; use the rectified rewards (i+, ic+) with it.
+    temperature: float = Field(0.25, gt=0, description="SupCon tau (Eq. 1 / Eq. 6)")
     alpha_contrastive: float = Field(1.0, ge=0, description="alpha_1 in Eq. 2")
     alpha_bce: float = Field(1.0, ge=0, description="alpha_2 in Eq. 2")
     val_fraction: float = Field(
@@ -106,15 +154,20 @@ class RepTrainConfig(StrictModel):
 class CollectConfig(StrictModel):
     """Collection of (I, S, y) pairs with an exploration policy."""
 
-    env: str = "row"
+    env: EnvName = Field("row", description="the world")
     sounds: str = Field("", description="sound set; empty = the env's own default")
-    domain: Literal["original", "unseen"] = "original"
+    domain: Domain = Field("original", description="the place the pairs are collected in")
     n: int = Field(20000, ge=1, description="number of pairs")
     steps_per_episode: int = Field(
         10, ge=1, description="exploration states visited per scene layout"
     )
     seed: int = Field(0, ge=0)
     image_size: int = Field(64, ge=MIN_IMAGE_SIZE, le=MAX_IMAGE_SIZE)
+
+
+OLD_PAIRS_SEED_OFFSET = 7919
+"""Fresh D_old pairs (a run without its training pairs file) are collected with the fine-tuning
+seed + this offset, so they are neither the user's pairs nor the training pairs."""
 
 
 class PPOConfig(StrictModel):
@@ -138,7 +191,7 @@ class PPOConfig(StrictModel):
         "(FinetuneConfig.rl_target_kl)",
     )
     features_dim: int = Field(128, ge=1, description="NatureCNN output (extractor 'nature')")
-    extractor: Literal["nature", "keypoints", "features"] = Field(
+    extractor: Extractor = Field(
         "keypoints",
         description="image features: SB3 NatureCNN, a CNN with spatial soft-argmax keypoints, "
         "or an MLP layer on the frozen Dif-VAR image features h^I (difvar.rl.policy)",
@@ -156,20 +209,16 @@ class PPOConfig(StrictModel):
 class RLConfig(StrictModel):
     """RL with the intrinsic reward of a trained representation (Sec. 3.2)."""
 
-    env: str = "row"
-    sounds: str = "wordset"
-    method: str = "difvar-flat"
+    env: EnvName = Field("row", description="the world")
+    sounds: str = Field("wordset", description="sound set")
+    method: MethodName = Field("difvar-flat", description="the method (difvar.methods)")
     steps: int = Field(200_000, ge=1, description="total PPO env steps")
-    n_envs: int = Field(8, ge=1, le=MAX_ENVS)
-    vec_env: Literal["sharded", "subproc", "dummy"] = Field(
+    n_envs: int = Field(8, ge=1, le=MAX_ENVS, description="parallel envs")
+    vec_env: VecEnvKind = Field(
         "sharded", description="sharded = few workers with several envs each (see difvar.rl.vec)"
     )
-    reward: Literal["i", "ic", "i+", "ic+"] = Field(
-        "ic+",
-        description="'i' = Eq. 4 (image only), 'ic' = Eq. 5 (adds the current sound); '+' "
-        "rectifies each cosine term at 0 (wrong objects pay 0 like empty views; README)",
-    )
-    image_size: int = Field(64, ge=MIN_IMAGE_SIZE, le=MAX_IMAGE_SIZE)
+    reward: RewardKind = Field("ic+", description=REWARD_HELP)
+    image_size: int = Field(64, ge=MIN_IMAGE_SIZE, le=MAX_IMAGE_SIZE, description="camera px")
     ppo: PPOConfig = PPOConfig()
     checkpoint_every: int | None = Field(
         None,
@@ -199,7 +248,7 @@ class FinetuneConfig(StrictModel):
     rl_steps: int = Field(
         100_000, ge=1, description="self-supervised PPO steps in the deployment domain"
     )
-    reward: Literal["i", "ic", "i+", "ic+"] | None = Field(
+    reward: RewardKind | None = Field(
         None,
         description="RL fine-tuning reward; None = the trained run's. Alg. 1 uses r^i plus "
         "v^S_t . v^S_g when the env gives S_t ('ic'). A reward other than the one the policy's "
@@ -211,7 +260,7 @@ class FinetuneConfig(StrictModel):
         gt=0,
         description="PPO learning rate of the RL fine-tuning (the trained policy's own, 3e-4 by "
         "default, let a near-deterministic Row policy jump: approximate KL 0.2-0.46 per update "
-        "and training success 1.0 -> 0.37 within 20k steps; README, 'Fine-tuning')",
+        "and training success 1.0 -> 0.37 within 20k steps; docs/design.md, 'Fine-tuning')",
     )
     rl_target_kl: float | None = Field(
         0.02,
@@ -219,7 +268,7 @@ class FinetuneConfig(StrictModel):
         description="PPO target_kl of the RL fine-tuning (early stop of an update's epochs); "
         "None = no limit",
     )
-    domain: Literal["original", "unseen"] = Field("unseen", description="the deployment domain")
+    domain: Domain = Field("unseen", description="where the robot practises (deployment)")
     n_envs: int = Field(8, ge=1, le=MAX_ENVS)
     seed: int = Field(0, ge=0)
     device: str = "auto"
@@ -228,18 +277,37 @@ class FinetuneConfig(StrictModel):
 class EvalConfig(StrictModel):
     """Evaluation: success rate per intent and per domain."""
 
-    domain: Literal["original", "unseen"] = Field(
+    domain: Domain = Field(
         "unseen", description="the place: original (the training visuals) or unseen (a new one)"
     )
-    voices: Literal["train", "unseen"] = Field(
+    voices: Voices = Field(
         "unseen",
         description="who speaks the goal commands: training or unseen speakers (Table 1 = "
         "original place, unseen voices; Table 3 = unseen place, unseen voices)",
     )
-    episodes_per_intent: int = Field(50, ge=1)
-    seeds: int = Field(3, ge=1)
+    episodes_per_intent: int = Field(50, ge=1, description="test episodes per intent and seed")
+    seeds: int = Field(3, ge=1, description="env seeds (each a fresh set of layouts)")
     deterministic: bool = True
     seed: int = Field(10_000, ge=0)
+
+    def env_seed(self, s: int) -> int:
+        """The env seed of evaluation seed ``s`` (``0 <= s < seeds``)."""
+        return self.seed + EVAL_SEED_STRIDE * s
+
+
+class DemoBudget(StrictModel):
+    """``difvar demo``'s budget: the defaults fit in ~20 minutes on a 2-core machine."""
+
+    pairs: int = Field(12_000, ge=1, description="image-sound pairs collected in Row")
+    rep_epochs: int = Field(10, ge=1, description="Dif-VAR training epochs")
+    # 92.5 % on unseen speakers at 150k PPO steps (benchmarks/results/demo_2core_loaded.json)
+    rl_steps: int = Field(150_000, ge=1, description="PPO env steps")
+    n_envs: int = Field(8, ge=1, le=MAX_ENVS, description="parallel envs")
+    extractor: Extractor = Field(
+        "features", description="policy extractor; MLP on the frozen image features: ~2x steps/s"
+    )
+    episodes_per_intent: int = Field(50, ge=1, description="test episodes per intent")
+    seeds: int = Field(1, ge=1, description="evaluation seeds")
 
 
 M = TypeVar("M", bound=BaseModel)
@@ -262,7 +330,7 @@ def load_config(cls: type[M], path: PathLike) -> M:
         raise ValueError(f"{p}: invalid {cls.__name__}: {exc}") from exc
 
 
-# ---------------------------------------------------------------------- baselines (issue 6)
+# ---------------------------------------------------------------------- baselines
 
 
 class TaskRLConfig(StrictModel):
@@ -343,7 +411,7 @@ class ANRConfig(StrictModel):
 class Table1Config(StrictModel):
     """``difvar experiment table1``: all methods on one (env, sound set), Table 1's SR."""
 
-    env: str = "row"
+    env: EnvName = "row"
     sounds: str = "wordset"
     methods: list[str] = Field(
         default_factory=lambda: ["anr", "e2e", "var", "difvar-flat", "difvar-hier", "oracle"]
@@ -353,10 +421,10 @@ class Table1Config(StrictModel):
     pairs: int = Field(20_000, ge=1, description="training pairs for Dif-VAR and VAR")
     rep_epochs: int = Field(10, ge=1)
     n_envs: int = Field(4, ge=1, le=MAX_ENVS)
-    vec_env: Literal["sharded", "subproc", "dummy"] = "sharded"
+    vec_env: VecEnvKind = "sharded"
     episodes_per_intent: int = Field(50, ge=1, description="test episodes per intent (paper: 50)")
     eval_seeds: int = Field(1, ge=1)
-    eval_domain: Literal["original", "unseen"] = Field(
+    eval_domain: Domain = Field(
         "unseen", description="unseen = held-out speakers (Table 1's unheard commands)"
     )
     seed: int = Field(0, ge=0)

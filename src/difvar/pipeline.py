@@ -3,14 +3,20 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from rich.console import Console
 
 from difvar.audio import SoundBank, ensure_corpus
-from difvar.config import CollectConfig, EvalConfig, PPOConfig, RepTrainConfig, RLConfig
+from difvar.config import (
+    CollectConfig,
+    DemoBudget,
+    EvalConfig,
+    PPOConfig,
+    RepTrainConfig,
+    RLConfig,
+)
 from difvar.envs import make_env
 from difvar.methods import get_method
 from difvar.representation import collect_pairs, load_pairs, save_pairs, train_representation
@@ -58,21 +64,6 @@ def train_rep(
     metrics["pairs_file"] = str(Path(pairs).resolve())
     write_json(Path(out) / "rep-metrics.json", metrics)
     return metrics
-
-
-@dataclass
-class DemoBudget:
-    """The demo's default budget: fits in ~20 minutes on a 2-core machine."""
-
-    pairs: int = 12_000
-    rep_epochs: int = 10
-    rl_steps: int = (
-        150_000  # 92.5 % on unseen speakers at 150k (benchmarks/results/demo_2core_loaded.json)
-    )
-    n_envs: int = 8
-    extractor: str = "features"  # MLP on the frozen Dif-VAR image features: ~2x PPO steps/s
-    episodes_per_intent: int = 50
-    seeds: int = 1
 
 
 def run_demo(

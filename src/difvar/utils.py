@@ -88,6 +88,12 @@ def read_json(path: PathLike) -> Any:
         raise ValueError(f"{p}: not valid JSON ({exc})") from exc
 
 
+def read_json_if_present(path: PathLike) -> dict[str, Any]:
+    """The JSON object in ``path``, or ``{}`` when there is no such file (e.g. a new run's
+    ``run.json``); a malformed file still raises as in :func:`read_json`."""
+    return read_json(path) if Path(path).is_file() else {}
+
+
 def _json_default(obj: Any) -> Any:
     if isinstance(obj, np.integer):
         return int(obj)

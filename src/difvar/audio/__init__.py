@@ -2,13 +2,21 @@
 
 from difvar.audio.bank import SoundBank
 from difvar.audio.corpora import CORPORA, build_corpus, corpus_dir, ensure_corpus
-from difvar.audio.features import AudioError, file_mfcc, is_silence, load_audio, mfcc
+from difvar.audio.features import (
+    AudioError,
+    SilentAudio,
+    file_mfcc,
+    is_silence,
+    load_audio,
+    mfcc,
+)
 from difvar.audio.manifest import Clip, read_manifest, write_manifest
 
 __all__ = [
     "CORPORA",
     "AudioError",
     "Clip",
+    "SilentAudio",
     "SoundBank",
     "build_corpus",
     "corpus_dir",

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from difvar.audio.corpora import build_features
-from difvar.audio.features import DEFAULT_MFCC, load_features, mfcc_key
+from difvar.audio.features import DEFAULT_MFCC, is_silence, load_features, mfcc_key
 from difvar.audio.manifest import read_manifest
 from difvar.config import MFCCConfig
 from difvar.utils import PathLike
@@ -79,7 +79,7 @@ class SoundBank:
         bank.split = split
         bank.intents = list(intents)
         bank.ignored_intents = []
-        keep = (labels >= 0) & (labels < len(intents)) & features.reshape(len(features), -1).any(1)
+        keep = (labels >= 0) & (labels < len(intents)) & ~is_silence(features)
         bank.features = np.ascontiguousarray(features[keep], dtype=np.float32)
         bank.labels = labels[keep].astype(np.int64)
         bank.speakers = np.array([split] * int(keep.sum()))

@@ -1,22 +1,30 @@
-"""``difvar sounds ...``: list, build, import, check and show sound sets."""
+"""``difvar sounds ...``: list, build, import, check and show sound sets.
+
+Names (a set, a dataset, a fit policy) are choices the parser checks and ``--help`` lists;
+errors are one line and exit status 2 (:class:`difvar.options.OneLineErrors`).
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 import typer
 from rich.console import Console
 from rich.table import Table
 
-app = typer.Typer(no_args_is_help=True, help="Sound corpora: build, import, check, show.")
+from difvar.audio.convert import FIT_POLICIES
+from difvar.audio.corpora import CORPORA, SoundSetName
+from difvar.audio.readers import DATASETS
+from difvar.options import OneLineErrors, fail, one_of
+
+app = typer.Typer(
+    cls=OneLineErrors, no_args_is_help=True, help="Sound corpora: build, import, check, show."
+)
 console = Console(soft_wrap=True)  # long paths stay on one line (grep-able)
 MAX_LISTED_PROBLEMS = 50
-
-
-def _fail(msg: str) -> None:
-    console.print(f"[bold red]error:[/] {msg}")
-    raise typer.Exit(2)
+Dataset = Literal[DATASETS]  # type: ignore[valid-type]
+FitPolicy = Literal[FIT_POLICIES]  # type: ignore[valid-type]
 
 
 def _print_counts(path: Path, what: str) -> None:
@@ -46,7 +54,7 @@ def _print_counts(path: Path, what: str) -> None:
 @app.command("list")
 def sounds_list() -> None:
     """The built-in sound sets, their intents (environment order) and whether they are built."""
-    from difvar.audio import CORPORA, corpus_dir
+    from difvar.audio import corpus_dir
 
     table = Table("set", "kind", "intents", "built")
     for name, spec in CORPORA.items():
@@ -57,7 +65,10 @@ def sounds_list() -> None:
 
 @app.command("build")
 def sounds_build(
-    name: Annotated[str, typer.Argument(help="sound set (see `difvar sounds list`)")],
+    name: Annotated[
+        SoundSetName,
+        typer.Argument(help=one_of("sound set (see `difvar sounds list`)", CORPORA), metavar="SET"),
+    ],
     out: Annotated[
         Path | None, typer.Option(help="target folder (default data/sounds/NAME)")
     ] = None,
@@ -85,10 +96,8 @@ def sounds_build(
     Size options apply to the kinds named in their help; a mix passes them on to the sets it
     is made from (built next to it when missing).
     """
-    from difvar.audio import CORPORA, build_corpus
+    from difvar.audio import build_corpus
 
-    if name not in CORPORA:
-        _fail(f"unknown sound set {name!r}; known: {', '.join(CORPORA)}")
     size = {
         "n_espeak": n_espeak,
         "takes": takes,
@@ -100,13 +109,13 @@ def sounds_build(
     try:
         path = build_corpus(name, out, seed=seed, jobs=jobs, **size)
     except (TypeError, FileNotFoundError, RuntimeError) as exc:
-        _fail(str(exc))
+        fail(str(exc))
     _print_counts(path, "built")
 
 
 @app.command("import")
 def sounds_import(
-    dataset: Annotated[str, typer.Argument(help="fsc | gsc | nsynth | us8k | esc50")],
+    dataset: Annotated[Dataset, typer.Argument(help="the dataset's kind")],
     path: Annotated[Path, typer.Argument(help="the downloaded dataset's folder")],
     out: Annotated[
         Path | None, typer.Option(help="target folder (default data/sounds/DATASET-real)")
@@ -126,12 +135,10 @@ def sounds_import(
     unseen_folds: Annotated[
         str | None, typer.Option(help="us8k / esc50: comma-separated folds -> unseen (10 / 5)")
     ] = None,
-    fit: Annotated[
-        str | None, typer.Option(help="long clips: fit | crop-start | crop-loudest | keep")
-    ] = None,
+    fit: Annotated[FitPolicy | None, typer.Option(help="what to do with long clips")] = None,
     split: Annotated[
-        str | None,
-        typer.Option(help="nsynth: train | unseen, for one folder whose name does not say it"),
+        Literal["train", "unseen"] | None,
+        typer.Option(help="nsynth: the split of one folder whose name does not say it"),
     ] = None,
     jobs: int = 2,
 ) -> None:
@@ -150,20 +157,13 @@ def sounds_import(
     US8K / ESC-50: a source recording is the speaker; a source with any clip in an unseen
     fold is unseen as a whole.
     """
-    from difvar.audio.convert import FIT_POLICIES
-    from difvar.audio.readers import DATASETS, DatasetLayoutError, import_dataset
+    from difvar.audio.readers import DatasetLayoutError, import_dataset
     from difvar.utils import read_json
 
-    if dataset not in DATASETS:
-        _fail(f"unknown dataset {dataset!r}; known: {', '.join(DATASETS)}")
-    if split is not None and split not in ("train", "unseen"):
-        _fail(f"--split must be train or unseen, got {split!r}")
-    if fit is not None and fit not in FIT_POLICIES:
-        _fail(f"--fit must be one of {', '.join(FIT_POLICIES)}, got {fit!r}")
     try:
         folds = tuple(int(f) for f in unseen_folds.split(",")) if unseen_folds else None
     except ValueError:
-        _fail(f"--unseen-folds must be comma-separated numbers, got {unseen_folds!r}")
+        fail(f"--unseen-folds must be comma-separated numbers, got {unseen_folds!r}")
     keep = tuple(i.strip() for i in intents.split(",") if i.strip()) if intents else None
     try:
         target = import_dataset(
@@ -179,7 +179,7 @@ def sounds_import(
             jobs=jobs,
         )
     except DatasetLayoutError as exc:
-        _fail(str(exc))
+        fail(str(exc))
     _print_counts(target, "imported")
     info = read_json(target / "corpus.json")
     if info["other_intent_clips_not_imported"]:
@@ -217,7 +217,7 @@ def sounds_check(
         if conv:
             report.conversions.append((str(path), conv))
     elif not path.exists():
-        _fail(
+        fail(
             f"{path}: no such file or folder; give a sound file, a set folder or a folder of sounds"
         )
     else:
@@ -249,6 +249,6 @@ def sounds_show(
 
     root = Path(name) if Path(name).is_dir() else corpus_dir(name)
     if not (root / "manifest.csv").is_file():
-        _fail(f"{root}: no manifest.csv; build it first (`difvar sounds build {name}`)")
+        fail(f"{root}: no manifest.csv; build it first (`difvar sounds build {name}`)")
     png = show_set(root, out, per_cell=per_cell, seed=seed)
     console.print(f"[green]wrote[/] {png}")

@@ -12,7 +12,10 @@ import hashlib
 import os
 import re
 import shutil
+import tempfile
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -184,6 +187,20 @@ def conversion_note(info: AudioInfo, sr: int) -> str:
     if info.channels is not None and info.channels > 1:
         parts.append(f"{info.channels} channels->mono")
     return "; ".join(parts)
+
+
+@contextmanager
+def staged_dir(target: Path) -> Iterator[Path]:
+    """A new folder beside ``target`` to build into; it replaces ``target`` (:func:`replace_dir`)
+    when the block succeeds and is removed when it fails."""
+    target.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
+    try:
+        yield staging
+        replace_dir(staging, target)
+    finally:
+        if staging.exists():
+            shutil.rmtree(staging, ignore_errors=True)
 
 
 def replace_dir(new: Path, target: Path) -> None:

@@ -31,14 +31,13 @@ Speakers are split by person (TTS voice), instrument or recording source: nothin
 from __future__ import annotations
 
 import random
-import shutil
 import tempfile
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -47,9 +46,9 @@ from difvar.audio.ambient import AmbientSetSpec, render_ambient_set
 from difvar.audio.convert import (
     fit_to_window,
     normalise_peak,
-    replace_dir,
     slug,
     stable_int,
+    staged_dir,
     trim_silence,
     window_samples,
     window_seconds,
@@ -198,6 +197,10 @@ CORPORA: dict[str, SoundSetSpec] = {
         MIX_DESK_GRAMMAR,
     )
 }
+
+
+SoundSetName = Literal[tuple(CORPORA)]  # type: ignore[valid-type]
+"""The built-in sets' names (the command line's choices for ``--sounds``)."""
 
 
 def register_corpus(spec: SoundSetSpec) -> None:
@@ -490,10 +493,8 @@ def build_set(
         )
     target = corpus_dir(spec.name, out)
     t0 = time.time()
-    target.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
     common = {"seed": seed, "jobs": jobs, "cfg": cfg, "progress": progress}
-    try:
+    with staged_dir(target) as staging:
         clips, info = _render(spec, staging, target, common, given)
         order = {name: k for k, name in enumerate(spec.intents)}
         clips = sorted(clips, key=lambda c: order.get(c.intent, len(order)))
@@ -516,10 +517,6 @@ def build_set(
                 **corpus_summary(clips),
             },
         )
-        replace_dir(staging, target)
-    finally:
-        if staging.exists():
-            shutil.rmtree(staging, ignore_errors=True)
     return target
 
 

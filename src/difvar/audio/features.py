@@ -2,7 +2,11 @@
 
 MFCC follows the authors' code: 16 kHz, 40 coefficients, 25 ms window, 10 ms hop, and a fixed
 100 frames (zero-padded or truncated). The all-zero matrix means "no sound" (the empty intent);
-a real clip never maps to it (see :func:`mfcc`).
+a real clip never maps to it (see :func:`mfcc`), and :func:`is_silence` is the one test for it.
+A recording whose peak is below ``SILENCE_PEAK`` is silence too: :func:`load_audio` refuses it
+with :class:`SilentAudio`, which callers that accept silence (a user's "nothing here") catch.
+Also here: the MFCC statistics a sound encoder standardises with (:func:`mfcc_stats`, floored at
+``MFCC_STD_FLOOR``) and the key that names one clip's features (:func:`clip_key`).
 """
 
 from __future__ import annotations
@@ -10,6 +14,7 @@ from __future__ import annotations
 import hashlib
 import warnings
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -19,6 +24,10 @@ from difvar.utils import PathLike, atomic_path
 DEFAULT_MFCC = MFCCConfig()
 
 
+SILENCE_PEAK = 1e-4  # a waveform whose peak amplitude is below this is silence
+MFCC_STD_FLOOR = 1e-3  # smallest per-coefficient std a sound encoder divides by
+
+
 class AudioError(ValueError):
     """A sound file that cannot be used, with the file and the reason."""
 
@@ -26,6 +35,10 @@ class AudioError(ValueError):
         super().__init__(f"{path}: {reason}")
         self.path = str(path)
         self.reason = reason
+
+
+class SilentAudio(AudioError):
+    """A sound file that holds silence (peak amplitude below ``SILENCE_PEAK``)."""
 
 
 def load_audio(path: PathLike, sample_rate: int = 16000) -> np.ndarray:
@@ -61,8 +74,8 @@ def load_audio(path: PathLike, sample_rate: int = 16000) -> np.ndarray:
     y = data.mean(axis=1) if data.shape[1] > 1 else data[:, 0]
     if not np.all(np.isfinite(y)):
         raise AudioError(p, "contains NaN or infinite samples")
-    if float(np.max(np.abs(y))) < 1e-4:
-        raise AudioError(p, "silent (peak amplitude below 1e-4)")
+    if float(np.max(np.abs(y))) < SILENCE_PEAK:
+        raise SilentAudio(p, f"silent (peak amplitude below {SILENCE_PEAK:g})")
     if sr != sample_rate:
         import librosa
 
@@ -108,9 +121,32 @@ def file_mfcc(path: PathLike, cfg: MFCCConfig = DEFAULT_MFCC) -> np.ndarray:
     return mfcc(load_audio(path, cfg.sample_rate), cfg)
 
 
-def is_silence(s: np.ndarray) -> bool:
-    """True when an MFCC matrix is the "no sound" input (all zeros)."""
-    return not np.any(s)
+def is_silence(sounds: Any) -> Any:
+    """Where an MFCC is the "no sound" input S = 0: every coefficient is zero.
+
+    Args:
+        sounds: ``(..., l, m)`` MFCC, a NumPy array or a torch tensor.
+
+    Returns:
+        ``(...)`` bool of the same kind (a single ``(l, m)`` MFCC gives a 0-d bool).
+    """
+    return ~sounds.reshape(*sounds.shape[:-2], -1).any(-1)
+
+
+def mfcc_stats(features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-coefficient mean and std of ``(N, l, m)`` MFCC over clips and frames: ``(m,)`` each.
+
+    A sound encoder standardises its input with them (``max(std, MFCC_STD_FLOOR)``).
+    """
+    return features.mean(axis=(0, 1)), features.std(axis=(0, 1))
+
+
+def clip_key(features: np.ndarray) -> bytes:
+    """A 16-byte hash of one clip's MFCC (float32 bytes); envs draw their sounds from finite
+    banks, so it names the clip (lookups, embedding caches)."""
+    return hashlib.blake2b(
+        np.ascontiguousarray(features, np.float32).tobytes(), digest_size=16
+    ).digest()
 
 
 def mfcc_key(cfg: MFCCConfig) -> str:

@@ -36,8 +36,6 @@ from __future__ import annotations
 
 import csv
 import json
-import shutil
-import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -49,8 +47,8 @@ from difvar.audio.convert import (
     audio_info,
     conversion_note,
     fit_to_window,
-    replace_dir,
     slug,
+    staged_dir,
     trim_silence,
     window_seconds,
     write_clip,
@@ -452,10 +450,8 @@ def import_dataset(
     if kind in ("us8k", "esc50"):
         records, moved = group_sources(records)
     target = Path(out) if out is not None else data_dir() / "sounds" / f"{kind}-real"
-    target.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
     pol = policy or DEFAULT_POLICY[kind]
-    try:
+    with staged_dir(target) as staging:
         chunks = [records[i : i + IMPORT_CHUNK] for i in range(0, len(records), IMPORT_CHUNK)]
         args = [(ch, str(staging), copy, pol, cfg) for ch in chunks]
         results: list[tuple[Clip | None, list[Problem]]] = []
@@ -501,10 +497,6 @@ def import_dataset(
                 **corpus_summary(clips),
             },
         )
-        replace_dir(staging, target)
-    finally:
-        if staging.exists():
-            shutil.rmtree(staging, ignore_errors=True)
     return target
 
 

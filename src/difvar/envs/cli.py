@@ -3,27 +3,39 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 import numpy as np
 import typer
 from rich.console import Console
+
+from difvar.audio.corpora import SoundSetName
+from difvar.config import CollectConfig, Domain, EnvName
+from difvar.options import config_option, one_of
 
 console = Console()
 
 
 def render(
     out: Annotated[Path, typer.Option(help="FILE.mp4 or FILE.gif")],
-    env: str = "row",
-    domain: str = "original",
-    sounds: Annotated[str, typer.Option(help="sound set (default: the env's own)")] = "",
+    env: EnvName = config_option(CollectConfig, "env"),
+    domain: Domain = config_option(CollectConfig, "domain", help="the place"),
+    sounds: SoundSetName | None = config_option(
+        CollectConfig,
+        "sounds",
+        default=None,
+        help=one_of("sound set (default: the env's own)", SoundSetName),
+        metavar="SET",
+    ),
     sounds_dir: Annotated[
         Path | None, typer.Option(help="corpus folder, if not data/sounds/<sounds>")
     ] = None,
     intent: Annotated[
         int | None, typer.Option(help="goal intent id (default: episode ep has intent ep mod M)")
     ] = None,
-    policy: Annotated[str, typer.Option(help="'oracle' (scripted solver) or 'random'")] = "oracle",
+    policy: Annotated[
+        Literal["oracle", "random"], typer.Option(help="the scripted solver or random actions")
+    ] = "oracle",
     episodes: int = 1,
     seed: int = 0,
     size: int = 256,
@@ -31,12 +43,8 @@ def render(
     """Record episodes of an env (scripted solver or random actions) as a video."""
     import imageio.v2 as imageio
 
-    from difvar.envs import ENVS, make_env
+    from difvar.envs import make_env
 
-    if env not in ENVS:
-        raise typer.BadParameter(f"unknown env {env!r}; known: {', '.join(sorted(ENVS))}")
-    if policy not in ("oracle", "random"):
-        raise typer.BadParameter(f"policy must be 'oracle' or 'random', got {policy!r}")
     if out.suffix not in (".gif", ".mp4"):
         raise typer.BadParameter(f"{out}: write a .gif or an .mp4")
     kwargs: dict = {"domain": domain, "render_size": size}

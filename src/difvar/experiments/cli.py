@@ -1,20 +1,33 @@
-"""``difvar experiment ...``: the paper's tables and figures as runnable experiments."""
+"""``difvar experiment ...``: the paper's tables and figures as runnable experiments.
+
+Options that set a config field are made from it (:func:`difvar.options.config_option`); every
+experiment runs its cells as Ray tasks, sized and placed by the grid options below. User errors
+(bad options, unknown names, a grid that cannot start) are one line and exit status 2.
+"""
 
 from __future__ import annotations
 
 import re
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import Annotated, Literal
 
 import typer
 from rich.console import Console
 
-if TYPE_CHECKING:
-    from difvar.config import FinetuneConfig
-    from difvar.experiments.grid import GridOptions
+from difvar.config import EvalConfig, FinetuneConfig, RewardKind, RLConfig, Table1Config
+from difvar.envs import ENVS
+from difvar.experiments.grid import GridOptions
+from difvar.options import OneLineErrors, config_option, fail
 
-app = typer.Typer(no_args_is_help=True, help="The paper's experiments (tables and figures).")
+app = typer.Typer(
+    cls=OneLineErrors,
+    no_args_is_help=True,
+    help="The paper's experiments (tables and figures).",
+)
 console = Console()
+
+WORLDS_HELP = f"{', '.join(ENVS)}, a comma separated list, or all"
+METHODS_HELP = "comma separated: " + ",".join(Table1Config().methods)
 
 # Every experiment runs its cells as Ray tasks; these options size and place them.
 Address = Annotated[
@@ -24,19 +37,13 @@ Address = Annotated[
 CpusPerCell = Annotated[float, typer.Option(help="CPU cores reserved per cell")]
 GpusPerCell = Annotated[float, typer.Option(help="GPUs per cell (a cell given one uses CUDA)")]
 Retries = Annotated[int, typer.Option(help="extra attempts of a failed cell before it is reported")]
+Out = Annotated[Path | None, typer.Option(help="experiment folder")]
 
 
 def _grid(address: str | None, cpus: float, gpus: float, retries: int) -> GridOptions:
-    from difvar.experiments.grid import GridOptions
-
     if cpus <= 0 or gpus < 0 or retries < 0:
-        _fail("--cpus-per-cell must be > 0, --gpus-per-cell and --retries >= 0")
+        fail("--cpus-per-cell must be > 0, --gpus-per-cell and --retries >= 0")
     return GridOptions(address=address, cpus_per_cell=cpus, gpus_per_cell=gpus, max_retries=retries)
-
-
-def _fail(msg: str) -> None:
-    console.print(f"[bold red]error:[/] {msg}", soft_wrap=True, markup=True, highlight=False)
-    raise typer.Exit(2)
 
 
 def _ints(text: str, option: str) -> list[int]:
@@ -44,104 +51,109 @@ def _ints(text: str, option: str) -> list[int]:
     try:
         vals = sorted({int(x) for x in text.split(",") if x.strip()})
     except ValueError:
-        _fail(f"{option} {text}: give whole numbers separated by commas, e.g. 0,50,150")
+        fail(f"{option} {text}: give whole numbers separated by commas, e.g. 0,50,150")
     if not vals or vals[0] < 0:
-        _fail(f"{option} {text}: give one or more numbers >= 0")
+        fail(f"{option} {text}: give one or more numbers >= 0")
     return vals
+
+
+def _names(text: str) -> list[str]:
+    return [m.strip() for m in text.split(",") if m.strip()]
 
 
 def _envs(env: str) -> list[str]:
     """``--env``: one world, a comma separated list, or ``all``."""
-    from difvar.envs import ENVS
-
-    names = list(ENVS) if env == "all" else [e.strip() for e in env.split(",") if e.strip()]
+    names = list(ENVS) if env == "all" else _names(env)
     bad = [e for e in names if e not in ENVS]
     if bad or not names:
-        _fail(f"--env {env}: unknown world(s) {bad}; use one of {sorted(ENVS)} or all")
+        fail(f"--env {env}: unknown world(s) {bad}; use one of {sorted(ENVS)} or all")
     return names
+
+
+def _check_run(run: Path) -> None:
+    if not (run / "config.yaml").is_file():
+        fail(f"--run {run}: not a run folder (no config.yaml); train one with `difvar train-rl`")
+
+
+def _show(folder: Path, table: str, *more: str) -> None:
+    """Print the experiment's Markdown table and where its files are."""
+    console.print((folder / table).read_text())
+    console.print(f"wrote {', '.join(str(folder / f) for f in (table, *more))}")
 
 
 @app.command("finetune")
 def finetune_cmd(
-    env: Annotated[str, typer.Option(help="row, desk, home, row-real")] = "row",
+    env: Annotated[str, typer.Option(help=f"the world: {', '.join(ENVS)}")] = "row",
     run: Annotated[
         Path | None, typer.Option(help="trained run to adapt (default: train one)")
     ] = None,
     labels: Annotated[
         str, typer.Option(help="label budgets, comma separated")
     ] = "0,50,100,150,300",
-    rl_steps: Annotated[int, typer.Option(help="self-supervised PPO steps per budget")] = 100_000,
+    rl_steps: int = config_option(FinetuneConfig, "rl_steps"),
     seeds: int = 1,
-    episodes_per_intent: int = 50,
-    old_pairs: int = 2000,
+    episodes_per_intent: int = config_option(EvalConfig, "episodes_per_intent"),
+    old_pairs: int = config_option(FinetuneConfig, "old_pairs"),
     train_steps: Annotated[int, typer.Option(help="PPO steps when --run is not given")] = 300_000,
     base_pairs: Annotated[int, typer.Option(help="pairs when --run is not given")] = 20_000,
     base_rep_epochs: Annotated[
         int, typer.Option(help="Dif-VAR epochs when --run is not given")
     ] = 12,
-    base_reward: Annotated[
-        str, typer.Option(help="reward of the base RL when --run is not given: i, ic, i+, ic+")
-    ] = "ic+",
-    ft_reward: Annotated[
-        str | None, typer.Option(help="RL fine-tuning reward (default: the trained run's)")
-    ] = None,
-    out: Annotated[Path | None, typer.Option(help="experiment folder")] = None,
+    base_reward: RewardKind = config_option(
+        RLConfig, "reward", help="reward of the base RL when --run is not given"
+    ),
+    ft_reward: RewardKind | None = config_option(FinetuneConfig, "reward"),
+    out: Out = None,
     address: Address = None,
     cpus_per_cell: CpusPerCell = 1.0,
     gpus_per_cell: GpusPerCell = 0.0,
     retries: Retries = 2,
 ) -> None:
     """Success in the unseen domain before and after fine-tuning with each label budget."""
-    from difvar.config import FinetuneConfig
     from difvar.experiments.finetune import finetune_experiment, train_base
 
     grid = _grid(address, cpus_per_cell, gpus_per_cell, retries)
     budgets = _ints(labels, "--labels")
-    if run is not None and not (run / "config.yaml").is_file():
-        _fail(f"--run {run}: not a run folder (no config.yaml); train one with `difvar train-rl`")
+    if run is not None:
+        _check_run(run)
     out = out or Path("runs") / f"experiment-finetune-{env}"
     base = run
     if base is None:
         _envs(env)
         base = train_base(env, out / "base", train_steps, base_pairs, base_rep_epochs, base_reward)
-    try:
-        res = finetune_experiment(
-            base,
-            out,
-            budgets,
-            seeds=seeds,
-            rl_steps=rl_steps,
-            episodes_per_intent=episodes_per_intent,
-            finetune=FinetuneConfig(old_pairs=old_pairs, reward=ft_reward),  # type: ignore[arg-type]
-            grid=grid,
-        )
-    except ValueError as exc:
-        _fail(str(exc))
+    res = finetune_experiment(
+        base,
+        out,
+        budgets,
+        seeds=seeds,
+        rl_steps=rl_steps,
+        episodes_per_intent=episodes_per_intent,
+        finetune=FinetuneConfig(old_pairs=old_pairs, reward=ft_reward),
+        grid=grid,
+    )
     console.print((out / "table.md").read_text())
     console.print(
-        f"results: {out / 'results.json'}; plot: {out / 'success_vs_labels.png'} ({len(res['cells'])} cells)"
+        f"results: {out / 'results.json'}; plot: {out / 'success_vs_labels.png'} "
+        f"({len(res['cells'])} cells)"
     )
 
 
 @app.command("table1")
 def table1_cmd(
-    env: Annotated[str, typer.Option(help="row, desk, home, row-real, a list, or all")] = "row",
+    env: Annotated[str, typer.Option(help=WORLDS_HELP)] = "row",
     sounds: Annotated[
         str, typer.Option(help="sound set, e.g. wordset (default: each world's own)")
     ] = "",
-    steps: Annotated[int, typer.Option(help="PPO env steps per method and seed")] = 200_000,
-    seeds: int = 1,
-    methods: Annotated[
-        str,
-        typer.Option(help="comma separated: anr,e2e,var,difvar-flat,difvar-hier,oracle"),
-    ] = "anr,e2e,var,difvar-flat,difvar-hier,oracle",
-    pairs: Annotated[int, typer.Option(help="training pairs for Dif-VAR and VAR")] = 20_000,
-    rep_epochs: int = 10,
-    n_envs: int = 4,
-    episodes_per_intent: int = 50,
-    eval_seeds: int = 1,
+    steps: int = config_option(Table1Config, "steps"),
+    seeds: int = config_option(Table1Config, "seeds"),
+    methods: Annotated[str, typer.Option(help=METHODS_HELP)] = ",".join(Table1Config().methods),
+    pairs: int = config_option(Table1Config, "pairs"),
+    rep_epochs: int = config_option(Table1Config, "rep_epochs"),
+    n_envs: int = config_option(Table1Config, "n_envs"),
+    episodes_per_intent: int = config_option(Table1Config, "episodes_per_intent"),
+    eval_seeds: int = config_option(Table1Config, "eval_seeds"),
     rep: Annotated[
-        Path | None, typer.Option(help="reuse this trained Dif-VAR folder (default: train one)")
+        Path | None, typer.Option(help=Table1Config.model_fields["rep"].description)
     ] = None,
     rep_pairs: Annotated[
         Path | None, typer.Option(help="the pairs file --rep was trained on")
@@ -155,60 +167,35 @@ def table1_cmd(
     retries: Retries = 2,
 ) -> None:
     """Table 1: every method's success rate on one (env, sound set), beside the paper's."""
-    from pydantic import ValidationError
-
-    from difvar.config import Table1Config
-    from difvar.experiments.grid import GridError
     from difvar.experiments.table1 import run_table1
     from difvar.pipeline import default_sounds
 
     grid = _grid(address, cpus_per_cell, gpus_per_cell, retries)
     worlds = _envs(env)
     if rep is not None and len(worlds) > 1:
-        _fail("--rep is one world's Dif-VAR; give a single --env with it")
+        fail("--rep is one world's Dif-VAR; give a single --env with it")
     for world in worlds:
         snd = sounds or default_sounds(world)
-        try:
-            cfg = Table1Config(
-                env=world,
-                sounds=snd,
-                steps=steps,
-                seeds=seeds,
-                methods=[m.strip() for m in methods.split(",") if m.strip()],
-                pairs=pairs,
-                rep_epochs=rep_epochs,
-                n_envs=n_envs,
-                episodes_per_intent=episodes_per_intent,
-                eval_seeds=eval_seeds,
-                rep=str(rep) if rep else None,
-                rep_pairs=str(rep_pairs) if rep_pairs else None,
-            )
-        except ValidationError as exc:
-            _fail(f"table1 options: {exc.errors()[0]['msg']}")
+        cfg = Table1Config(
+            env=world,
+            sounds=snd,
+            steps=steps,
+            seeds=seeds,
+            methods=_names(methods),
+            pairs=pairs,
+            rep_epochs=rep_epochs,
+            n_envs=n_envs,
+            episodes_per_intent=episodes_per_intent,
+            eval_seeds=eval_seeds,
+            rep=str(rep) if rep else None,
+            rep_pairs=str(rep_pairs) if rep_pairs else None,
+        )
         if out is None:
             folder = Path("runs") / f"table1-{world}-{snd}"
         else:
             folder = out if len(worlds) == 1 else out / f"{world}-{snd}"
-        try:
-            run_table1(cfg, folder, grid=grid)
-        except (ValueError, GridError) as exc:
-            _fail(str(exc))
-        console.print((folder / "table1.md").read_text())
-        console.print(
-            f"wrote {folder / 'table1.md'}, {folder / 'table1.png'} and {folder / 'table1.json'}"
-        )
-
-
-def _ft_config(old_pairs: int, ft_reward: str | None) -> FinetuneConfig:
-    from pydantic import ValidationError
-
-    from difvar.config import FinetuneConfig
-
-    try:
-        return FinetuneConfig(old_pairs=old_pairs, reward=ft_reward)  # type: ignore[arg-type]
-    except ValidationError as exc:
-        _fail(f"fine-tuning options: {exc.errors()[0]['msg']} (--ft-reward is i, ic, i+ or ic+)")
-        raise  # unreachable: _fail exits
+        run_table1(cfg, folder, grid=grid)
+        _show(folder, "table1.md", "table1.png", "table1.json")
 
 
 @app.command("table3")
@@ -218,11 +205,11 @@ def table3_cmd(
     methods: Annotated[
         str | None, typer.Option(help="comma separated (default: every trained one)")
     ] = None,
-    rl_steps: Annotated[int, typer.Option(help="RL fine-tuning PPO steps per budget")] = 100_000,
-    episodes_per_intent: int = 50,
-    old_pairs: int = 2000,
-    ft_reward: Annotated[str | None, typer.Option(help="default: each run's own")] = None,
-    out: Annotated[Path | None, typer.Option(help="experiment folder")] = None,
+    rl_steps: int = config_option(FinetuneConfig, "rl_steps"),
+    episodes_per_intent: int = config_option(EvalConfig, "episodes_per_intent"),
+    old_pairs: int = config_option(FinetuneConfig, "old_pairs"),
+    ft_reward: RewardKind | None = config_option(FinetuneConfig, "reward"),
+    out: Out = None,
     address: Address = None,
     cpus_per_cell: CpusPerCell = 1.0,
     gpus_per_cell: GpusPerCell = 0.0,
@@ -233,23 +220,19 @@ def table3_cmd(
 
     grid = _grid(address, cpus_per_cell, gpus_per_cell, retries)
     if not table1.is_dir():
-        _fail(f"--table1 {table1}: no such folder; run `difvar experiment table1` first")
+        fail(f"--table1 {table1}: no such folder; run `difvar experiment table1` first")
     folder = out or table1.parent / f"{table1.name}-table3"
-    try:
-        run_table3(
-            table1,
-            folder,
-            _ints(labels, "--labels"),
-            methods=[m.strip() for m in methods.split(",")] if methods else None,
-            rl_steps=rl_steps,
-            episodes_per_intent=episodes_per_intent,
-            finetune=_ft_config(old_pairs, ft_reward),
-            grid=grid,
-        )
-    except ValueError as exc:
-        _fail(str(exc))
-    console.print((folder / "table3.md").read_text())
-    console.print(f"wrote {folder / 'table3.md'}, {folder / 'table3.png'}, table3.json")
+    run_table3(
+        table1,
+        folder,
+        _ints(labels, "--labels"),
+        methods=_names(methods) if methods else None,
+        rl_steps=rl_steps,
+        episodes_per_intent=episodes_per_intent,
+        finetune=FinetuneConfig(old_pairs=old_pairs, reward=ft_reward),
+        grid=grid,
+    )
+    _show(folder, "table3.md", "table3.png", "table3.json")
 
 
 @app.command("labels")
@@ -258,10 +241,10 @@ def labels_cmd(
     labels: Annotated[str, typer.Option(help="label budgets K")] = "0,50,100,150,300",
     rl_steps: Annotated[str, typer.Option(help="RL fine-tuning steps N")] = "20000,50000,100000",
     seeds: int = 1,
-    episodes_per_intent: int = 50,
-    old_pairs: int = 2000,
-    ft_reward: Annotated[str | None, typer.Option(help="default: the run's own")] = None,
-    out: Annotated[Path | None, typer.Option(help="experiment folder")] = None,
+    episodes_per_intent: int = config_option(EvalConfig, "episodes_per_intent"),
+    old_pairs: int = config_option(FinetuneConfig, "old_pairs"),
+    ft_reward: RewardKind | None = config_option(FinetuneConfig, "reward"),
+    out: Out = None,
     address: Address = None,
     cpus_per_cell: CpusPerCell = 1.0,
     gpus_per_cell: GpusPerCell = 0.0,
@@ -271,35 +254,28 @@ def labels_cmd(
     from difvar.experiments.labels import run_labels
 
     grid = _grid(address, cpus_per_cell, gpus_per_cell, retries)
-    if not (run / "config.yaml").is_file():
-        _fail(f"--run {run}: not a run folder (no config.yaml); train one with `difvar train-rl`")
+    _check_run(run)
     steps = [n for n in _ints(rl_steps, "--rl-steps") if n > 0]
     if not steps:
-        _fail("--rl-steps: give at least one number > 0")
+        fail("--rl-steps: give at least one number > 0")
     folder = out or Path("runs") / f"experiment-labels-{run.name}"
-    try:
-        run_labels(
-            run,
-            folder,
-            _ints(labels, "--labels"),
-            steps,
-            seeds=seeds,
-            episodes_per_intent=episodes_per_intent,
-            finetune=_ft_config(old_pairs, ft_reward),
-            grid=grid,
-        )
-    except ValueError as exc:
-        _fail(str(exc))
-    console.print((folder / "labels.md").read_text())
-    console.print(f"wrote {folder / 'labels.md'}, {folder / 'labels.png'}, labels.json")
+    run_labels(
+        run,
+        folder,
+        _ints(labels, "--labels"),
+        steps,
+        seeds=seeds,
+        episodes_per_intent=episodes_per_intent,
+        finetune=FinetuneConfig(old_pairs=old_pairs, reward=ft_reward),
+        grid=grid,
+    )
+    _show(folder, "labels.md", "labels.png", "labels.json")
 
 
 @app.command("timing")
 def timing_cmd(
-    methods: Annotated[str, typer.Option(help="comma separated")] = (
-        "anr,e2e,var,difvar-flat,difvar-hier,oracle"
-    ),
-    env: str = "row",
+    methods: Annotated[str, typer.Option(help=METHODS_HELP)] = ",".join(Table1Config().methods),
+    env: Annotated[str, typer.Option(help=f"the world: {', '.join(ENVS)}")] = "row",
     sounds: Annotated[str, typer.Option(help="default: the world's own")] = "",
     rep: Annotated[
         Path | None, typer.Option(help="Dif-VAR for Ours (F)/(H) runs trained for timing")
@@ -309,7 +285,8 @@ def timing_cmd(
     ] = None,
     episodes: Annotated[int, typer.Option(help="test episodes per intent (1 is subtracted)")] = 6,
     cuda: Annotated[
-        str, typer.Option(help="also time on CUDA: auto (when a GPU is here), yes, no")
+        Literal["auto", "yes", "no"],
+        typer.Option(help="also time on CUDA (auto: when a GPU is here)"),
     ] = "auto",
     out: Annotated[Path, typer.Option(help="experiment folder")] = Path("runs/table5"),
     address: Address = None,
@@ -322,36 +299,28 @@ def timing_cmd(
     from difvar.pipeline import default_sounds
 
     grid = _grid(address, cpus_per_cell, 0.0, retries)
-    names = [m.strip() for m in methods.split(",") if m.strip()]
+    names = _names(methods)
     bad = [m for m in names if m not in METHOD_TITLES or m == "clip"]
     if bad:
-        _fail(
-            f"--methods: unknown or not built {bad}; use anr,e2e,var,difvar-flat,difvar-hier,oracle"
-        )
-    if cuda not in ("auto", "yes", "no"):
-        _fail(f"--cuda {cuda}: use auto, yes or no")
+        fail(f"--methods: unknown or not built {bad}; use {','.join(Table1Config().methods)}")
     world = _envs(env)[0]
     use_cuda = cuda == "yes"
     if cuda == "auto" and address is None:
         import torch
 
         use_cuda = torch.cuda.is_available()
-    try:
-        run_timing(
-            out,
-            names,
-            env=world,
-            sounds=sounds or default_sounds(world),
-            episodes=episodes,
-            table1=table1,
-            rep=rep,
-            cuda=use_cuda,
-            grid=grid,
-        )
-    except ValueError as exc:
-        _fail(str(exc))
-    console.print((out / "table5.md").read_text())
-    console.print(f"wrote {out / 'table5.md'} and {out / 'table5.json'}")
+    run_timing(
+        out,
+        names,
+        env=world,
+        sounds=sounds or default_sounds(world),
+        episodes=episodes,
+        table1=table1,
+        rep=rep,
+        cuda=use_cuda,
+        grid=grid,
+    )
+    _show(out, "table5.md", "table5.json")
 
 
 @app.command("embeddings")
@@ -362,7 +331,7 @@ def embeddings_cmd(
     ],
     pairs: Annotated[Path, typer.Option(help="pairs file from `difvar collect`")],
     n: Annotated[int, typer.Option(help="pairs drawn from the file")] = 600,
-    projection: Annotated[str, typer.Option(help="pca or tsne")] = "pca",
+    projection: Annotated[Literal["pca", "tsne"], typer.Option(help="2-D projection")] = "pca",
     seed: int = 0,
     out: Annotated[Path, typer.Option(help="experiment folder")] = Path("runs/fig15"),
     address: Address = None,
@@ -377,12 +346,9 @@ def embeddings_cmd(
     for item in rep:
         name, sep, path = item.partition("=")
         if not sep or not name or not path or not re.fullmatch(r"[A-Za-z0-9._+-]+", name):
-            _fail(f"--rep {item}: give NAME=DIR, e.g. --rep difvar=checkpoints/row-wordset")
+            fail(f"--rep {item}: give NAME=DIR, e.g. --rep difvar=checkpoints/row-wordset")
         reps[name] = Path(path)
-    try:
-        res = run_embeddings(reps, pairs, out, n=n, projection=projection, seed=seed, grid=grid)
-    except ValueError as exc:
-        _fail(str(exc))
+    res = run_embeddings(reps, pairs, out, n=n, projection=projection, seed=seed, grid=grid)
     for name, p in res["panels"].items():
         console.print(
             f"{name}: sound -> image-centroid accuracy {100 * p['sound_to_image_centroid_acc']:.1f} %"

@@ -23,7 +23,9 @@ from difvar.experiments.user import collect_user_pairs, goal_sounds_from_key
 from difvar.methods import get_method
 from difvar.methods.base import run_config
 from difvar.representation.user_pairs import load_user_pairs
-from difvar.utils import PathLike, atomic_path, read_json, write_json
+from difvar.utils import PathLike, atomic_path, read_json_if_present, write_json
+
+USER_PAIRS_SEED_OFFSET = 1000  # cell seed s: the simulated user's pairs are drawn with 1000 + s
 
 PAPER_TABLE4 = {
     "home": "iTHOR: 20.8 % -> 85.8 % with 253 labels (Ours F)",
@@ -66,7 +68,7 @@ def finetune_cell(
             rl.env,
             folder,
             labels,
-            seed=1000 + seed,
+            seed=USER_PAIRS_SEED_OFFSET + seed,
             sounds=rl.sounds,
             negatives=rl.method == "var",
             env_kwargs=rl.env_kwargs,
@@ -131,7 +133,7 @@ def finetune_experiment(
     rl = run_config(base)
     ft = (finetune or FinetuneConfig()).model_copy(update={"rl_steps": rl_steps})
     res_path = out / "results.json"
-    old = read_json(res_path) if res_path.is_file() else {}
+    old = read_json_if_present(res_path)
     legacy = old.get("cells", {}) if old.get("rl_steps") == rl_steps else {}
     ft_kw = ft.model_dump(exclude={"rl_steps", "seed", "device"})
     cells = [

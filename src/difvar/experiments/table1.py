@@ -44,7 +44,8 @@ from difvar.methods import METHODS, Method, get_method
 from difvar.methods.anr import ANR
 from difvar.methods.base import MethodNotApplicable
 from difvar.methods.var import VAR
-from difvar.utils import PathLike, read_json, write_json, write_text_atomic
+from difvar.representation.train import rep_metrics
+from difvar.utils import PathLike, read_json, read_json_if_present, write_json, write_text_atomic
 
 METHOD_TITLES = {
     "clip": "CLIP",
@@ -149,9 +150,7 @@ def _shared_rep(cfg: Table1Config, out: Path, seed: int, progress: bool) -> tupl
     shared = out / SHARED
     if cfg.rep is not None:
         src = Path(cfg.rep)
-        metrics = (
-            read_json(src / "rep-metrics.json") if (src / "rep-metrics.json").is_file() else {}
-        )
+        metrics = rep_metrics(src)
         pairs_file = cfg.rep_pairs or metrics.get("pairs_file")
         if not pairs_file or not Path(pairs_file).is_file():
             raise ValueError(
@@ -212,7 +211,7 @@ def shared_rep_cell(work: Path, device: str, cfg: dict[str, Any], seed: int) -> 
     """Grid cell: the pairs and Dif-VAR of one seed (``shared/rep-s<seed>`` or ``rep-given``)."""
     c = Table1Config(**cfg)
     rep, pairs = _shared_rep(c, work.parent.parent, seed, progress=False)
-    metrics = read_json(rep / "rep-metrics.json") if (rep / "rep-metrics.json").is_file() else {}
+    metrics = rep_metrics(rep)
     return {
         "rep": str(rep),
         "pairs": str(pairs),
@@ -350,8 +349,8 @@ def run_table1(
 
 
 def _cell(run: Path, res: dict[str, Any], cfg: Table1Config) -> dict[str, Any]:
-    info = read_json(run / "run.json") if (run / "run.json").is_file() else {}
-    timing = read_json(run / "table1-cell.json") if (run / "table1-cell.json").is_file() else {}
+    info = read_json_if_present(run / "run.json")
+    timing = read_json_if_present(run / "table1-cell.json")
     cell = {
         "seed": int(run.name.removeprefix("seed")),
         "success_rate": res["success_rate"],

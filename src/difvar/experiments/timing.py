@@ -63,10 +63,10 @@ def _tiny_run(
 def _env_seconds(env: str, env_kwargs: dict[str, Any], steps: int, seed: int) -> float:
     """Wall time of ``steps`` batched steps of one env per intent with random actions."""
     from difvar.envs import env_class
-    from difvar.rl.vec import make_vec_env
+    from difvar.rl.vec import goal_vec_env
 
     n = len(env_class(env).intent_names)
-    venv = make_vec_env(env, n, seed, "dummy", env_kwargs, [{"goal_intent": i} for i in range(n)])
+    venv = goal_vec_env(env, list(range(n)), seed, env_kwargs)
     rng = np.random.default_rng(seed)
     venv.reset()
     t0 = time.perf_counter()

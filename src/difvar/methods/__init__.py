@@ -1,7 +1,11 @@
-"""Methods (Dif-VAR and baselines) behind one interface, registered by name."""
+"""Methods (Dif-VAR and baselines) behind one interface, registered by name
+(:data:`difvar.config.MethodName` lists the names)."""
 
 from __future__ import annotations
 
+from typing import get_args
+
+from difvar.config import MethodName
 from difvar.methods.anr import ANR
 from difvar.methods.base import Method
 from difvar.methods.difvar_flat import DifVarFlat
@@ -13,6 +17,8 @@ from difvar.methods.var import VAR
 METHODS: dict[str, type[Method]] = {
     m.name: m for m in (DifVarFlat, DifVarHier, VAR, E2E, ANR, Oracle)
 }
+if set(METHODS) != set(get_args(MethodName)):  # the configs and the CLI name them
+    raise RuntimeError(f"difvar.config.MethodName {get_args(MethodName)} != {sorted(METHODS)}")
 
 
 def get_method(name: str) -> Method:

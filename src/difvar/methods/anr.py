@@ -33,7 +33,14 @@ from difvar.audio.manifest import Clip, read_manifest
 from difvar.config import ANRConfig, RLConfig, TaskRLConfig, load_config, save_config
 from difvar.envs import load_bank
 from difvar.methods.base import MethodNotApplicable
-from difvar.methods.task_rl import EnvFacts, IntentFn, TaskRLMethod, mfcc_key, probe_env
+from difvar.methods.task_reward import (
+    ClipIntents,
+    EnvFacts,
+    IntentFn,
+    TaskRewardMethod,
+    probe_env,
+)
+from difvar.rl.vec import run_env_kwargs
 from difvar.utils import PathLike, atomic_path, read_json, write_json
 
 ASR_NAME = "pocketsphinx-5-en-us"
@@ -151,26 +158,7 @@ class IntentClassifier:
         return pickle.loads(p.read_bytes())  # noqa: S301 - our own file
 
 
-class NLULookup:
-    """Goal MFCC -> ASR + NLU intent, precomputed for every clip of a sound bank."""
-
-    def __init__(self, table: dict[bytes, int]) -> None:
-        self._table = table
-
-    def __call__(self, sounds: np.ndarray) -> np.ndarray:
-        out = np.empty(len(sounds), np.int64)
-        for i, s in enumerate(sounds):
-            y = self._table.get(mfcc_key(s))
-            if y is None:
-                raise KeyError(
-                    "ANR: a goal MFCC is not a clip of the sound bank, so there is no waveform "
-                    "to transcribe"
-                )
-            out[i] = y
-        return out
-
-
-class ANR(TaskRLMethod):
+class ANR(TaskRewardMethod):
     """ASR (pocketsphinx) + NLU (text classifier) + RL on the task reward ("ANR")."""
 
     name = "anr"
@@ -202,7 +190,7 @@ class ANR(TaskRLMethod):
         Writes ``nlu.pkl`` and ``anr.json`` (accuracies, confusion matrix, examples) into
         ``run``; returns the entries for ``run.json``.
         """
-        kwargs = self.env_kwargs(rl, "original")
+        kwargs = run_env_kwargs(rl, "original")
         train_bank = self._bank_of(kwargs, "original")
         unseen_bank = self._bank_of(kwargs, "unseen")
         root = Path(train_bank.root)
@@ -261,7 +249,7 @@ class ANR(TaskRLMethod):
     # ----------------------------------------------------------------- hooks
     def prepare(self, cfg: RLConfig, run: Path, progress: bool) -> dict[str, Any]:
         save_config(self.anr, run / ANR_CONFIG_FILE)
-        n_intents = probe_env(cfg.env, self.env_kwargs(cfg, "original")).n_intents
+        n_intents = probe_env(cfg.env, run_env_kwargs(cfg, "original")).n_intents
         return self.fit_nlu(cfg, run, n_intents, progress)
 
     def intent_is_label(self, mode: str) -> bool:
@@ -282,4 +270,9 @@ class ANR(TaskRLMethod):
         root = Path(bank.root)
         hyp = transcribe_clips(root, list(bank.paths), self._cache(run), progress=False)
         pred = IntentClassifier.load(run / NLU_FILE).predict([hyp[p] for p in bank.paths])
-        return NLULookup({mfcc_key(f): int(k) for f, k in zip(bank.features, pred, strict=True)})
+        return ClipIntents(
+            bank.features,
+            pred,
+            missing="ANR: a goal MFCC is not a clip of the sound bank, so there is no waveform "
+            "to transcribe",
+        )

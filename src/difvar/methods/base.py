@@ -1,8 +1,16 @@
-"""The method interface: every method trains, evaluates (and later fine-tunes) the same way."""
+"""The method interface: every method trains, fine-tunes and evaluates the same way.
+
+Also the run-folder helpers the methods share: the run's config (:func:`run_config`), its
+recorded label usage (:func:`label_usage_of`), the eval file's name and the files a fine-tuned
+run takes over from the trained one (:func:`copy_run_files`).
+"""
 
 from __future__ import annotations
 
 import abc
+import shutil
+from collections.abc import Iterable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -10,19 +18,46 @@ import numpy as np
 
 from difvar.config import EvalConfig, FinetuneConfig, RLConfig, load_config
 from difvar.representation.user_pairs import UserPairs
-from difvar.utils import PathLike, read_json, write_json
+from difvar.utils import PathLike, read_json_if_present, write_json
 
 
 class MethodNotApplicable(ValueError):
     """A method that does not apply to a setting (ANR on a non-speech set): the paper's "-"."""
 
 
+@dataclass(frozen=True)
+class FinetuneJob:
+    """One fine-tuning by a user (Alg. 1) of a trained run into a new run folder.
+
+    Attributes:
+        run: the trained run.
+        pairs: the user's (I, S) pairs (no intent labels; the label budget is ``len(pairs)``).
+        out: the new run folder.
+        cfg: the fine-tuning settings (``cfg.domain``: where the robot practises).
+        goal_sounds: ``(mfcc (K, l, m), intent ids (K,))`` — the simulator's knowledge of what
+            the simulated user said, used only to pose RL goals from the user's own sounds
+            (Alg. 1 line 12); never shown to the learner. ``None``: goals from the domain's
+            speakers.
+        progress: show progress bars.
+    """
+
+    run: Path
+    pairs: UserPairs
+    out: Path
+    cfg: FinetuneConfig
+    goal_sounds: tuple[np.ndarray, np.ndarray] | None = None
+    progress: bool = True
+
+
 class Method(abc.ABC):
-    """A command-following method, registered by name (``--method NAME``)."""
+    """A command-following method, registered by name (``--method NAME``).
+
+    A method implements :meth:`train_run`, :meth:`finetune_job` and :meth:`evaluate_run`;
+    callers use :meth:`train`, :meth:`finetune` and :meth:`evaluate`.
+    """
 
     name: str = ""
 
-    @abc.abstractmethod
     def train(
         self,
         cfg: RLConfig,
@@ -31,9 +66,16 @@ class Method(abc.ABC):
         rep: PathLike | None = None,
         progress: bool = True,
     ) -> dict[str, Any]:
-        """Train the policy into ``run_dir``; returns the run info (also in ``run.json``)."""
+        """Train the policy into ``run_dir`` (``rep``: the representation or pairs a method
+        learns from, if any); returns the run info (also in ``run.json``)."""
+        return self.train_run(cfg, Path(run_dir), None if rep is None else Path(rep), progress)
 
     @abc.abstractmethod
+    def train_run(
+        self, cfg: RLConfig, run: Path, rep: Path | None, progress: bool
+    ) -> dict[str, Any]:
+        """:meth:`train` with paths."""
+
     def finetune(
         self,
         run_dir: PathLike,
@@ -44,18 +86,15 @@ class Method(abc.ABC):
         goal_sounds: tuple[np.ndarray, np.ndarray] | None = None,
         progress: bool = True,
     ) -> dict[str, Any]:
-        """Adapt a trained run to ``cfg.domain`` with a user's pairs; write a new run to ``out_dir``.
+        """Adapt a trained run to ``cfg.domain`` with a user's pairs into a new run folder (see
+        :class:`FinetuneJob`). Returns the new run's info; ``label_usage`` counts the labels
+        this fine-tuning used."""
+        job = FinetuneJob(Path(run_dir), pairs, Path(out_dir), cfg, goal_sounds, progress)
+        return self.finetune_job(job)
 
-        Args:
-            run_dir: the trained run.
-            pairs: the user's (I, S) pairs (no intent labels; the label budget is ``len(pairs)``).
-            goal_sounds: ``(mfcc (K, l, m), intent ids (K,))`` — the simulator's knowledge of what
-                the simulated user said, used only to pose RL goals from the user's own sounds
-                (Alg. 1 line 12); never shown to the learner. ``None``: goals from the domain's
-                speakers.
-
-        Returns the new run's info; ``label_usage`` counts the labels this fine-tuning used.
-        """
+    @abc.abstractmethod
+    def finetune_job(self, job: FinetuneJob) -> dict[str, Any]:
+        """:meth:`finetune` of one :class:`FinetuneJob`."""
 
     @abc.abstractmethod
     def evaluate_run(self, run_dir: Path, cfg: EvalConfig, progress: bool = True) -> dict[str, Any]:
@@ -86,5 +125,12 @@ def run_config(run_dir: Path) -> RLConfig:
 
 def label_usage_of(run_dir: Path) -> dict[str, Any]:
     """The label usage recorded in ``run.json`` (see :mod:`difvar.methods.labels`)."""
-    info = read_json(run_dir / "run.json") if (run_dir / "run.json").is_file() else {}
+    info = read_json_if_present(run_dir / "run.json")
     return info.get("label_usage", {"total": None, "note": "not recorded"})
+
+
+def copy_run_files(run: Path, out: Path, names: Iterable[str]) -> None:
+    """Copy the files ``names`` that ``run`` has into ``out`` (a fine-tuned run's settings)."""
+    for name in names:
+        if (run / name).is_file():
+            shutil.copyfile(run / name, out / name)

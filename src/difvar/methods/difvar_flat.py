@@ -5,24 +5,19 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-import torch
-from rich.progress import Progress
 from stable_baselines3 import PPO
 
-from difvar.config import EvalConfig, FinetuneConfig, RLConfig
+from difvar.config import EvalConfig, RLConfig
 from difvar.envs import env_class
-from difvar.methods.base import Method, run_config
+from difvar.methods.base import FinetuneJob, Method, run_config
 from difvar.methods.finetune import finetune_difvar
-from difvar.methods.labels import difvar_training_labels
+from difvar.methods.labels import difvar_labels
 from difvar.representation import load_representation
-from difvar.representation.user_pairs import UserPairs
-from difvar.rl.evaluate import run_episodes, summarize
-from difvar.rl.policy import uses_image_features
-from difvar.rl.reward import IntrinsicRewardVecEnv
-from difvar.rl.train import POLICY_FILE, REP_FILE, train_rl
-from difvar.rl.vec import make_vec_env
-from difvar.utils import PathLike, read_json, resolve_device
+from difvar.representation.train import REP_FILE, rep_metrics
+from difvar.rl.evaluate import evaluate_per_intent, intrinsic_eval_env, summarize
+from difvar.rl.ppo import POLICY_FILE, RUN_FILE
+from difvar.rl.train import train_rl
+from difvar.utils import read_json, resolve_device
 
 
 class DifVarFlat(Method):
@@ -30,47 +25,29 @@ class DifVarFlat(Method):
 
     name = "difvar-flat"
 
-    def train(
-        self,
-        cfg: RLConfig,
-        run_dir: PathLike,
-        *,
-        rep: PathLike | None = None,
-        progress: bool = True,
+    def train_run(
+        self, cfg: RLConfig, run: Path, rep: Path | None, progress: bool
     ) -> dict[str, Any]:
         if rep is None:
             raise ValueError(
                 "difvar-flat needs a trained representation: pass --rep DIR (from `difvar train-rep`)"
             )
-        rep_dir = Path(rep)
-        metrics_file = (rep_dir if rep_dir.is_dir() else rep_dir.parent) / "rep-metrics.json"
-        rep_metrics = read_json(metrics_file) if metrics_file.is_file() else {}
-        n_pairs = int(rep_metrics.get("pairs", 0))
+        metrics = rep_metrics(rep)
+        n_pairs = int(metrics.get("pairs", 0))
         return train_rl(
             cfg.model_copy(update={"method": self.name}),
             rep,
-            run_dir,
+            run,
             progress=progress,
             extra_run_info={
-                "label_usage": difvar_training_labels(n_pairs, cfg.steps, cfg.reward),
-                "pairs_file": rep_metrics.get("pairs_file"),
+                "label_usage": difvar_labels(n_pairs, cfg.steps, cfg.reward),
+                "pairs_file": metrics.get("pairs_file"),
             },
         )
 
-    def finetune(
-        self,
-        run_dir: PathLike,
-        pairs: UserPairs,
-        out_dir: PathLike,
-        cfg: FinetuneConfig,
-        *,
-        goal_sounds: tuple[np.ndarray, np.ndarray] | None = None,
-        progress: bool = True,
-    ) -> dict[str, Any]:
+    def finetune_job(self, job: FinetuneJob) -> dict[str, Any]:
         """Alg. 1: SSC + BCE on D_old + D, then self-supervised PPO (see methods.finetune)."""
-        return finetune_difvar(
-            run_dir, pairs, out_dir, cfg, goal_sounds=goal_sounds, progress=progress
-        )
+        return finetune_difvar(job)
 
     def evaluate_run(self, run_dir: Path, cfg: EvalConfig, progress: bool = True) -> dict[str, Any]:
         rl = run_config(run_dir)
@@ -78,43 +55,17 @@ class DifVarFlat(Method):
         rep = load_representation(run_dir / REP_FILE, device)
         policy = PPO.load(run_dir / POLICY_FILE, device=device)
         n_intents = len(env_class(rl.env).intent_names)
-        names = None
-        per_intent: dict[str, list[bool]] = {}
-        with Progress(disable=not progress, transient=True) as bar:
-            task = bar.add_task(f"evaluating {self.name} ({cfg.domain})", total=cfg.seeds)
-            for s in range(cfg.seeds):
-                venv = make_vec_env(
-                    rl.env,
-                    n_intents,
-                    seed=cfg.seed + 1000 * s,
-                    kind="dummy",
-                    env_kwargs={
-                        "sounds": rl.sounds,
-                        "domain": cfg.domain,
-                        "voices": cfg.voices,
-                        "image_size": rl.image_size,
-                        **rl.env_kwargs,
-                    },
-                    per_env_kwargs=[{"goal_intent": i} for i in range(n_intents)],
-                )
-                names = names or list(venv.get_attr("intent_names", [0])[0])
-                wrapped = IntrinsicRewardVecEnv(
-                    venv, rep, rl.reward, device, uses_image_features(rl.ppo.extractor)
-                )
-                with torch.inference_mode():
-                    res = run_episodes(
-                        wrapped,
-                        lambda o: policy.predict(o, deterministic=cfg.deterministic)[0],
-                        cfg.episodes_per_intent,
-                    )
-                wrapped.close()
-                for i, flags in enumerate(res):
-                    per_intent.setdefault(names[i], []).extend(flags)
-                bar.advance(task)
+        per_intent = evaluate_per_intent(
+            cfg,
+            lambda seed: intrinsic_eval_env(rl, rep, n_intents, cfg, seed, device),
+            lambda o: policy.predict(o, deterministic=cfg.deterministic)[0],
+            progress=progress,
+            what=f"evaluating {self.name} ({cfg.domain})",
+        )
         return summarize(
             per_intent,
             cfg,
             rl.env,
             self.name,
-            {"sounds": rl.sounds, "steps": int(read_json(run_dir / "run.json").get("steps", 0))},
+            {"sounds": rl.sounds, "steps": int(read_json(run_dir / RUN_FILE).get("steps", 0))},
         )

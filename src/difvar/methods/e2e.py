@@ -2,7 +2,7 @@
 
 The policy reads the camera image (NatureCNN), the robot state and the goal command's MFCC (a
 small CNN), and learns from the simulator's hand-tuned reward. Two auxiliary classification
-heads, trained on every rollout (:class:`difvar.methods.task_rl.AuxPPO`), give it the
+heads, trained on every rollout (:class:`difvar.methods.task_reward.AuxPPO`), give it the
 supervision the paper lists: the intent of the current view (image, with the empty intent) and
 the intent of the goal command (sound). Label usage: about 3 labels per step (the reward's
 state check and distance, a one-hot label), plus the goal intent once per episode.
@@ -13,10 +13,10 @@ losses and labels, until the label budget ``len(pairs)`` is spent.
 
 from __future__ import annotations
 
-from difvar.methods.task_rl import TaskRLMethod
+from difvar.methods.task_reward import TaskRewardMethod
 
 
-class E2E(TaskRLMethod):
+class E2E(TaskRewardMethod):
     """End-to-end RL with auxiliary image and sound losses (the paper's "E2E")."""
 
     name = "e2e"

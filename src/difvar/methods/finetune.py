@@ -20,12 +20,20 @@ from typing import Any
 
 import numpy as np
 
-from difvar.config import CollectConfig, FinetuneConfig, RepTrainConfig, RLConfig
+from difvar.config import (
+    OLD_PAIRS_SEED_OFFSET,
+    CollectConfig,
+    FinetuneConfig,
+    RepTrainConfig,
+    RLConfig,
+)
 from difvar.envs import make_env
+from difvar.methods.base import FinetuneJob, run_config
 from difvar.representation import PairData, collect_pairs, load_pairs, load_representation
-from difvar.representation.train import finetune_loss, train_representation
+from difvar.representation.train import REP_FILE, finetune_loss, train_representation
 from difvar.representation.user_pairs import UserPairs
-from difvar.utils import PathLike, read_json, write_json
+from difvar.rl.vec import run_env_kwargs
+from difvar.utils import read_json_if_present, write_json
 
 FINETUNE_REP_DIR = "rep-finetune"
 
@@ -58,11 +66,10 @@ def check_finetune_inputs(run: Path, rl: RLConfig, cfg: FinetuneConfig) -> None:
     the run's sound set and image size.
     """
     from difvar.representation.pairs import pairs_info
-    from difvar.rl.train import REP_FILE
 
     if (run / REP_FILE).is_file():
         load_representation(run / REP_FILE)
-    info = read_json(run / "run.json") if (run / "run.json").is_file() else {}
+    info = read_json_if_present(run / "run.json")
     path = info.get("pairs_file")
     if cfg.old_pairs and path and Path(path).is_file():
         have = pairs_info(path)
@@ -76,6 +83,18 @@ def check_finetune_inputs(run: Path, rl: RLConfig, cfg: FinetuneConfig) -> None:
                 f"{path} (D_old) has {have['image_size']} px images but the run {run} uses "
                 f"{rl.image_size} px"
             )
+
+
+def goal_sound_overrides(
+    goal_sounds: tuple[np.ndarray, np.ndarray] | None, out: Path
+) -> dict[str, Any]:
+    """Env kwargs that pose RL goals from the user's own sounds (Alg. 1 line 12): ``goal_sounds``
+    is ``(mfcc (K, l, m), intent ids (K,))``, also saved to ``out/goal_sounds.npz``; ``None``:
+    no override (goals from the domain's speakers)."""
+    if goal_sounds is None:
+        return {}
+    np.savez(out / "goal_sounds.npz", features=goal_sounds[0], labels=goal_sounds[1])
+    return {"goal_sounds": goal_sounds}
 
 
 def user_pair_data(pairs: UserPairs, n_intents: int) -> PairData:
@@ -98,7 +117,7 @@ def old_training_pairs(run_dir: Path, rl: RLConfig, n: int, seed: int) -> tuple[
     ``n`` fresh pairs in the original domain with the same exploration policy (the same
     distribution as the training data).
     """
-    info = read_json(run_dir / "run.json") if (run_dir / "run.json").is_file() else {}
+    info = read_json_if_present(run_dir / "run.json")
     path = info.get("pairs_file")
     rng = np.random.default_rng(seed)
     if path and Path(path).is_file():
@@ -106,11 +125,13 @@ def old_training_pairs(run_dir: Path, rl: RLConfig, n: int, seed: int) -> tuple[
         idx = np.sort(rng.choice(len(data), size=min(n, len(data)), replace=False))
         return data.subset(idx), str(path)
     cfg = CollectConfig(
-        env=rl.env, sounds=rl.sounds, n=n, seed=seed + 7919, image_size=rl.image_size
+        env=rl.env,
+        sounds=rl.sounds,
+        n=n,
+        seed=seed + OLD_PAIRS_SEED_OFFSET,
+        image_size=rl.image_size,
     )
-    env = make_env(
-        cfg.env, sounds=cfg.sounds, domain="original", image_size=cfg.image_size, **rl.env_kwargs
-    )
+    env = make_env(cfg.env, **run_env_kwargs(rl, "original"))
     try:
         return collect_pairs(
             env, cfg.n, cfg.seed, cfg.steps_per_episode, progress=False
@@ -126,9 +147,6 @@ def finetune_representation(
 
     Returns the new ``rep.pt`` and a summary (also written to ``out/finetune.json``).
     """
-    from difvar.methods.base import run_config
-    from difvar.rl.train import REP_FILE
-
     model = load_representation(run / REP_FILE)
     rl = run_config(run)
     old, old_source = old_training_pairs(run, rl, cfg.old_pairs, cfg.seed)
@@ -166,31 +184,19 @@ def finetune_representation(
     return out / FINETUNE_REP_DIR / REP_FILE, summary
 
 
-def finetune_difvar(
-    run_dir: PathLike,
-    pairs: UserPairs,
-    out_dir: PathLike,
-    cfg: FinetuneConfig,
-    *,
-    goal_sounds: tuple[np.ndarray, np.ndarray] | None = None,
-    progress: bool = True,
-) -> dict[str, Any]:
-    """Alg. 1 on a Dif-VAR run; ``out_dir`` becomes a run folder that ``evaluate`` reads."""
-    from difvar.methods.base import run_config
-    from difvar.methods.labels import difvar_finetune_labels
+def finetune_difvar(job: FinetuneJob) -> dict[str, Any]:
+    """Alg. 1 on a Dif-VAR run; ``job.out`` becomes a run folder that ``evaluate`` reads."""
+    from difvar.methods.labels import difvar_labels
     from difvar.rl.train import POLICY_FILE, train_rl
 
-    run, out = Path(run_dir), Path(out_dir)
+    run, out, cfg, pairs, progress = job.run, job.out, job.cfg, job.pairs, job.progress
     if out.resolve() == run.resolve():
         raise ValueError(f"{out}: the output of a fine-tuning cannot be the trained run itself")
     rl = run_config(run)
     check_finetune_inputs(run, rl, cfg)
     out.mkdir(parents=True, exist_ok=True)
     rep_path, _ = finetune_representation(run, pairs, out, cfg, progress)
-    overrides: dict[str, Any] = {}
-    if goal_sounds is not None:
-        overrides["goal_sounds"] = goal_sounds
-        np.savez(out / "goal_sounds.npz", features=goal_sounds[0], labels=goal_sounds[1])
+    overrides = goal_sound_overrides(job.goal_sounds, out)
     rl_cfg = finetune_rl_config(rl, cfg)
     return train_rl(
         rl_cfg,
@@ -202,6 +208,6 @@ def finetune_difvar(
         progress=progress,
         extra_run_info={
             "finetuned_from": str(run),
-            "label_usage": difvar_finetune_labels(len(pairs), cfg.rl_steps, rl_cfg.reward),
+            "label_usage": difvar_labels(len(pairs), cfg.rl_steps, rl_cfg.reward),
         },
     )

@@ -23,21 +23,18 @@ with checkpoints, resumable), ``run.json``.
 
 from __future__ import annotations
 
-import shutil
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
-from rich.progress import Progress
 from stable_baselines3 import PPO
 from stable_baselines3.common.policies import MultiInputActorCriticPolicy
 from stable_baselines3.common.vec_env import VecEnv
 
 from difvar.config import (
     EvalConfig,
-    FinetuneConfig,
     HierConfig,
     PPOConfig,
     RLConfig,
@@ -45,19 +42,23 @@ from difvar.config import (
     save_config,
 )
 from difvar.envs import make_env
-from difvar.methods.base import Method, run_config
-from difvar.methods.finetune import finetune_representation, finetune_rl_config
-from difvar.methods.labels import difvar_finetune_labels, difvar_training_labels
-from difvar.methods.task_rl import count_parameters, run_ppo
+from difvar.methods.base import FinetuneJob, Method, copy_run_files, run_config
+from difvar.methods.finetune import (
+    finetune_representation,
+    finetune_rl_config,
+    goal_sound_overrides,
+)
+from difvar.methods.labels import difvar_labels
 from difvar.representation import load_representation
 from difvar.representation.model import DifVAR
-from difvar.representation.user_pairs import UserPairs
-from difvar.rl.evaluate import run_episodes, summarize
-from difvar.rl.policy import extractor_kwargs, uses_image_features
+from difvar.representation.train import REP_FILE, rep_metrics
+from difvar.rl.evaluate import evaluate_per_intent, intrinsic_eval_env, summarize
+from difvar.rl.policy import policy_kwargs, uses_image_features
+from difvar.rl.ppo import POLICY_FILE, RUN_FILE, continued_ppo_settings, count_parameters, run_ppo
 from difvar.rl.reward import IntrinsicRewardVecEnv
-from difvar.rl.train import POLICY_FILE, REP_FILE, continued_ppo_settings, make_ppo
-from difvar.rl.vec import make_vec_env
-from difvar.utils import PathLike, atomic_path, read_json, resolve_device, write_json
+from difvar.rl.train import install_rep, make_ppo
+from difvar.rl.vec import goal_vec_env, run_env_kwargs
+from difvar.utils import read_json, read_json_if_present, resolve_device, write_json
 
 HIER_GROUPS: dict[str, list[list[int]]] = {
     "row": [[0, 1], [2, 3]],  # the two left blocks, the two right blocks
@@ -105,8 +106,7 @@ def policy_parameters(
         venv.observation_space,
         venv.action_space,
         lambda _: 0.0,
-        net_arch={"pi": [hidden], "vf": [hidden]},
-        **extractor_kwargs(ppo.extractor, features_dim, ppo.keypoints),
+        **policy_kwargs(ppo, features_dim, hidden),
         ortho_init=False,  # only counted: skip the costly initialisation
     )
     return count_parameters(policy)
@@ -157,36 +157,6 @@ def match_widths(
     return f, h, c
 
 
-def hier_ppo(
-    cfg: RLConfig, venv: VecEnv, run: Path, device: str, features: int, hidden: int
-) -> PPO:
-    """A sub-policy: the flat policy's PPO with the given CNN output and hidden widths."""
-    ppo = cfg.ppo
-    return PPO(
-        "MultiInputPolicy",
-        venv,
-        learning_rate=ppo.learning_rate,
-        n_steps=ppo.n_steps,
-        batch_size=ppo.batch_size,
-        n_epochs=ppo.n_epochs,
-        gamma=ppo.gamma,
-        gae_lambda=ppo.gae_lambda,
-        clip_range=ppo.clip_range,
-        ent_coef=ppo.ent_coef,
-        vf_coef=ppo.vf_coef,
-        max_grad_norm=ppo.max_grad_norm,
-        target_kl=ppo.target_kl,
-        policy_kwargs={
-            **extractor_kwargs(ppo.extractor, features, ppo.keypoints),
-            "net_arch": {"pi": [hidden], "vf": [hidden]},
-        },
-        tensorboard_log=str(run / "tb"),
-        seed=cfg.seed,
-        device=device,
-        verbose=0,
-    )
-
-
 class DifVarHier(Method):
     """Dif-VAR with one policy per group of intents, selected by Eq. 7 ("Ours (H)")."""
 
@@ -196,18 +166,6 @@ class DifVarHier(Method):
         self.hier = hier or HierConfig()
 
     # ----------------------------------------------------------------- pieces
-    @staticmethod
-    def _env_kwargs(
-        rl: RLConfig, domain: str, overrides: dict[str, Any] | None = None
-    ) -> dict[str, Any]:
-        return {
-            "sounds": rl.sounds,
-            "domain": domain,
-            "image_size": rl.image_size,
-            **rl.env_kwargs,
-            **(overrides or {}),
-        }
-
     @staticmethod
     def _group_venv(
         rl: RLConfig,
@@ -222,13 +180,13 @@ class DifVarHier(Method):
                 f"a sub-policy for intents {group} needs at least {len(group)} envs "
                 f"(one per goal intent); n_envs is {rl.n_envs}"
             )
-        venv = make_vec_env(
+        venv = goal_vec_env(
             rl.env,
-            rl.n_envs,
+            group,
             rl.seed,
-            rl.vec_env,
-            DifVarHier._env_kwargs(rl, domain, overrides),
-            [{"goal_intent": group[i % len(group)]} for i in range(rl.n_envs)],
+            run_env_kwargs(rl, domain, overrides),
+            n_envs=rl.n_envs,
+            kind=rl.vec_env,
         )
         return IntrinsicRewardVecEnv(
             venv, rep, rl.reward, device, uses_image_features(rl.ppo.extractor)
@@ -259,7 +217,7 @@ class DifVarHier(Method):
                 sub,
                 sub_dir,
                 venv,
-                lambda env, sub=sub, sub_dir=sub_dir: hier_ppo(sub, env, sub_dir, device, *widths),
+                lambda env, sub=sub, sub_dir=sub_dir: make_ppo(sub, env, sub_dir, device, *widths),
                 PPO,
                 init_policy=init_from / POLICIES_DIR / f"pi{j}" / POLICY_FILE
                 if init_from is not None
@@ -273,32 +231,20 @@ class DifVarHier(Method):
         return infos
 
     # ----------------------------------------------------------------- Method API
-    def train(
-        self,
-        cfg: RLConfig,
-        run_dir: PathLike,
-        *,
-        rep: PathLike | None = None,
-        progress: bool = True,
+    def train_run(
+        self, cfg: RLConfig, run: Path, rep: Path | None, progress: bool
     ) -> dict[str, Any]:
         if rep is None:
             raise ValueError(
                 "difvar-hier needs a trained representation: pass --rep DIR "
                 "(from `difvar train-rep`)"
             )
-        run = Path(run_dir)
         run.mkdir(parents=True, exist_ok=True)
         cfg = cfg.model_copy(update={"method": self.name})
         save_config(cfg, run / "config.yaml")
         save_config(self.hier, run / HIER_CONFIG_FILE)
-        src = Path(rep)
-        rep_file = src / REP_FILE if src.is_dir() else src
-        if rep_file.resolve() != (run / REP_FILE).resolve():
-            with atomic_path(run / REP_FILE, suffix=".pt") as tmp:
-                shutil.copyfile(rep_file, tmp)
-        metrics_file = rep_file.parent / "rep-metrics.json"
-        rep_metrics = read_json(metrics_file) if metrics_file.is_file() else {}
-        probe = make_env(cfg.env, **self._env_kwargs(cfg, "original"))
+        metrics = rep_metrics(install_rep(rep, run))
+        probe = make_env(cfg.env, **run_env_kwargs(cfg, "original"))
         n_intents = probe.n_intents
         probe.close()
         groups = resolve_groups(self.hier, cfg.env, n_intents)
@@ -315,14 +261,12 @@ class DifVarHier(Method):
             progress=progress,
         )
         info = self._run_info(cfg, "original", subs, sizes, time.time() - t0)
-        info["label_usage"] = difvar_training_labels(
-            int(rep_metrics.get("pairs", 0)), info["steps"], cfg.reward
-        )
+        info["label_usage"] = difvar_labels(int(metrics.get("pairs", 0)), info["steps"], cfg.reward)
         info["label_usage"]["note"] = (
             "each sub-policy practises on goals of its own intents, posed by the simulator"
         )
-        info["pairs_file"] = rep_metrics.get("pairs_file")
-        write_json(run / "run.json", info)
+        info["pairs_file"] = metrics.get("pairs_file")
+        write_json(run / RUN_FILE, info)
         return info
 
     def _sizes(self, cfg: RLConfig, run: Path, groups: list[list[int]]) -> dict[str, Any]:
@@ -379,35 +323,21 @@ class DifVarHier(Method):
             "policies": subs,
         }
 
-    def finetune(
-        self,
-        run_dir: PathLike,
-        pairs: UserPairs,
-        out_dir: PathLike,
-        cfg: FinetuneConfig,
-        *,
-        goal_sounds: tuple[np.ndarray, np.ndarray] | None = None,
-        progress: bool = True,
-    ) -> dict[str, Any]:
+    def finetune_job(self, job: FinetuneJob) -> dict[str, Any]:
         """Alg. 1 for the hierarchy: SSC + BCE fine-tuning of Dif-VAR (new centroids for Eq. 7),
         then self-supervised PPO of every sub-policy in ``cfg.domain`` with the trained run's
         reward kind (no labels)."""
-        run, out = Path(run_dir), Path(out_dir)
+        run, out, cfg = job.run, job.out, job.cfg
         out.mkdir(parents=True, exist_ok=True)
         rl = run_config(run)
         sizes = read_json(run / HIER_FILE)
-        new_rep, _ = finetune_representation(run, pairs, out, cfg, progress)
-        with atomic_path(out / REP_FILE, suffix=".pt") as tmp:
-            shutil.copyfile(new_rep, tmp)
+        new_rep, _ = finetune_representation(run, job.pairs, out, cfg, job.progress)
+        install_rep(new_rep, out)
         write_json(out / HIER_FILE, sizes)
-        for name in (HIER_CONFIG_FILE,):
-            if (run / name).is_file():
-                shutil.copyfile(run / name, out / name)
+        copy_run_files(run, out, (HIER_CONFIG_FILE,))
         rl_ft = finetune_rl_config(rl, cfg)
         save_config(rl_ft, out / "config.yaml")
-        overrides = {"goal_sounds": goal_sounds} if goal_sounds is not None else None
-        if goal_sounds is not None:
-            np.savez(out / "goal_sounds.npz", features=goal_sounds[0], labels=goal_sounds[1])
+        overrides = goal_sound_overrides(job.goal_sounds, out)
         t0 = time.time()
         subs = self._train_policies(
             rl_ft,
@@ -418,12 +348,12 @@ class DifVarHier(Method):
             cfg.domain,
             init_from=run,
             overrides=overrides,
-            progress=progress,
+            progress=job.progress,
         )
         info = self._run_info(rl_ft, cfg.domain, subs, sizes, time.time() - t0)
         info["finetuned_from"] = str(run)
-        info["label_usage"] = difvar_finetune_labels(len(pairs), info["steps"], rl_ft.reward)
-        write_json(out / "run.json", info)
+        info["label_usage"] = difvar_labels(len(job.pairs), info["steps"], rl_ft.reward)
+        write_json(out / RUN_FILE, info)
         return info
 
     def evaluate_run(self, run_dir: Path, cfg: EvalConfig, progress: bool = True) -> dict[str, Any]:
@@ -440,12 +370,10 @@ class DifVarHier(Method):
         ]
         n_intents = len(table)
         goals = np.arange(n_intents)
-        per_intent: dict[str, list[bool]] = {}
         routed = {"steps": 0, "intent_ok": 0, "policy_ok": 0}
 
         def act(obs: dict[str, np.ndarray]) -> np.ndarray:
-            with torch.inference_mode():
-                y_hat = rep.classify(torch.as_tensor(obs["v_goal"], device=device)).cpu().numpy()
+            y_hat = rep.classify(torch.as_tensor(obs["v_goal"], device=device)).cpu().numpy()
             j = np.where(y_hat >= 0, table[np.maximum(y_hat, 0)], 0)  # Eq. 7
             routed["steps"] += len(j)
             routed["intent_ok"] += int((y_hat == goals).sum())
@@ -458,27 +386,14 @@ class DifVarHier(Method):
                     actions[idx] = pi.predict(sub, deterministic=cfg.deterministic)[0]
             return actions
 
-        with Progress(disable=not progress, transient=True) as bar:
-            task = bar.add_task(f"evaluating {self.name} ({cfg.domain})", total=cfg.seeds)
-            for s in range(cfg.seeds):
-                venv = make_vec_env(
-                    rl.env,
-                    n_intents,
-                    seed=cfg.seed + 1000 * s,
-                    kind="dummy",
-                    env_kwargs=self._env_kwargs(rl, cfg.domain, {"voices": cfg.voices}),
-                    per_env_kwargs=[{"goal_intent": i} for i in range(n_intents)],
-                )
-                names = list(venv.get_attr("intent_names", [0])[0])
-                wrapped = IntrinsicRewardVecEnv(
-                    venv, rep, rl.reward, device, uses_image_features(rl.ppo.extractor)
-                )
-                res = run_episodes(wrapped, act, cfg.episodes_per_intent)
-                wrapped.close()
-                for i, flags in enumerate(res):
-                    per_intent.setdefault(names[i], []).extend(flags)
-                bar.advance(task)
-        info = read_json(run_dir / "run.json") if (run_dir / "run.json").is_file() else {}
+        per_intent = evaluate_per_intent(
+            cfg,
+            lambda seed: intrinsic_eval_env(rl, rep, n_intents, cfg, seed, device),
+            act,
+            progress=progress,
+            what=f"evaluating {self.name} ({cfg.domain})",
+        )
+        info = read_json_if_present(run_dir / RUN_FILE)
         n = max(1, routed["steps"])
         return summarize(
             per_intent,

@@ -5,40 +5,40 @@
 * E2E: about 3 labels per RL step (target-state check, distance measure, one-hot label).
 * ANR / Oracle: the simulator's reward (state check + distance) per RL step, 2 each.
 
-RL with the current-sound reward r^ic uses the simulator's sound trigger S_t at each step; we
-count it separately (``sound_trigger_steps``), since the paper's LU does not include it.
+RL with a reward that adds the current sound (r^ic, ``REWARD_KINDS[kind].current_sound``) uses
+the simulator's sound trigger S_t at each step; we count it separately
+(``sound_trigger_steps``), since the paper's LU does not include it.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
+from difvar.config import REWARD_KINDS, RewardKind
+
 E2E_LABELS_PER_STEP = 3
 REWARD_LABELS_PER_STEP = 2
 VAR_LABELS_PER_TRIPLET = 2
 
 
-def difvar_training_labels(n_pairs: int, rl_steps: int, reward: str) -> dict[str, Any]:
-    """LU of training Dif-VAR on ``n_pairs`` pairs and RL with reward ``i`` or ``ic``."""
+def sound_trigger_steps(rl_steps: int, reward: RewardKind) -> int:
+    """RL steps that read the simulator's sound trigger S_t: all of them for the rewards that
+    add the current sound (``REWARD_KINDS[reward].current_sound``), none otherwise."""
+    return int(rl_steps) if REWARD_KINDS[reward].current_sound else 0
+
+
+def difvar_labels(n_pairs: int, rl_steps: int, reward: RewardKind) -> dict[str, Any]:
+    """LU of Dif-VAR: one label per pair, the ``n_pairs`` (I, S, y) training pairs or (I, S)
+    user pairs of Alg. 1; RL with Dif-VAR's reward uses none."""
     return {
         "total": int(n_pairs),
         "pairs": int(n_pairs),
         "rl_steps": int(rl_steps),
-        "sound_trigger_steps": int(rl_steps) if reward.startswith("ic") else 0,
+        "sound_trigger_steps": sound_trigger_steps(rl_steps, reward),
     }
 
 
-def difvar_finetune_labels(n_user_pairs: int, rl_steps: int, reward: str) -> dict[str, Any]:
-    """LU of Alg. 1: one label per user pair; self-supervised RL with r^i uses none."""
-    return {
-        "total": int(n_user_pairs),
-        "pairs": int(n_user_pairs),
-        "rl_steps": int(rl_steps),
-        "sound_trigger_steps": int(rl_steps) if reward.startswith("ic") else 0,
-    }
-
-
-# ---------------------------------------------------------------------- baselines (issue 6)
+# ---------------------------------------------------------------------- baselines
 
 ONE_HOT_LABELS_PER_STEP = 1  # the one-hot label of the auxiliary losses (paper: "a one-hot label")
 
@@ -78,12 +78,12 @@ def task_reward_labels(
     }
 
 
-def var_labels(n_triplets: int, n_empty: int, rl_steps: int, reward: str) -> dict[str, Any]:
+def var_labels(n_triplets: int, n_empty: int, rl_steps: int, reward: RewardKind) -> dict[str, Any]:
     """LU of VAR: 2 per (I, S+, S-) triplet, 1 per empty-view pair (its e label)."""
     return {
         "total": VAR_LABELS_PER_TRIPLET * int(n_triplets) + int(n_empty),
         "triplets": int(n_triplets),
         "empty_pairs": int(n_empty),
         "rl_steps": int(rl_steps),
-        "sound_trigger_steps": int(rl_steps) if reward.startswith("ic") else 0,
+        "sound_trigger_steps": sound_trigger_steps(rl_steps, reward),
     }

@@ -11,10 +11,10 @@ from pathlib import Path
 from typing import Any
 
 from difvar.config import RLConfig
-from difvar.methods.task_rl import EnvFacts, IntentFn, TaskRLMethod
+from difvar.methods.task_reward import EnvFacts, IntentFn, TaskRewardMethod
 
 
-class Oracle(TaskRLMethod):
+class Oracle(TaskRewardMethod):
     """Ground-truth intent (one-hot) + hand-tuned reward (the paper's "Oracle")."""
 
     name = "oracle"

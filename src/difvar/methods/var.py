@@ -38,22 +38,30 @@ from difvar.config import (
     load_config,
     save_config,
 )
-from difvar.methods.base import run_config
+from difvar.methods.base import FinetuneJob, run_config
 from difvar.methods.difvar_flat import DifVarFlat
-from difvar.methods.finetune import FINETUNE_REP_DIR, finetune_rl_config, old_training_pairs
+from difvar.methods.finetune import (
+    FINETUNE_REP_DIR,
+    finetune_rl_config,
+    goal_sound_overrides,
+    old_training_pairs,
+)
 from difvar.methods.labels import var_labels
 from difvar.representation import PairData, load_pairs, load_representation
 from difvar.representation.losses import empty_bce_loss, triplet_loss
 from difvar.representation.model import DifVAR
 from difvar.representation.train import (
+    METRICS_FILE,
+    REP_FILE,
     compute_centroids,
     embed_all,
     random_shift,
+    rep_metrics,
     save_representation,
     train_representation,
 )
 from difvar.representation.user_pairs import UserPairs
-from difvar.rl.train import POLICY_FILE, REP_FILE, train_rl
+from difvar.rl.train import POLICY_FILE, train_rl
 from difvar.utils import PathLike, read_json, resolve_device, seed_everything, write_json
 
 VAR_REP_DIR = "rep-var"
@@ -133,18 +141,11 @@ class VAR(DifVarFlat):
         """
         src = Path(rep)
         out = run / VAR_REP_DIR
-        done = out / "rep-metrics.json"
-        if (
-            done.is_file()
-            and (out / REP_FILE).is_file()
-            and read_json(done).get("objective") == OBJECTIVE
-        ):
+        if (out / REP_FILE).is_file() and rep_metrics(out).get("objective") == OBJECTIVE:
             return out
         rep_cfg = self.rep_train or RepTrainConfig()
         if src.is_dir():
-            metrics = (
-                read_json(src / "rep-metrics.json") if (src / "rep-metrics.json").is_file() else {}
-            )
+            metrics = rep_metrics(src)
             if metrics.get("objective") == OBJECTIVE:
                 return src
             pairs = metrics.get("pairs_file")
@@ -175,27 +176,21 @@ class VAR(DifVarFlat):
             triplets=int((~data.empty).sum()),
             empty_pairs=int(data.empty.sum()),
         )
-        write_json(out / "rep-metrics.json", metrics)
+        write_json(out / METRICS_FILE, metrics)
         return out
 
-    def train(
-        self,
-        cfg: RLConfig,
-        run_dir: PathLike,
-        *,
-        rep: PathLike | None = None,
-        progress: bool = True,
+    def train_run(
+        self, cfg: RLConfig, run: Path, rep: Path | None, progress: bool
     ) -> dict[str, Any]:
         if rep is None:
             raise ValueError(
                 "var needs pairs or a representation: pass --rep PAIRS.h5, a VAR folder, or a "
                 "Dif-VAR folder (VAR is then trained on the same pairs)"
             )
-        run = Path(run_dir)
         run.mkdir(parents=True, exist_ok=True)
         save_config(self.var, run / VAR_CONFIG_FILE)
         rep_dir = self.representation(rep, run, progress)
-        metrics = read_json(rep_dir / "rep-metrics.json")
+        metrics = read_json(rep_dir / METRICS_FILE)
         return train_rl(
             cfg.model_copy(update={"method": self.name}),
             rep_dir / REP_FILE,
@@ -304,18 +299,9 @@ class VAR(DifVarFlat):
         model.set_centroids(torch.as_tensor(compute_centroids(emb, old.intents, old.n_intents)))
         return model, history
 
-    def finetune(
-        self,
-        run_dir: PathLike,
-        pairs: UserPairs,
-        out_dir: PathLike,
-        cfg: FinetuneConfig,
-        *,
-        goal_sounds: tuple[np.ndarray, np.ndarray] | None = None,
-        progress: bool = True,
-    ) -> dict[str, Any]:
+    def finetune_job(self, job: FinetuneJob) -> dict[str, Any]:
         """App. F: triplet fine-tuning of VAR, then self-supervised PPO (the trained run's reward kind)."""
-        run, out = Path(run_dir), Path(out_dir)
+        run, out, cfg, pairs = job.run, job.out, job.cfg, job.pairs
         out.mkdir(parents=True, exist_ok=True)
         if (run / VAR_CONFIG_FILE).is_file():
             self.var = load_config(VARConfig, run / VAR_CONFIG_FILE)
@@ -325,7 +311,7 @@ class VAR(DifVarFlat):
         old, old_source = old_training_pairs(run, rl, cfg.old_pairs, cfg.seed)
         t0 = time.time()
         model, history = self.finetune_representation(
-            load_representation(run / REP_FILE), old, pairs, idx, cfg, progress
+            load_representation(run / REP_FILE), old, pairs, idx, cfg, job.progress
         )
         rep_out = out / FINETUNE_REP_DIR
         save_representation(model, rep_out / REP_FILE, {"history": history, "objective": OBJECTIVE})
@@ -345,10 +331,7 @@ class VAR(DifVarFlat):
                 "history": history,
             },
         )
-        overrides: dict[str, Any] = {}
-        if goal_sounds is not None:
-            overrides["goal_sounds"] = goal_sounds
-            np.savez(out / "goal_sounds.npz", features=goal_sounds[0], labels=goal_sounds[1])
+        overrides = goal_sound_overrides(job.goal_sounds, out)
         rl_cfg = finetune_rl_config(rl, cfg, method=self.name)
         return train_rl(
             rl_cfg,
@@ -357,7 +340,7 @@ class VAR(DifVarFlat):
             init_policy=run / POLICY_FILE,
             domain=cfg.domain,
             env_overrides=overrides,
-            progress=progress,
+            progress=job.progress,
             extra_run_info={
                 "finetuned_from": str(run),
                 "label_usage": var_labels(n_trip, n_empty, cfg.rl_steps, rl_cfg.reward),

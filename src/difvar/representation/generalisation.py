@@ -37,13 +37,12 @@ from difvar.audio.features import DEFAULT_MFCC, load_features, mfcc_key
 from difvar.audio.manifest import Clip, read_manifest
 from difvar.config import RepModelConfig
 from difvar.representation.losses import supcon_loss
-from difvar.representation.model import DifVAR
+from difvar.representation.model import EMBED_BATCH, DifVAR
 from difvar.utils import PathLike, seed_everything
 
 ESPEAK_FAMILY = "espeak-ng"
 RECORDED_FAMILY = "recorded"  # every voice built from a recorded person (flite, festival, ...)
 MIN_TEST_CLIPS = 8  # an engine / family with fewer testable clips is not a fold
-EMBED_BATCH = 512
 TELEPHONE_BAND_HZ = (300.0, 3400.0)
 
 

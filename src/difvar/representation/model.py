@@ -9,13 +9,17 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
 
+from difvar.audio.features import MFCC_STD_FLOOR, is_silence
 from difvar.config import RepModelConfig
+
+EMBED_BATCH = 512  # inputs per forward pass when embedding without gradients
 
 
 def _conv_stack(
@@ -33,6 +37,28 @@ def _conv_stack(
     return nn.Sequential(*layers)
 
 
+class MFCCStandardisation(nn.Module):
+    """A module whose MFCC input ``(N, l, m)`` is standardised per coefficient with statistics
+    of the training sounds (:func:`difvar.audio.features.mfcc_stats`).
+
+    They are buffers ``mfcc_mean`` and ``mfcc_std`` ``(m,)``, so a checkpoint carries them; the
+    std is floored at ``MFCC_STD_FLOOR`` (a coefficient constant over the sounds).
+    """
+
+    def _init_stats(self, n_mfcc: int) -> None:
+        self.register_buffer("mfcc_mean", torch.zeros(n_mfcc))
+        self.register_buffer("mfcc_std", torch.ones(n_mfcc))
+
+    def set_stats(self, mean: Any, std: Any) -> None:
+        """Store ``(m,)`` mean and std (arrays or lists); the std floored."""
+        self.mfcc_mean.copy_(torch.as_tensor(mean, dtype=torch.float32))
+        self.mfcc_std.copy_(torch.as_tensor(np.maximum(std, MFCC_STD_FLOOR), dtype=torch.float32))
+
+    def standardise(self, mfcc: torch.Tensor) -> torch.Tensor:
+        """``(N, l, m)`` -> the standardised MFCC, same shape."""
+        return (mfcc - self.mfcc_mean) / self.mfcc_std
+
+
 class ImageEncoder(nn.Module):
     """f^I: a stride-2 CNN on ``(N, 3, n, n)`` uint8 images -> ``(N, hidden_dim)``."""
 
@@ -44,21 +70,17 @@ class ImageEncoder(nn.Module):
         self.fc = nn.Sequential(nn.Flatten(), nn.Linear(n, cfg.hidden_dim), nn.ReLU(inplace=True))
 
     def forward(self, image: torch.Tensor) -> torch.Tensor:
-        x = image.float() / 255.0 if image.dtype == torch.uint8 else image
-        return self.fc(self.conv(x))
+        """``(N, 3, n, n)`` pixel values 0-255 (uint8, or float after augmentation)."""
+        return self.fc(self.conv(image.float() / 255.0))
 
 
-class SoundEncoder(nn.Module):
-    """f^S: a CNN on MFCC ``(N, l, m)`` -> ``(N, hidden_dim)``.
-
-    The MFCC is standardised per coefficient with statistics of the training sounds, stored
-    as buffers (``mfcc_mean``, ``mfcc_std``) so the checkpoint carries them.
-    """
+class SoundEncoder(MFCCStandardisation):
+    """f^S: a CNN on MFCC ``(N, l, m)`` -> ``(N, hidden_dim)``, standardised first
+    (:class:`MFCCStandardisation`)."""
 
     def __init__(self, cfg: RepModelConfig) -> None:
         super().__init__()
-        self.register_buffer("mfcc_mean", torch.zeros(cfg.n_mfcc))
-        self.register_buffer("mfcc_std", torch.ones(cfg.n_mfcc))
+        self._init_stats(cfg.n_mfcc)
         self.conv = _conv_stack(1, cfg.sound_channels, first_kernel=3, norm=cfg.norm)
         self.fc = nn.Sequential(
             nn.AdaptiveAvgPool2d((4, 2)),
@@ -67,13 +89,8 @@ class SoundEncoder(nn.Module):
             nn.ReLU(inplace=True),
         )
 
-    def set_stats(self, mean: np.ndarray, std: np.ndarray) -> None:
-        self.mfcc_mean.copy_(torch.as_tensor(mean, dtype=torch.float32))
-        self.mfcc_std.copy_(torch.as_tensor(np.maximum(std, 1e-3), dtype=torch.float32))
-
     def forward(self, mfcc: torch.Tensor) -> torch.Tensor:
-        x = (mfcc - self.mfcc_mean) / self.mfcc_std
-        return self.fc(self.conv(x.unsqueeze(1)))
+        return self.fc(self.conv(self.standardise(mfcc).unsqueeze(1)))
 
 
 def _head(cfg: RepModelConfig) -> nn.Sequential:
@@ -148,8 +165,7 @@ class DifVAR(nn.Module):
     def embed_sounds(self, mfcc: torch.Tensor) -> torch.Tensor:
         """v^S (Eq. 3): z^S for real sounds, the zero vector for S = 0. ``(N, d)``."""
         _, z = self.encode_sound(mfcc)
-        present = mfcc.flatten(1).abs().amax(1) > 0
-        return z * present.float().unsqueeze(1)
+        return z * (~is_silence(mfcc)).float().unsqueeze(1)
 
     @torch.no_grad()
     def classify(self, v: torch.Tensor) -> torch.Tensor:

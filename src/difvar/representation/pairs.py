@@ -24,6 +24,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from difvar.audio.features import is_silence
 from difvar.utils import PathLike, atomic_path, remove_stale_temps
 
 
@@ -73,20 +74,15 @@ def save_pairs(path: PathLike, data: PairData) -> None:
     buf = io.BytesIO()
     with h5py.File(buf, "w") as f:
         chunk = max(1, min(n, 256))
-        f.create_dataset(
-            "images",
-            data=data.images,
-            chunks=(chunk, *data.images.shape[1:]),
-            compression="gzip",
-            compression_opts=4,
-        )
-        f.create_dataset(
-            "sounds",
-            data=data.sounds,
-            chunks=(chunk, *data.sounds.shape[1:]),
-            compression="gzip",
-            compression_opts=4,
-        )
+        for name in ("images", "sounds"):
+            array = getattr(data, name)
+            f.create_dataset(
+                name,
+                data=array,
+                chunks=(chunk, *array.shape[1:]),
+                compression="gzip",
+                compression_opts=4,
+            )
         f.create_dataset("intents", data=data.intents.astype(np.int16))
         f.create_dataset("empty", data=data.empty.astype(bool))
         f.create_dataset("episode", data=data.episode.astype(np.int32))
@@ -133,7 +129,7 @@ def load_pairs(path: PathLike) -> PairData:
             ) from exc
     if "n_intents" not in data.attrs:
         data.attrs["n_intents"] = int(data.intents.max())
-    bad = data.empty != ~data.sounds.reshape(n, -1).any(1)
+    bad = data.empty != is_silence(data.sounds)
     if bad.any():
         raise ValueError(
             f"{p}: {int(bad.sum())} pairs have an 'empty' flag that disagrees with S = 0"
@@ -174,7 +170,7 @@ def collect_pairs(
             )
             if i % 100 == 0:
                 bar.update(task, completed=i)
-    empty = ~sounds.reshape(n, -1).any(1)
+    empty = is_silence(sounds)
     attrs: dict[str, object] = {
         "env": type(env).__name__,
         "sounds": getattr(env, "sounds", ""),

@@ -28,11 +28,19 @@ from torch import nn
 from difvar.config import RepModelConfig, RepTrainConfig, save_config
 from difvar.representation.generalisation import rep_generalisation
 from difvar.representation.losses import empty_bce_loss, ssc_loss, supcon_loss
-from difvar.representation.model import DifVAR
+from difvar.representation.model import EMBED_BATCH, DifVAR
 from difvar.representation.pairs import PairData
-from difvar.utils import PathLike, atomic_path, resolve_device, seed_everything, write_json
+from difvar.utils import (
+    PathLike,
+    atomic_path,
+    read_json_if_present,
+    resolve_device,
+    seed_everything,
+    write_json,
+)
 
-CHECKPOINT = "rep.pt"
+REP_FILE = "rep.pt"  # a trained Dif-VAR (or VAR), in its folder and in every run that uses it
+METRICS_FILE = "rep-metrics.json"  # what its training measured, beside it
 PAIRS_ATTRS = ("env", "env_name", "sounds", "domain", "n_intents", "intent_names")
 
 
@@ -59,15 +67,18 @@ def split_by_episode(
 
 
 def random_shift(images: torch.Tensor, max_shift: int, gen: torch.Generator) -> torch.Tensor:
-    """Shift each image by up to ``max_shift`` px (replicate padding), ``(N, 3, n, n)``."""
+    """Shift each image by up to ``max_shift`` px (replicate padding), ``(N, 3, n, n)``.
+
+    Returns float pixel values 0-255 (the image encoder scales them), or ``images`` as they
+    are for ``max_shift`` 0.
+    """
     if max_shift <= 0:
         return images
     n, _, h, w = images.shape
     pad = nn.functional.pad(images.float(), (max_shift,) * 4, mode="replicate")
     dx = torch.randint(0, 2 * max_shift + 1, (n,), generator=gen)
     dy = torch.randint(0, 2 * max_shift + 1, (n,), generator=gen)
-    out = torch.stack([pad[i, :, dy[i] : dy[i] + h, dx[i] : dx[i] + w] for i in range(n)])
-    return out / 255.0
+    return torch.stack([pad[i, :, dy[i] : dy[i] + h, dx[i] : dx[i] + w] for i in range(n)])
 
 
 def _batches(n: int, batch_size: int, rng: np.random.Generator) -> list[np.ndarray]:
@@ -78,7 +89,7 @@ def _batches(n: int, batch_size: int, rng: np.random.Generator) -> list[np.ndarr
 
 @torch.no_grad()
 def embed_all(
-    model: DifVAR, data: PairData, device: str, batch: int = 512
+    model: DifVAR, data: PairData, device: str, batch: int = EMBED_BATCH
 ) -> dict[str, np.ndarray]:
     """z^I, b^I logits and z^S for every pair: ``{"z_image", "empty_logit", "z_sound"}``."""
     model.eval()
@@ -140,8 +151,10 @@ def sound_accuracy(model: DifVAR, sounds: np.ndarray, labels: np.ndarray, device
     """Nearest-centroid intent accuracy of sound embeddings."""
     model.eval()
     zs = [
-        model.encode_sound(torch.as_tensor(sounds[s : s + 512], device=device))[1].cpu().numpy()
-        for s in range(0, len(sounds), 512)
+        model.encode_sound(torch.as_tensor(sounds[s : s + EMBED_BATCH], device=device))[1]
+        .cpu()
+        .numpy()
+        for s in range(0, len(sounds), EMBED_BATCH)
     ]
     pred = nearest_centroid(np.concatenate(zs), model.centroids.cpu().numpy())
     return float((pred == labels).mean())
@@ -175,11 +188,22 @@ def save_representation(model: DifVAR, path: PathLike, extra: dict[str, Any] | N
         torch.save(payload, tmp)
 
 
+def rep_file(path: PathLike) -> Path:
+    """The checkpoint ``path`` names: ``path/rep.pt`` for a representation folder, else
+    ``path`` itself."""
+    p = Path(path)
+    return p / REP_FILE if p.is_dir() else p
+
+
+def rep_metrics(path: PathLike) -> dict[str, Any]:
+    """``rep-metrics.json`` of a representation (its folder or its ``rep.pt``); ``{}`` when
+    there is none (a representation from elsewhere)."""
+    return read_json_if_present(rep_file(path).parent / METRICS_FILE)
+
+
 def load_representation(path: PathLike, device: str = "cpu") -> DifVAR:
     """Load a Dif-VAR checkpoint (a ``rep.pt`` file or a folder holding one)."""
-    p = Path(path)
-    if p.is_dir():
-        p = p / CHECKPOINT
+    p = rep_file(path)
     if not p.is_file():
         raise FileNotFoundError(f"{p}: no Dif-VAR checkpoint (train one with `difvar train-rep`)")
     payload = _torch_load(
@@ -382,14 +406,14 @@ def train_representation(
     metrics.update(rep_generalisation(model, data, cfg))
     save_representation(
         model,
-        out / CHECKPOINT,
+        out / REP_FILE,
         {
             "intent_names": list(data.attrs.get("intent_names", [])),
             "pairs_attrs": {k: data.attrs[k] for k in PAIRS_ATTRS if k in data.attrs},
             "metrics": metrics,
         },
     )
-    write_json(out / "rep-metrics.json", metrics)
+    write_json(out / METRICS_FILE, metrics)
     write_json(out / "history.json", history)
     _plot_history(history, out / "loss.png")
     _plot_embeddings(model, val if len(val) else train, device, out / "embeddings.png")

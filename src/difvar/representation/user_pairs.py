@@ -1,8 +1,9 @@
 """Pairs given by a person: a folder of ``NAME.png``/``NAME.jpg`` next to ``NAME.wav``, or a CSV.
 
 What a non-expert can make and inspect: a photo of what the robot sees and a recording of
-what they say about it. No intent labels. A recording that is silence (peak below 1e-4)
-means "nothing of interest here" (the empty intent, S = 0).
+what they say about it. No intent labels. A recording that is silence (peak below
+``difvar.audio.features.SILENCE_PEAK``) means "nothing of interest here" (the empty intent,
+S = 0).
 
 * Folder: every image needs a sound of the same stem and vice versa.
 * CSV manifest: columns ``image,sound`` (paths relative to the CSV's folder or absolute),
@@ -30,8 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-from difvar.audio.features import DEFAULT_MFCC, AudioError, load_audio, mfcc
-from difvar.audio.vad import prepare_recording
+from difvar.audio.features import DEFAULT_MFCC, AudioError, SilentAudio, is_silence, load_audio
+from difvar.audio.vad import recording_mfcc
 from difvar.config import MFCCConfig
 from difvar.utils import PathLike
 
@@ -78,7 +79,7 @@ class UserPairs:
     @property
     def empty(self) -> np.ndarray:
         """``(K,)`` bool: the pairs whose sound is silence (S = 0)."""
-        return ~self.sounds.reshape(len(self), -1).any(1)
+        return is_silence(self.sounds)
 
 
 def load_image(path: PathLike, size: int) -> np.ndarray:
@@ -101,10 +102,8 @@ def _sound_and_warning(path: PathLike, cfg: MFCCConfig) -> tuple[np.ndarray, str
     """MFCC ``(l, m)`` of a recording and a warning; ``AudioError`` for a refused one."""
     try:
         y = load_audio(path, cfg.sample_rate)
-    except AudioError as exc:
-        if exc.reason.startswith("silent"):
-            return np.zeros((cfg.n_frames, cfg.n_mfcc), np.float32), None
-        raise
+    except SilentAudio:
+        return np.zeros((cfg.n_frames, cfg.n_mfcc), np.float32), None
     seconds = len(y) / cfg.sample_rate
     if seconds > MAX_RECORDING_SECONDS:
         raise AudioError(
@@ -115,8 +114,7 @@ def _sound_and_warning(path: PathLike, cfg: MFCCConfig) -> tuple[np.ndarray, str
     warning = None
     if seconds > WARN_RECORDING_SECONDS:
         warning = f"{seconds:.1f} s long; the command was taken where the voice is"
-    # real recordings: the command only, found by voice activity, levelled (difvar.audio.vad)
-    return mfcc(prepare_recording(y, cfg), cfg), warning
+    return recording_mfcc(y, cfg), warning
 
 
 def _outside(p: Path, root: Path) -> bool:
@@ -138,22 +136,16 @@ def _folder_entries(root: Path) -> tuple[list[tuple[str, Path, Path]], list[tupl
             problems.append((p.name, f"a symlink to {p.resolve()}, outside the pair folder"))
             continue
         suffix = p.suffix.lower()
-        if suffix in IMAGE_SUFFIXES:
-            if p.stem in images:
-                problems.append(
-                    (p.name, f"second image for pair {p.stem!r} (also {images[p.stem].name})")
-                )
-            else:
-                images[p.stem] = p
-        elif suffix in SOUND_SUFFIXES and p.stem.endswith(NEGATIVE_TAG):
+        if suffix in SOUND_SUFFIXES and p.stem.endswith(NEGATIVE_TAG):
             negatives[p.stem[: -len(NEGATIVE_TAG)]] = p
-        elif suffix in SOUND_SUFFIXES:
-            if p.stem in sounds:
+        elif suffix in IMAGE_SUFFIXES or suffix in SOUND_SUFFIXES:
+            what, found = ("image", images) if suffix in IMAGE_SUFFIXES else ("sound", sounds)
+            if p.stem in found:
                 problems.append(
-                    (p.name, f"second sound for pair {p.stem!r} (also {sounds[p.stem].name})")
+                    (p.name, f"second {what} for pair {p.stem!r} (also {found[p.stem].name})")
                 )
             else:
-                sounds[p.stem] = p
+                found[p.stem] = p
         else:
             problems.append((p.name, "neither an image (.png/.jpg) nor a sound (.wav/.flac/.ogg)"))
     for stem in sorted(set(images) - set(sounds)):

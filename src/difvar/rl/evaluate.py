@@ -1,9 +1,9 @@
 """Evaluation: success rate per intent and domain, over several env seeds (Sec. 4.2).
 
-For each seed, one env per intent runs with that goal intent fixed until it has completed
-``episodes_per_intent`` episodes; an episode succeeds if ``info["is_success"]`` holds at its
-last step. The policy acts deterministically by default. A rate without episodes is ``None``
-(JSON ``null``), never NaN.
+For each seed (:meth:`EvalConfig.env_seed`), one env per intent runs with that goal intent
+fixed until it has completed ``episodes_per_intent`` episodes (:func:`evaluate_per_intent`);
+an episode succeeds if ``info["is_success"]`` holds at its last step. The policy acts
+deterministically by default. A rate without episodes is ``None`` (JSON ``null``), never NaN.
 """
 
 from __future__ import annotations
@@ -12,14 +12,22 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+import torch
+from rich.progress import Progress
 from stable_baselines3.common.vec_env import VecEnv
 
-from difvar.config import EvalConfig
+from difvar.config import EvalConfig, RLConfig
+from difvar.representation import RewardModel
+from difvar.rl.policy import uses_image_features
+from difvar.rl.reward import IntrinsicRewardVecEnv
+from difvar.rl.vec import goal_vec_env, run_env_kwargs
+
+Act = Callable[[dict[str, np.ndarray]], np.ndarray]
 
 
 def run_episodes(
     venv: VecEnv,
-    act: Callable[[dict[str, np.ndarray]], np.ndarray],
+    act: Act,
     episodes_per_env: int,
 ) -> list[list[bool]]:
     """Step ``venv`` with ``act`` until every env has finished ``episodes_per_env`` episodes.
@@ -34,6 +42,54 @@ def run_episodes(
             if len(results[i]) < episodes_per_env:
                 results[i].append(bool(infos[i].get("is_success", False)))
     return results
+
+
+def evaluate_per_intent(
+    cfg: EvalConfig,
+    make_venv: Callable[[int], VecEnv],
+    act: Act,
+    *,
+    progress: bool = True,
+    what: str = "evaluating",
+) -> dict[str, list[bool]]:
+    """Success flags per intent name over ``cfg.seeds`` env seeds.
+
+    Args:
+        make_venv: env seed -> a VecEnv of one env per intent (env i has goal intent i) in the
+            policy's observation space; closed here.
+        act: policy observations -> actions, without gradients.
+    """
+    per_intent: dict[str, list[bool]] = {}
+    with Progress(disable=not progress, transient=True) as bar:
+        task = bar.add_task(what, total=cfg.seeds)
+        for s in range(cfg.seeds):
+            venv = make_venv(cfg.env_seed(s))
+            names = list(venv.get_attr("intent_names", [0])[0])
+            with torch.inference_mode():
+                res = run_episodes(venv, act, cfg.episodes_per_intent)
+            venv.close()
+            for i, flags in enumerate(res):
+                per_intent.setdefault(names[i], []).extend(flags)
+            bar.advance(task)
+    return per_intent
+
+
+def intrinsic_eval_env(
+    rl: RLConfig,
+    rep: RewardModel,
+    n_intents: int,
+    cfg: EvalConfig,
+    seed: int,
+    device: str,
+) -> IntrinsicRewardVecEnv:
+    """One env per intent in ``cfg.domain`` with ``cfg.voices``, seeded ``seed``, with the
+    run's intrinsic reward: what Dif-VAR's policies (and VAR's) see at test time."""
+    venv = goal_vec_env(
+        rl.env, list(range(n_intents)), seed, run_env_kwargs(rl, cfg.domain, {"voices": cfg.voices})
+    )
+    return IntrinsicRewardVecEnv(
+        venv, rep, rl.reward, device, uses_image_features(rl.ppo.extractor)
+    )
 
 
 def summarize(

@@ -15,16 +15,16 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, get_args
 
 import gymnasium as gym
 import torch
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, CombinedExtractor
 from torch import nn
 
-from difvar.config import PPOConfig
+from difvar.config import Extractor, PPOConfig
 
-EXTRACTORS = ("nature", "keypoints", "features")
+EXTRACTORS = get_args(Extractor)
 IMAGE_FEATURES_KEY = "h_image"
 
 
@@ -166,3 +166,18 @@ def extractor_kwargs(name: str, width: int, keypoints: int) -> dict[str, Any]:
             },
         }
     raise ValueError(f"unknown policy extractor {name!r}; choose one of {EXTRACTORS}")
+
+
+def policy_kwargs(
+    ppo: PPOConfig, features_dim: int | None = None, hidden: int | None = None
+) -> dict[str, Any]:
+    """SB3 ``policy_kwargs`` of Dif-VAR's policy: ``ppo.extractor`` of width ``features_dim``
+    (default :func:`extractor_width`) and pi / vf heads of ``hidden`` units (default
+    ``ppo.head_width``)."""
+    from difvar.rl.ppo import head_arch
+
+    width = extractor_width(ppo) if features_dim is None else features_dim
+    return {
+        **extractor_kwargs(ppo.extractor, width, ppo.keypoints),
+        "net_arch": head_arch(ppo.head_width if hidden is None else hidden),
+    }

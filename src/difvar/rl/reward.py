@@ -1,7 +1,7 @@
 """The intrinsic-reward VecEnv wrapper (Sec. 3.2): one batched Dif-VAR pass for all envs.
 
 Per step it computes v^I_t for every env's image and v^S_t for every current sound, in one
-forward pass each, and the reward
+forward pass each, and the reward of the run's kind (:data:`difvar.config.REWARD_KINDS`):
 
 * ``"i"``  (Eq. 4): r = v^I_t . v^S_g
 * ``"ic"`` (Eq. 5): r = v^I_t . v^S_g + v^S_t . v^S_g
@@ -10,7 +10,7 @@ forward pass each, and the reward
   cos -1/(M-1)), so under Eq. 4/5 a *wrong* task object costs reward while empty views pay 0.
   Early in training, before the policy can tell the objects apart, "approach any object"
   then has negative value and PPO learns to avoid all of them. Rectifying makes wrong objects
-  as neutral as empty views and keeps the right one's reward unchanged (see the README,
+  as neutral as empty views and keeps the right one's reward unchanged (docs/design.md,
   "Reward geometry").
 
 The goal embedding v^S_g is computed once per episode (at reset) and cached. The simulator's
@@ -26,7 +26,6 @@ truncated episodes from the right state.
 
 from __future__ import annotations
 
-import hashlib
 from typing import Any
 
 import gymnasium as gym
@@ -34,10 +33,12 @@ import numpy as np
 import torch
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
+from difvar.audio.features import clip_key, is_silence
+from difvar.config import REWARD_KINDS, RewardKind
 from difvar.representation import RewardModel
+from difvar.rl.vec import rewrite_terminal_observations
 
 POLICY_KEYS = ("image", "robot")
-REWARDS = ("i", "ic", "i+", "ic+")
 SOUND_CACHE_SIZE = 50_000  # cached sound embeddings (32 floats each)
 
 
@@ -61,14 +62,14 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         self,
         venv: VecEnv,
         model: RewardModel,
-        reward: str = "ic",
+        reward: RewardKind = "ic",
         device: str = "cpu",
         image_features: bool = False,
     ) -> None:
-        if reward not in REWARDS:
+        if reward not in REWARD_KINDS:
             raise ValueError(
-                f"reward must be one of {REWARDS} ('i' = Eq. 4, 'ic' = Eq. 5, '+' = rectified),"
-                f" got {reward!r}"
+                f"reward must be one of {tuple(REWARD_KINDS)} ('i' = Eq. 4, 'ic' = Eq. 5, "
+                f"'+' = rectified), got {reward!r}"
             )
         space = venv.observation_space
         if not isinstance(space, gym.spaces.Dict) or not {"image", "robot", "sound"} <= set(
@@ -99,8 +100,8 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         super().__init__(venv, observation_space=obs_space)
         self.model = model
         self.reward_kind = reward
-        self._current_sound = reward.startswith("ic")
-        self._rectify = reward.endswith("+")
+        self._current_sound = REWARD_KINDS[reward].current_sound
+        self._rectify = REWARD_KINDS[reward].rectified
         self.device = device
         self._goal_v = np.zeros((self.num_envs, d), np.float32)
         self._sound_shape = space["sound"].shape
@@ -124,10 +125,11 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         """
         out = np.zeros((len(sounds), self._goal_v.shape[1]), np.float32)
         todo, keys = [], []
+        silent = is_silence(sounds)
         for i, s in enumerate(sounds):
-            if not s.any():
+            if silent[i]:
                 continue
-            key = hashlib.blake2b(s.tobytes(), digest_size=16).digest()
+            key = clip_key(s)
             hit = self._sound_cache.get(key)
             if hit is None:
                 todo.append(i)
@@ -195,15 +197,18 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
             v_goal_new = v_sounds[self.num_envs :]
         else:
             v_goal_new = v_sounds
-        for k, i in enumerate(done_idx):
-            term = infos[i]["terminal_observation"]
-            infos[i]["terminal_observation"] = self._policy_obs(
+        rewrite_terminal_observations(
+            infos,
+            done_idx,
+            lambda i, term: self._policy_obs(
                 term["image"],
                 None if h_step is None else h_step[i].copy(),
                 term["robot"],
                 v_step[i].copy(),
                 self._goal_v[i],
-            )
+            ),
+        )
+        for k, i in enumerate(done_idx):  # the new episodes' first views and goals
             self._goal_v[i] = v_goal_new[k]
             v_step[i] = v_new[k]
             if h_step is not None and h_images is not None:

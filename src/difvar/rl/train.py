@@ -1,176 +1,71 @@
-"""PPO on the intrinsic reward of a trained representation (flat policy, Sec. 3.2).
+"""Dif-VAR's flat policy: PPO on the intrinsic reward of a trained representation (Sec. 3.2).
 
-``train_rl`` writes a run directory:
+``train_rl`` writes a run directory (through :func:`difvar.rl.ppo.run_ppo`):
 
 * ``config.yaml`` (resolved :class:`RLConfig`), ``run.json`` (what was trained, label usage),
 * ``rep.pt`` (a copy of the frozen Dif-VAR, so the run folder is self-contained),
 * ``policy.zip`` (SB3 PPO), ``checkpoints/`` (periodic, for resume), ``tb/`` (TensorBoard),
 * ``progress.png`` (training success rate and intrinsic return).
 
-Checkpoints are written atomically every :func:`checkpoint_interval` env steps; a resume takes
-the newest one that is a complete zip file and names (and skips) any that is not. Before any
-work, :func:`rep_mismatches` refuses a representation made for another env, sound set, image
-size or set of intents.
+Before any work, :func:`rep_mismatches` refuses a representation made for another env, sound
+set, image size or set of intents.
 """
 
 from __future__ import annotations
 
 import shutil
-import sys
-import time
-import zipfile
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-import torch
 from stable_baselines3 import PPO
-from stable_baselines3.common.callbacks import BaseCallback, CallbackList
-from stable_baselines3.common.vec_env import VecEnv, VecMonitor
+from stable_baselines3.common.vec_env import VecEnv
 
-from difvar.config import (
-    CHECKPOINTS_PER_RUN,
-    MAX_CHECKPOINT_EVERY,
-    PPOConfig,
-    RLConfig,
-    save_config,
-)
+from difvar.config import RLConfig
 from difvar.envs import env_class
 from difvar.representation import load_representation
-from difvar.rl.policy import extractor_kwargs, extractor_width, uses_image_features
-from difvar.rl.reward import IntrinsicRewardVecEnv
-from difvar.rl.vec import make_vec_env
-from difvar.utils import (
-    PathLike,
-    atomic_path,
-    read_json,
-    resolve_device,
-    seed_everything,
-    write_json,
+from difvar.representation.train import REP_FILE, rep_file
+from difvar.rl.policy import policy_kwargs, uses_image_features
+from difvar.rl.ppo import (
+    POLICY_FILE,
+    continued_ppo_settings,
+    new_ppo,
+    readable_zip,
+    run_ppo,
 )
+from difvar.rl.reward import IntrinsicRewardVecEnv
+from difvar.rl.vec import make_vec_env, run_env_kwargs
+from difvar.utils import PathLike, atomic_path, resolve_device
 
-POLICY_FILE = "policy.zip"
-REP_FILE = "rep.pt"
-
-
-class CurveCallback(BaseCallback):
-    """Keeps (timesteps, rollout success rate, mean intrinsic return) after every rollout."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.points: list[dict[str, float]] = []
-
-    def _on_step(self) -> bool:
-        return True
-
-    def _on_rollout_end(self) -> None:
-        succ = self.model.ep_success_buffer
-        rew = [e["r"] for e in self.model.ep_info_buffer]
-        if succ:
-            self.points.append(
-                {
-                    "steps": int(self.num_timesteps),
-                    "success_rate": float(np.mean(succ)),
-                    "ep_return": float(np.mean(rew)) if rew else float("nan"),
-                }
-            )
+__all__ = ["POLICY_FILE", "REP_FILE", "install_rep", "intrinsic_env", "make_ppo", "train_rl"]
 
 
-def build_policy_env(
+def intrinsic_env(
     cfg: RLConfig,
     rep_path: PathLike,
     domain: str = "original",
     device: str = "cpu",
     env_overrides: dict[str, Any] | None = None,
-) -> VecEnv:
-    """The training VecEnv: ``cfg.n_envs`` envs + batched intrinsic reward + episode monitor.
-
-    ``env_overrides`` are env kwargs kept out of the saved config (e.g. ``goal_sounds`` arrays).
-    """
+) -> IntrinsicRewardVecEnv:
+    """``cfg.n_envs`` envs with the batched intrinsic reward of the representation at
+    ``rep_path``. ``env_overrides`` are env kwargs kept out of the saved config (e.g.
+    ``goal_sounds`` arrays)."""
     model = load_representation(rep_path, device)
-    kwargs = {
-        "sounds": cfg.sounds,
-        "domain": domain,
-        "image_size": cfg.image_size,
-        **cfg.env_kwargs,
-    }
     venv = make_vec_env(
-        cfg.env, cfg.n_envs, cfg.seed, cfg.vec_env, {**kwargs, **(env_overrides or {})}
+        cfg.env, cfg.n_envs, cfg.seed, cfg.vec_env, run_env_kwargs(cfg, domain, env_overrides)
     )
-    return VecMonitor(
-        IntrinsicRewardVecEnv(
-            venv, model, cfg.reward, device, image_features=uses_image_features(cfg.ppo.extractor)
-        )
+    return IntrinsicRewardVecEnv(
+        venv, model, cfg.reward, device, image_features=uses_image_features(cfg.ppo.extractor)
     )
 
 
-def _say(msg: str) -> None:
-    """A line for the user on stderr (what training does: resume, skipped checkpoints)."""
-    print(msg, file=sys.stderr, flush=True)
-
-
-def checkpoint_interval(cfg: RLConfig) -> int:
-    """Env steps between checkpoints: ``cfg.checkpoint_every``, or about
-    ``CHECKPOINTS_PER_RUN`` per budget, at least one rollout (``n_steps * n_envs``) and at most
-    ``MAX_CHECKPOINT_EVERY``."""
-    if cfg.checkpoint_every is not None:
-        return int(cfg.checkpoint_every)
-    rollout = cfg.ppo.n_steps * cfg.n_envs
-    return int(min(MAX_CHECKPOINT_EVERY, max(rollout, cfg.steps // CHECKPOINTS_PER_RUN)))
-
-
-def readable_zip(path: Path) -> bool:
-    """Whether ``path`` is a complete zip file (every member's CRC checks)."""
-    try:
-        with zipfile.ZipFile(path) as z:
-            return z.testzip() is None
-    except (zipfile.BadZipFile, OSError, EOFError):
-        return False
-
-
-def latest_checkpoint(run_dir: Path) -> Path | None:
-    """The newest readable ``checkpoints/ppo_<steps>_steps.zip`` of a run, if any.
-
-    A truncated or corrupt checkpoint (a kill during a write by an older version) is named on
-    stderr and skipped for the previous good one.
-    """
-    ck = sorted(
-        (run_dir / "checkpoints").glob("ppo_*_steps.zip"), key=lambda p: int(p.stem.split("_")[1])
-    )
-    for path in reversed(ck):
-        if readable_zip(path):
-            return path
-        _say(f"warning: {path} is not a complete zip file (killed write?); skipping it")
-    return None
-
-
-class AtomicCheckpoint(BaseCallback):
-    """Saves ``checkpoints/ppo_<steps>_steps.zip`` every ``every`` env steps, atomically.
-
-    SB3's ``CheckpointCallback`` writes in place, so a kill mid-write leaves a truncated zip.
-    """
-
-    def __init__(self, every: int, folder: Path) -> None:
-        super().__init__()
-        self.every, self.folder = int(every), folder
-        self.next_at = 0
-
-    def _on_training_start(self) -> None:
-        self.next_at = (self.num_timesteps // self.every + 1) * self.every
-
-    def _on_step(self) -> bool:
-        if self.num_timesteps >= self.next_at:
-            save_checkpoint(self.model, self.folder)
-            self.next_at = (self.num_timesteps // self.every + 1) * self.every
-        return True
-
-
-def save_checkpoint(model: PPO, folder: Path) -> Path:
-    """Write ``folder/ppo_<num_timesteps>_steps.zip`` atomically; returns its path."""
-    path = folder / f"ppo_{model.num_timesteps}_steps.zip"
-    with atomic_path(path, suffix=".zip") as tmp:
-        model.save(tmp)
-    return path
+def install_rep(rep: PathLike, run: Path) -> Path:
+    """Copy a Dif-VAR checkpoint (a ``rep.pt`` or a folder holding one) to ``run/rep.pt``,
+    atomically, unless it is that file; returns the source checkpoint."""
+    src = rep_file(rep)
+    if src.resolve() != (run / REP_FILE).resolve():
+        with atomic_path(run / REP_FILE, suffix=".pt") as tmp:
+            shutil.copyfile(src, tmp)
+    return src
 
 
 def rep_mismatches(rep_path: PathLike, cfg: RLConfig) -> list[str]:
@@ -180,8 +75,7 @@ def rep_mismatches(rep_path: PathLike, cfg: RLConfig) -> list[str]:
     image size with the env and sound set of ``cfg``; empty when they agree (or when an old
     checkpoint does not record a field).
     """
-    src = Path(rep_path)
-    src = src / REP_FILE if src.is_dir() else src
+    src = rep_file(rep_path)
     model = load_representation(src)
     made = dict(getattr(model, "pairs_attrs", {}) or {})
     env_cls = env_class(cfg.env)
@@ -204,75 +98,17 @@ def rep_mismatches(rep_path: PathLike, cfg: RLConfig) -> list[str]:
     return out
 
 
-def continued_ppo_settings(ppo: PPOConfig) -> dict[str, Any]:
-    """Settings that replace a loaded policy's own when training continues from it.
-
-    SB3 restores a saved PPO with the hyper-parameters it was trained with; fine-tuning
-    (Alg. 1) continues it with ``ppo.learning_rate`` and ``ppo.target_kl`` instead (pass the
-    result as ``custom_objects`` to ``PPO.load``).
-    """
-    return {"learning_rate": ppo.learning_rate, "target_kl": ppo.target_kl}
-
-
-def make_ppo(cfg: RLConfig, venv: VecEnv, run_dir: Path, device: str) -> PPO:
-    """A fresh SB3 PPO with the multi-input CNN policy."""
-    ppo = cfg.ppo
-    return PPO(
-        "MultiInputPolicy",
-        venv,
-        learning_rate=ppo.learning_rate,
-        n_steps=ppo.n_steps,
-        batch_size=ppo.batch_size,
-        n_epochs=ppo.n_epochs,
-        gamma=ppo.gamma,
-        gae_lambda=ppo.gae_lambda,
-        clip_range=ppo.clip_range,
-        ent_coef=ppo.ent_coef,
-        vf_coef=ppo.vf_coef,
-        max_grad_norm=ppo.max_grad_norm,
-        target_kl=ppo.target_kl,
-        policy_kwargs={
-            **extractor_kwargs(ppo.extractor, extractor_width(ppo), ppo.keypoints),
-            "net_arch": {"pi": [ppo.head_width], "vf": [ppo.head_width]},
-        },
-        tensorboard_log=str(run_dir / "tb"),
-        seed=cfg.seed,
-        device=device,
-        verbose=0,
-    )
-
-
-def learn_and_save(
-    model: PPO, cfg: RLConfig, run: Path, *, resumed: bool, progress: bool = True
-) -> tuple[CurveCallback, int, float]:
-    """Train ``model`` up to ``cfg.steps`` env steps with checkpoints, then save it.
-
-    Writes ``run/policy.zip`` and a final ``checkpoints/ppo_<steps>_steps.zip`` (so a later call
-    with a larger budget resumes from here). Returns the curve, the steps trained now and the
-    wall time (s).
-    """
-    done_steps = int(model.num_timesteps) if resumed else 0
-    remaining = max(0, cfg.steps - done_steps)
-    if resumed:
-        _say(f"resuming from step {done_steps} of {cfg.steps} ({run / 'checkpoints'})")
-    curve = CurveCallback()
-    ckpt = AtomicCheckpoint(checkpoint_interval(cfg), run / "checkpoints")
-    t0 = time.time()
-    if remaining:
-        model.learn(
-            remaining,
-            callback=CallbackList([curve, ckpt]),
-            reset_num_timesteps=not resumed,
-            tb_log_name="ppo",
-            progress_bar=progress,
-        )
-    wall = time.time() - t0
-    with atomic_path(run / POLICY_FILE, suffix=".zip") as tmp:
-        model.save(tmp)
-    final_ck = run / "checkpoints" / f"ppo_{model.num_timesteps}_steps.zip"
-    if not final_ck.is_file():
-        save_checkpoint(model, run / "checkpoints")
-    return curve, remaining, wall
+def make_ppo(
+    cfg: RLConfig,
+    venv: VecEnv,
+    run_dir: Path,
+    device: str,
+    features_dim: int | None = None,
+    hidden: int | None = None,
+) -> PPO:
+    """A fresh SB3 PPO with Dif-VAR's multi-input policy (:func:`difvar.rl.policy.policy_kwargs`;
+    the hierarchy's sub-policies give their own ``features_dim`` and ``hidden`` widths)."""
+    return new_ppo(cfg, venv, run_dir, device, policy_kwargs(cfg.ppo, features_dim, hidden))
 
 
 def train_rl(
@@ -296,8 +132,7 @@ def train_rl(
         env_overrides: env kwargs not stored in the YAML config (e.g. ``goal_sounds`` arrays).
     """
     run = Path(run_dir)
-    src = Path(rep_path)
-    src = src / REP_FILE if src.is_dir() else src
+    src = rep_file(rep_path)
     bad = rep_mismatches(src, cfg)
     if bad:
         raise ValueError(
@@ -308,54 +143,20 @@ def train_rl(
     if init_policy is not None and not readable_zip(Path(init_policy)):
         raise ValueError(f"{init_policy}: not a complete policy zip file; retrain that run")
     run.mkdir(parents=True, exist_ok=True)
-    save_config(cfg, run / "config.yaml")
-    if src.resolve() != (run / REP_FILE).resolve():
-        with atomic_path(run / REP_FILE, suffix=".pt") as tmp:
-            shutil.copyfile(src, tmp)
-    seed_everything(cfg.seed)
-    torch.set_num_threads(cfg.torch_threads)
-    device = resolve_device(cfg.device)
-    venv = build_policy_env(cfg, run / REP_FILE, domain, device, env_overrides)
-    resume = latest_checkpoint(run)
-    if resume is not None:
-        model = PPO.load(resume, env=venv, device=device, tensorboard_log=str(run / "tb"))
-    elif init_policy is not None:
-        model = PPO.load(
-            init_policy,
-            env=venv,
-            device=device,
-            custom_objects=continued_ppo_settings(cfg.ppo),
-            tensorboard_log=str(run / "tb"),
-        )
-        model.num_timesteps = 0
-    else:
-        model = make_ppo(cfg, venv, run, device)
-    try:
-        curve, remaining, wall = learn_and_save(
-            model, cfg, run, resumed=resume is not None, progress=progress
-        )
-    finally:
-        venv.close()
-    prev = read_json(run / "run.json") if (run / "run.json").is_file() else {}
-    points = prev.get("curve", []) + curve.points
-    info = {
-        "method": cfg.method,
-        "env": cfg.env,
-        "sounds": cfg.sounds,
-        "reward": cfg.reward,
-        "domain": domain,
-        "steps": int(model.num_timesteps),
-        "wall_seconds": round(prev.get("wall_seconds", 0.0) + wall, 1),
-        "steps_per_second": round(remaining / wall, 1)
-        if remaining and wall > 0
-        else prev.get("steps_per_second"),
-        "final_train_success_rate": points[-1]["success_rate"] if points else None,
-        "curve": points,
-        **prev.get("extra", {}),
-        **(extra_run_info or {}),
-    }
-    write_json(run / "run.json", info)
-    _plot_curve(points, run / "progress.png")
+    install_rep(src, run)
+    info = run_ppo(
+        cfg,
+        run,
+        lambda device: intrinsic_env(cfg, run / REP_FILE, domain, device, env_overrides),
+        lambda venv: make_ppo(cfg, venv, run, resolve_device(cfg.device)),
+        init_policy=None if init_policy is None else Path(init_policy),
+        custom_objects=None if init_policy is None else continued_ppo_settings(cfg.ppo),
+        domain=domain,
+        reward=cfg.reward,
+        progress=progress,
+        extra_run_info=extra_run_info,
+    )
+    _plot_curve(info["curve"], run / "progress.png")
     return info
 
 

@@ -5,6 +5,8 @@ spend much of their time in context switches and pipe wake-ups. :class:`ShardedV
 ``n_workers`` processes (default: the number of cores), each stepping a ``DummyVecEnv`` of its
 share of the envs, so one message per worker and step crosses a pipe, and the auto-reset,
 ``terminal_observation`` and ``TimeLimit.truncated`` semantics are SB3's own.
+:func:`run_env_kwargs` spells a run's env kwargs once; :func:`goal_vec_env` builds envs with
+fixed goal intents (evaluation, the hierarchy's sub-policies).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper
 
+from difvar.config import RLConfig
 from difvar.utils import limit_threads
 
 
@@ -233,3 +236,49 @@ def make_vec_env(
         raise ValueError(f"vec_env kind must be 'sharded', 'subproc' or 'dummy', got {kind!r}")
     venv.seed(seed)
     return venv
+
+
+def run_env_kwargs(
+    cfg: RLConfig, domain: str, overrides: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """The env kwargs of a run: its sound set and image size in ``domain``, then the config's
+    ``env_kwargs`` and ``overrides`` (kwargs kept out of the saved config, e.g. arrays)."""
+    return {
+        "sounds": cfg.sounds,
+        "domain": domain,
+        "image_size": cfg.image_size,
+        **cfg.env_kwargs,
+        **(overrides or {}),
+    }
+
+
+def goal_vec_env(
+    name: str,
+    goals: list[int],
+    seed: int,
+    env_kwargs: dict[str, Any],
+    *,
+    n_envs: int | None = None,
+    kind: str = "dummy",
+) -> VecEnv:
+    """``n_envs`` envs (default one per goal) whose goal intents are fixed: env i always
+    poses ``goals[i % len(goals)]`` (evaluation per intent, the hierarchy's sub-policies)."""
+    n = len(goals) if n_envs is None else n_envs
+    per_env = [{"goal_intent": goals[i % len(goals)]} for i in range(n)]
+    return make_vec_env(name, n, seed, kind, env_kwargs, per_env)
+
+
+def rewrite_terminal_observations(
+    infos: list[dict[str, Any]],
+    done_idx: np.ndarray,
+    final: Callable[[int, dict[str, np.ndarray]], dict[str, np.ndarray]],
+) -> None:
+    """Put each finished env's final observation into a wrapper's observation space.
+
+    On the step an episode ends the VecEnv has already reset that env, and SB3 bootstraps a
+    truncated episode from ``infos[i]["terminal_observation"]``: a wrapper that changes the
+    observations replaces it by ``final(i, terminal_observation)`` for every ``i`` in
+    ``done_idx``.
+    """
+    for i in done_idx:
+        infos[i]["terminal_observation"] = final(int(i), infos[i]["terminal_observation"])

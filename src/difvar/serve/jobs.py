@@ -25,7 +25,7 @@ from typing import Any
 from difvar.serve.pair_store import PairStore
 from difvar.serve.settings import JobOptions
 from difvar.serve.worker import JOB_FILE, LOG_FILE, PAIRS_DIR, PROGRESS_FILE, RUN_DIR
-from difvar.utils import read_json, write_json
+from difvar.utils import read_json, read_json_if_present, write_json
 
 JOB_PATTERN = re.compile(r"^job-\d{8}T\d{12}-[0-9a-f]{8}$")  # sorts by creation time (us)
 ACTIVE = ("queued", "running")
@@ -109,7 +109,7 @@ class JobManager:
         """A job's state for the pages: job.json merged with the worker's progress."""
         d = self.job_dir(job_id)
         job = read_json(d / JOB_FILE)
-        prog = read_json(d / PROGRESS_FILE) if (d / PROGRESS_FILE).is_file() else {}
+        prog = read_json_if_present(d / PROGRESS_FILE)
         out = {**job, "progress": {k: v for k, v in prog.items() if k != "status"}}
         if job["status"] == "queued":
             ahead = [j for j in self.ids() if j < job_id and self._status(j) in ACTIVE]
@@ -215,7 +215,7 @@ class JobManager:
                 self._launch(queued[0])
 
     def _finish(self, d: Path, job: dict[str, Any], code: int | None) -> None:
-        prog = read_json(d / PROGRESS_FILE) if (d / PROGRESS_FILE).is_file() else {}
+        prog = read_json_if_present(d / PROGRESS_FILE)
         if prog.get("status") in ("done", "failed"):
             job["status"] = prog["status"]
             if prog.get("error"):

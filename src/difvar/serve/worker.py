@@ -21,7 +21,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from difvar.utils import read_json, write_json
+from difvar.utils import read_json, read_json_if_present, write_json
 
 JOB_FILE = "job.json"
 PROGRESS_FILE = "progress.json"
@@ -210,7 +210,7 @@ def main(argv: list[str]) -> int:
         run_job(job_dir)
     except Exception as exc:
         traceback.print_exc()
-        state = read_json(job_dir / PROGRESS_FILE) if (job_dir / PROGRESS_FILE).is_file() else {}
+        state = read_json_if_present(job_dir / PROGRESS_FILE)
         state.update(
             status="failed",
             error=f"{type(exc).__name__}: {exc}".strip(),

@@ -11,7 +11,7 @@ import torch
 from difvar.config import EvalConfig, FinetuneConfig, PPOConfig, RLConfig, TaskRLConfig
 from difvar.methods import get_method
 from difvar.methods.labels import task_reward_labels
-from difvar.methods.task_rl import (
+from difvar.methods.task_reward import (
     AuxPPO,
     TaskObsVecEnv,
     label_budget_steps,

@@ -1,0 +1,145 @@
+"""The command line's options are the configs' fields: choices, defaults, one-line refusals.
+
+Every option that names something (a world, a method, a sound set, a reward kind, a place)
+lists its choices in ``--help``, a value outside them is refused by the parser in one line with
+exit status 2, and every default shown is the config field's. These run the real CLI and stop
+at parsing (well under a second each).
+"""
+
+from __future__ import annotations
+
+import re
+from typing import Any, get_args
+
+import pytest
+from typer.testing import CliRunner
+
+from difvar.audio.corpora import CORPORA
+from difvar.cli import app
+from difvar.config import (
+    REWARD_KINDS,
+    DemoBudget,
+    Domain,
+    EnvName,
+    EvalConfig,
+    FinetuneConfig,
+    MethodName,
+    RewardKind,
+    RLConfig,
+    Table1Config,
+    Voices,
+)
+from difvar.envs import ENVS
+from difvar.methods import METHODS
+
+runner = CliRunner(env={"COLUMNS": "250"})  # one help row per option
+
+
+def _help_row(cmd: list[str], option: str) -> str:
+    """The help of ``option`` (its rows, up to the next option's), one line."""
+    res = runner.invoke(app, [*cmd, "--help"])
+    assert res.exit_code == 0, res.output
+    lines = res.output.splitlines()
+    start = next(i for i, row in enumerate(lines) if re.search(rf"{option}(\s|$)", row))
+    rows = [lines[start]]
+    for row in lines[start + 1 :]:
+        if re.match(r"^[│|]\s*(\*\s*)?(--|[A-Z]+\s)", row) or not row.startswith("│"):
+            break
+        rows.append(row)
+    return " ".join(" ".join(r.strip("│ ").split()) for r in rows)
+
+
+def test_the_configs_name_what_the_registries_hold() -> None:
+    assert set(get_args(EnvName)) == set(ENVS)
+    assert set(get_args(MethodName)) == set(METHODS)
+    assert set(get_args(RewardKind)) == set(REWARD_KINDS)
+    assert all(spec.doc for spec in REWARD_KINDS.values())
+    assert [k for k, v in REWARD_KINDS.items() if v.current_sound] == ["ic", "ic+"]
+    assert [k for k, v in REWARD_KINDS.items() if v.rectified] == ["i+", "ic+"]
+
+
+@pytest.mark.parametrize(
+    ("cmd", "option", "choices"),
+    [
+        (["collect"], "--env", get_args(EnvName)),
+        (["collect"], "--sounds", ", ".join(CORPORA)),
+        (["collect"], "--domain", get_args(Domain)),
+        (["train-rl"], "--method", get_args(MethodName)),
+        (["train-rl"], "--reward", get_args(RewardKind)),
+        (["train-rl"], "--env", get_args(EnvName)),
+        (["evaluate"], "--domain", get_args(Domain)),
+        (["evaluate"], "--voices", get_args(Voices)),
+        (["evaluate"], "--method", get_args(MethodName)),
+        (["finetune"], "--reward", get_args(RewardKind)),
+        (["finetune"], "--domain", get_args(Domain)),
+        (["collect-user-pairs"], "--env", get_args(EnvName)),
+        (["render"], "--env", get_args(EnvName)),
+        (["sounds", "build"], "SET", ", ".join(CORPORA)),
+        (["experiment", "finetune"], "--ft-reward", get_args(RewardKind)),
+        (["experiment", "table3"], "--ft-reward", get_args(RewardKind)),
+    ],
+)
+def test_help_lists_the_choices(cmd: list[str], option: str, choices: Any) -> None:
+    listed = choices if isinstance(choices, str) else "|".join(choices)
+    assert listed in _help_row(cmd, option)
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["collect", "--out", "x.h5", "--env", "nosuch"],
+        ["train-rl", "--out", "r", "--env", "nosuch"],
+        ["collect-user-pairs", "--env", "nosuch", "--out", "u", "--labels", "3"],
+        ["render", "--out", "x.gif", "--env", "nosuch"],
+    ],
+)
+def test_a_bad_env_is_refused_by_the_parser(args: list[str], tmp_path: Any, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    res = runner.invoke(app, args)
+    out = res.output.strip()
+    assert res.exit_code == 2, out
+    assert len(out.splitlines()) == 1 and "Traceback" not in out, out
+    assert "--env" in out and "nosuch" in out
+    assert all(f"'{name}'" in out for name in get_args(EnvName)), out
+    assert not any(tmp_path.iterdir())
+
+
+def test_other_parse_errors_are_one_line_too() -> None:
+    for args in (["train-rl"], ["train-rl", "--out", "r", "--nosuch"], ["sounds", "build", "x"]):
+        res = runner.invoke(app, args)
+        assert res.exit_code == 2 and len(res.output.strip().splitlines()) == 1, res.output
+    assert "Usage" in runner.invoke(app, []).output  # no command: the help
+
+
+def _default(cmd: list[str], option: str) -> str:
+    found = re.search(r"\[default: ([^\]]+)\]", _help_row(cmd, option))
+    assert found, (cmd, option)
+    return found.group(1)
+
+
+@pytest.mark.parametrize(
+    ("cmd", "option", "value"),
+    [
+        (["collect"], "--n", 20000),
+        (["train-rl"], "--steps", RLConfig().steps),
+        (["train-rl"], "--reward", RLConfig().reward),
+        (["train-rl"], "--n-envs", RLConfig().n_envs),
+        (["train-rl"], "--method", RLConfig().method),
+        (["evaluate"], "--episodes-per-intent", EvalConfig().episodes_per_intent),
+        (["evaluate"], "--seeds", EvalConfig().seeds),
+        (["evaluate"], "--domain", EvalConfig().domain),
+        (["finetune"], "--old-pairs", FinetuneConfig().old_pairs),
+        (["finetune"], "--rl-steps", FinetuneConfig().rl_steps),
+        (["finetune"], "--rl-lr", FinetuneConfig().rl_learning_rate),
+        (["finetune"], "--rl-target-kl", FinetuneConfig().rl_target_kl),
+        (["demo"], "--rl-steps", DemoBudget().rl_steps),
+        (["experiment", "finetune"], "--old-pairs", FinetuneConfig().old_pairs),
+        (["experiment", "finetune"], "--rl-steps", FinetuneConfig().rl_steps),
+        (["experiment", "table3"], "--old-pairs", FinetuneConfig().old_pairs),
+        (["experiment", "labels"], "--episodes-per-intent", EvalConfig().episodes_per_intent),
+        (["experiment", "table1"], "--steps", Table1Config().steps),
+        (["experiment", "table1"], "--methods", ",".join(Table1Config().methods)),
+    ],
+)
+def test_defaults_in_help_are_the_configs(cmd: list[str], option: str, value: Any) -> None:
+    assert _default(cmd, option) == str(value)
