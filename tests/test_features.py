@@ -56,6 +56,17 @@ def test_mfcc_shape_padding_and_truncation() -> None:
     assert not is_silence(short) and is_silence(np.zeros((100, 40), np.float32))
 
 
+def test_one_silence_predicate_for_arrays_and_tensors() -> None:
+    import torch
+
+    batch = np.zeros((3, 100, 40), np.float32)
+    batch[1, 99, 39] = -1e-6  # one non-zero coefficient is a sound
+    assert is_silence(batch).tolist() == [True, False, True]
+    assert is_silence(torch.as_tensor(batch)).tolist() == [True, False, True]
+    assert is_silence(batch[:0]).shape == (0,)  # no sounds: no decisions
+    assert is_silence(torch.zeros(2, 5, 100, 40)).shape == (2, 5)
+
+
 def test_file_mfcc_of_real_tts(wordset: Path) -> None:
     wav = next((wordset / "clips").rglob("*.wav"))
     m = file_mfcc(wav)

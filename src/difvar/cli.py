@@ -209,6 +209,7 @@ def train_rl(
     from difvar.audio import ensure_corpus
     from difvar.methods import get_method
     from difvar.pipeline import default_sounds
+    from difvar.representation.train import REP_FILE, rep_file
     from difvar.utils import file_sha256, prepare_run_folder
 
     if rep is None and method in NEEDS_REP:
@@ -230,11 +231,10 @@ def train_rl(
         inputs["rep"] = input_record(rep, "representation (a folder from `difvar train-rep`)")
         if out.resolve() == rep.resolve() or out.resolve() in rep.resolve().parents:
             fail(f"--out {out} would overwrite the --rep input; choose another --out")
-        rep_file = rep / "rep.pt" if rep.is_dir() else rep
-        if rep_file.suffix == ".pt" or rep.is_dir():
+        if rep_file(rep).suffix == ".pt":
             from difvar.rl.train import rep_mismatches
 
-            bad = rep_mismatches(rep_file, cfg)
+            bad = rep_mismatches(rep, cfg)
             if bad:
                 fail(f"--rep {rep} does not fit this run: {'; '.join(bad)}")
     record = {
@@ -244,11 +244,11 @@ def train_rl(
     }
 
     def legacy(folder: Path) -> bool:  # a run from before made-by.json: same config and rep.pt
-        rep_pt = rep / "rep.pt" if rep is not None and rep.is_dir() else rep
+        rep_pt = None if rep is None else rep_file(rep)
         same_rep = (
             rep_pt is None
-            or not (folder / "rep.pt").is_file()
-            or (rep_pt.is_file() and file_sha256(rep_pt) == file_sha256(folder / "rep.pt"))
+            or not (folder / REP_FILE).is_file()
+            or (rep_pt.is_file() and file_sha256(rep_pt) == file_sha256(folder / REP_FILE))
         )
         ignore = ("steps", "checkpoint_every")  # a larger budget continues; checkpoints: no effect
         return same_rep and same_config(folder, cfg.model_copy(update={"method": method}), ignore)

@@ -130,7 +130,8 @@ def is_silence(sounds: Any) -> Any:
     Returns:
         ``(...)`` bool of the same kind (a single ``(l, m)`` MFCC gives a 0-d bool).
     """
-    return ~sounds.reshape(*sounds.shape[:-2], -1).any(-1)
+    *batch, frames, coefficients = sounds.shape
+    return ~sounds.reshape(*batch, frames * coefficients).any(-1)
 
 
 def mfcc_stats(features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -14,10 +14,11 @@ from typing import Annotated, Literal
 import typer
 from rich.console import Console
 
+from difvar.audio.corpora import SoundSetName
 from difvar.config import EvalConfig, FinetuneConfig, RewardKind, RLConfig, Table1Config
 from difvar.envs import ENVS
 from difvar.experiments.grid import GridOptions
-from difvar.options import OneLineErrors, config_option, fail
+from difvar.options import OneLineErrors, config_option, fail, one_of
 
 app = typer.Typer(
     cls=OneLineErrors,
@@ -142,8 +143,11 @@ def finetune_cmd(
 def table1_cmd(
     env: Annotated[str, typer.Option(help=WORLDS_HELP)] = "row",
     sounds: Annotated[
-        str, typer.Option(help="sound set, e.g. wordset (default: each world's own)")
-    ] = "",
+        SoundSetName | None,
+        typer.Option(
+            help=one_of("sound set (default: each world's own)", SoundSetName), metavar="SET"
+        ),
+    ] = None,
     steps: int = config_option(Table1Config, "steps"),
     seeds: int = config_option(Table1Config, "seeds"),
     methods: Annotated[str, typer.Option(help=METHODS_HELP)] = ",".join(Table1Config().methods),
@@ -276,7 +280,12 @@ def labels_cmd(
 def timing_cmd(
     methods: Annotated[str, typer.Option(help=METHODS_HELP)] = ",".join(Table1Config().methods),
     env: Annotated[str, typer.Option(help=f"the world: {', '.join(ENVS)}")] = "row",
-    sounds: Annotated[str, typer.Option(help="default: the world's own")] = "",
+    sounds: Annotated[
+        SoundSetName | None,
+        typer.Option(
+            help=one_of("sound set (default: the world's own)", SoundSetName), metavar="SET"
+        ),
+    ] = None,
     rep: Annotated[
         Path | None, typer.Option(help="Dif-VAR for Ours (F)/(H) runs trained for timing")
     ] = None,
