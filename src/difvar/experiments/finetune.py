@@ -17,7 +17,14 @@ from typing import Any
 import numpy as np
 from rich.console import Console
 
-from difvar.config import CollectConfig, EvalConfig, FinetuneConfig, RepTrainConfig, RLConfig
+from difvar.config import (
+    CollectConfig,
+    EvalConfig,
+    FinetuneConfig,
+    RepTrainConfig,
+    RewardKind,
+    RLConfig,
+)
 from difvar.experiments.grid import Cell, GridOptions, cell_file, read_cell, run_grid
 from difvar.experiments.user import collect_user_pairs, goal_sounds_from_key
 from difvar.methods import get_method
@@ -263,7 +270,7 @@ def train_base(
     steps: int,
     pairs: int = 20_000,
     rep_epochs: int = 12,
-    reward: str = "ic+",
+    reward: RewardKind = "ic+",
 ) -> Path:
     """Collect pairs, train Dif-VAR and a flat policy in the original domain of ``env``.
 
@@ -278,7 +285,7 @@ def train_base(
     if not (folder / "rep" / "rep.pt").is_file():
         train_rep(folder / "pairs.h5", folder / "rep", RepTrainConfig(epochs=rep_epochs), sounds)
     get_method("difvar-flat").train(
-        RLConfig(env=env, sounds=sounds, steps=steps, reward=reward),  # type: ignore[arg-type]
+        RLConfig(env=env, sounds=sounds, steps=steps, reward=reward),
         folder / "policy",
         rep=folder / "rep",
     )
