@@ -18,6 +18,7 @@ from difvar.audio.corpora import CORPORA
 from difvar.cli import app
 from difvar.config import (
     REWARD_KINDS,
+    CollectConfig,
     DemoBudget,
     Domain,
     EnvName,
@@ -31,6 +32,7 @@ from difvar.config import (
 )
 from difvar.envs import ENVS
 from difvar.methods import METHODS
+from difvar.options import OPTION_OF_FIELD
 
 runner = CliRunner(env={"COLUMNS": "250"})  # one help row per option
 
@@ -117,29 +119,27 @@ def _default(cmd: list[str], option: str) -> str:
     return found.group(1)
 
 
+DEFAULTS = [  # command, config, fields whose defaults its help shows
+    (["collect"], CollectConfig, ["n", "domain", "image_size"]),
+    (["train-rl"], RLConfig, ["steps", "reward", "n_envs", "method"]),
+    (["evaluate"], EvalConfig, ["episodes_per_intent", "seeds", "domain", "voices"]),
+    (["finetune"], FinetuneConfig, ["old_pairs", "rl_steps", "rl_learning_rate", "rl_target_kl"]),
+    (["demo"], DemoBudget, ["pairs", "rep_epochs", "rl_steps", "n_envs"]),
+    (["experiment", "finetune"], FinetuneConfig, ["old_pairs", "rl_steps"]),
+    (["experiment", "table3"], FinetuneConfig, ["old_pairs", "rl_steps"]),
+    (["experiment", "labels"], EvalConfig, ["episodes_per_intent"]),
+    (["experiment", "table1"], Table1Config, ["steps", "pairs", "n_envs", "episodes_per_intent"]),
+]
+
+
 @pytest.mark.parametrize(
-    ("cmd", "option", "value"),
-    [
-        (["collect"], "--n", 20000),
-        (["train-rl"], "--steps", RLConfig().steps),
-        (["train-rl"], "--reward", RLConfig().reward),
-        (["train-rl"], "--n-envs", RLConfig().n_envs),
-        (["train-rl"], "--method", RLConfig().method),
-        (["evaluate"], "--episodes-per-intent", EvalConfig().episodes_per_intent),
-        (["evaluate"], "--seeds", EvalConfig().seeds),
-        (["evaluate"], "--domain", EvalConfig().domain),
-        (["finetune"], "--old-pairs", FinetuneConfig().old_pairs),
-        (["finetune"], "--rl-steps", FinetuneConfig().rl_steps),
-        (["finetune"], "--rl-lr", FinetuneConfig().rl_learning_rate),
-        (["finetune"], "--rl-target-kl", FinetuneConfig().rl_target_kl),
-        (["demo"], "--rl-steps", DemoBudget().rl_steps),
-        (["experiment", "finetune"], "--old-pairs", FinetuneConfig().old_pairs),
-        (["experiment", "finetune"], "--rl-steps", FinetuneConfig().rl_steps),
-        (["experiment", "table3"], "--old-pairs", FinetuneConfig().old_pairs),
-        (["experiment", "labels"], "--episodes-per-intent", EvalConfig().episodes_per_intent),
-        (["experiment", "table1"], "--steps", Table1Config().steps),
-        (["experiment", "table1"], "--methods", ",".join(Table1Config().methods)),
-    ],
+    ("cmd", "config", "field"),
+    [(cmd, config, field) for cmd, config, fields in DEFAULTS for field in fields],
 )
-def test_defaults_in_help_are_the_configs(cmd: list[str], option: str, value: Any) -> None:
-    assert _default(cmd, option) == str(value)
+def test_defaults_in_help_are_the_configs(cmd: list[str], config: Any, field: str) -> None:
+    option = OPTION_OF_FIELD.get(field, "--" + field.replace("_", "-"))
+    assert _default(cmd, option) == str(getattr(config(), field))
+
+
+def test_table1_methods_default_to_the_configs() -> None:
+    assert _default(["experiment", "table1"], "--methods") == ",".join(Table1Config().methods)

@@ -7,9 +7,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from rl_budgets import tiny_rl
 
 from difvar.audio import SoundBank, load_audio
-from difvar.config import ANRConfig, EvalConfig, FinetuneConfig, PPOConfig, RLConfig
+from difvar.config import ANRConfig, EvalConfig, FinetuneConfig
 from difvar.methods.anr import (
     ANR,
     IntentClassifier,
@@ -19,13 +20,7 @@ from difvar.methods.anr import (
 )
 from difvar.representation.user_pairs import UserPairs
 
-TINY = RLConfig(
-    steps=64,
-    n_envs=2,
-    vec_env="dummy",
-    checkpoint_every=64,
-    ppo=PPOConfig(n_steps=32, batch_size=32, n_epochs=1),
-)
+TINY = tiny_rl()
 
 
 def test_asr_hears_a_clear_voice(wordset: Path) -> None:

@@ -6,8 +6,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from rl_budgets import tiny_rl
 
-from difvar.config import EvalConfig, FinetuneConfig, HierConfig, PPOConfig, RLConfig
+from difvar.config import EvalConfig, FinetuneConfig, HierConfig
 from difvar.methods import get_method
 from difvar.methods.hier import lookup_table, resolve_groups
 from difvar.representation.user_pairs import UserPairs
@@ -23,13 +24,7 @@ def test_groups_and_lookup() -> None:
 
 def test_train_evaluate_finetune(tiny_rep: Path, row_pairs, tmp_path: Path) -> None:
     method = get_method("difvar-hier")
-    cfg = RLConfig(
-        steps=128,
-        n_envs=2,
-        vec_env="dummy",
-        checkpoint_every=64,
-        ppo=PPOConfig(n_steps=32, batch_size=32, n_epochs=1),
-    )
+    cfg = tiny_rl(128)
     run = tmp_path / "run"
     info = method.train(cfg, run, rep=tiny_rep, progress=False)
     p = info["parameters"]

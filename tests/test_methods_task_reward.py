@@ -7,8 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from rl_budgets import tiny_rl
 
-from difvar.config import EvalConfig, FinetuneConfig, PPOConfig, RLConfig, TaskRLConfig
+from difvar.config import EvalConfig, FinetuneConfig, TaskRLConfig
 from difvar.methods import get_method
 from difvar.methods.labels import task_reward_labels
 from difvar.methods.task_reward import (
@@ -21,13 +22,7 @@ from difvar.methods.task_reward import (
 from difvar.representation.user_pairs import UserPairs
 from difvar.rl.vec import make_vec_env
 
-TINY = RLConfig(
-    steps=64,
-    n_envs=2,
-    vec_env="dummy",
-    checkpoint_every=64,
-    ppo=PPOConfig(n_steps=32, batch_size=32, n_epochs=1),
-)
+TINY = tiny_rl()
 EVAL = EvalConfig(domain="unseen", episodes_per_intent=1, seeds=1)
 
 

@@ -7,8 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from rl_budgets import tiny_rl
 
-from difvar.config import EvalConfig, FinetuneConfig, PPOConfig, RepTrainConfig, RLConfig
+from difvar.config import EvalConfig, FinetuneConfig, RepTrainConfig
 from difvar.methods import get_method
 from difvar.methods.var import VAR, in_batch_negatives
 from difvar.representation import save_pairs
@@ -34,13 +35,7 @@ def test_train_evaluate_finetune(row_pairs, tmp_path: Path) -> None:
     pairs_file = tmp_path / "pairs.h5"
     save_pairs(pairs_file, row_pairs)
     method = VAR(rep_train=RepTrainConfig(epochs=1, batch_size=64))
-    cfg = RLConfig(
-        steps=64,
-        n_envs=2,
-        vec_env="dummy",
-        checkpoint_every=64,
-        ppo=PPOConfig(n_steps=32, batch_size=32, n_epochs=1),
-    )
+    cfg = tiny_rl()
     run = tmp_path / "run"
     info = method.train(cfg, run, rep=pairs_file, progress=False)
     assert (run / "rep-var" / "rep.pt").is_file()

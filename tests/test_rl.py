@@ -1,19 +1,15 @@
 import json
 from pathlib import Path
 
-from difvar.config import EvalConfig, PPOConfig, RLConfig
+from rl_budgets import TINY_PPO, tiny_rl
+
+from difvar.config import EvalConfig
 from difvar.methods import get_method
 
 
 def test_train_resume_and_evaluate(tiny_rep: Path, tmp_path: Path) -> None:
     method = get_method("difvar-flat")
-    cfg = RLConfig(
-        steps=128,
-        n_envs=2,
-        vec_env="dummy",
-        checkpoint_every=64,
-        ppo=PPOConfig(n_steps=32, batch_size=32, n_epochs=1),
-    )
+    cfg = tiny_rl(128)
     run = tmp_path / "run"
     info = method.train(cfg, run, rep=tiny_rep, progress=False)
     assert info["steps"] >= 128
@@ -41,13 +37,7 @@ def test_features_policy_trains_resumes_and_evaluates(tiny_rep: Path, tmp_path: 
     from difvar.representation import load_representation
 
     method = get_method("difvar-flat")
-    cfg = RLConfig(
-        steps=64,
-        n_envs=2,
-        vec_env="dummy",
-        checkpoint_every=64,
-        ppo=PPOConfig(extractor="features", n_steps=32, batch_size=32, n_epochs=1),
-    )
+    cfg = tiny_rl(ppo=TINY_PPO.model_copy(update={"extractor": "features"}))
     run = tmp_path / "run"
     assert method.train(cfg, run, rep=tiny_rep, progress=False)["steps"] >= 64
     assert (
