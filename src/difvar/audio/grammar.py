@@ -7,7 +7,7 @@ A pattern expands to every combination of its slots (``{name}``) and inline alte
 
 ``train`` phrasings are said by every speaker; ``held_out`` ones only by unseen speakers (a
 sound set's ``unseen_phrases``), so the held-out part of the grammar is never heard in training
-and measures whether the sound branch hears words or only learned the templates (issue #17).
+and measures whether the sound branch hears words or only learned the templates.
 """
 
 from __future__ import annotations

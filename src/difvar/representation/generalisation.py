@@ -2,7 +2,7 @@
 
 Every spoken set's "unseen speakers" are voices of the same three TTS engines that speak in
 training, and say mostly the same phrasings; that split overstates how well a new person, or a
-new wording, is understood (issues #12, #17). This module measures it instead:
+new wording, is understood. This module measures it instead:
 
 * **leave-one-engine-out**: train the sound branch on the other engines' training voices, test on
   every clip of the held-out engine (only clips whose text the training side also says, so the
@@ -531,7 +531,8 @@ def unseen_breakdown(
 
 
 def rep_generalisation(model: DifVAR, data: Any, cfg: Any) -> dict[str, Any]:
-    """What ``train_representation`` adds to ``rep-metrics.json`` for issues #12 / #17.
+    """What ``train_representation`` adds to ``rep-metrics.json``: unseen-speaker accuracy by
+    engine and wording, and the leave-one-out proxies (see the module docstring).
 
     Args:
         model: the trained Dif-VAR (its centroids set); ``data``: the :class:`PairData` it was

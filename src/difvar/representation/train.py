@@ -402,7 +402,7 @@ def train_representation(
             model, unseen_sounds[0], unseen_sounds[1], device
         )
         metrics["unseen_clips"] = int(len(unseen_sounds[1]))
-    # issues #12/#17: unseen accuracy by engine and wording; leave-one-engine/phrasing-out proxies
+    # unseen accuracy by engine and wording; leave-one-engine/phrasing-out proxies
     metrics.update(rep_generalisation(model, data, cfg))
     save_representation(
         model,
