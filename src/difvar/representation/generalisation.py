@@ -2,7 +2,7 @@
 
 Every spoken set's "unseen speakers" are voices of the same three TTS engines that speak in
 training, and say mostly the same phrasings; that split overstates how well a new person, or a
-new wording, is understood (issues #12, #17). This module measures it instead:
+new wording, is understood. This module measures it instead:
 
 * **leave-one-engine-out**: train the sound branch on the other engines' training voices, test on
   every clip of the held-out engine (only clips whose text the training side also says, so the
@@ -37,13 +37,12 @@ from difvar.audio.features import DEFAULT_MFCC, load_features, mfcc_key
 from difvar.audio.manifest import Clip, read_manifest
 from difvar.config import RepModelConfig
 from difvar.representation.losses import supcon_loss
-from difvar.representation.model import DifVAR
+from difvar.representation.model import EMBED_BATCH, DifVAR
 from difvar.utils import PathLike, seed_everything
 
 ESPEAK_FAMILY = "espeak-ng"
 RECORDED_FAMILY = "recorded"  # every voice built from a recorded person (flite, festival, ...)
 MIN_TEST_CLIPS = 8  # an engine / family with fewer testable clips is not a fold
-EMBED_BATCH = 512
 TELEPHONE_BAND_HZ = (300.0, 3400.0)
 
 
@@ -532,7 +531,8 @@ def unseen_breakdown(
 
 
 def rep_generalisation(model: DifVAR, data: Any, cfg: Any) -> dict[str, Any]:
-    """What ``train_representation`` adds to ``rep-metrics.json`` for issues #12 / #17.
+    """What ``train_representation`` adds to ``rep-metrics.json``: unseen-speaker accuracy by
+    engine and wording, and the leave-one-out proxies (see the module docstring).
 
     Args:
         model: the trained Dif-VAR (its centroids set); ``data``: the :class:`PairData` it was
