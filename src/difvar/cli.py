@@ -29,9 +29,6 @@ console = Console()
 
 def _mount() -> None:
     """Sub-command groups live beside the code they drive."""
-    from difvar.utils import import_quietly
-
-    import_quietly("pybullet")  # before the envs import it: no C banner in command output
     from difvar.audio.cli import app as sounds_app
     from difvar.envs.cli import render
     from difvar.experiments.cli import app as experiment_app

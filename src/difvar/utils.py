@@ -4,6 +4,7 @@ stale temporary files of killed writes)."""
 
 from __future__ import annotations
 
+import ctypes
 import errno
 import hashlib
 import json
@@ -12,7 +13,7 @@ import os
 import random
 import tempfile
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import Any
 
@@ -321,8 +322,8 @@ def prepare_run_folder(
 def quiet_output() -> Iterator[None]:
     """Silence the process's stdout and stderr (fds 1 and 2, C-level writes included).
 
-    For libraries that print from C: PyBullet's ``pybullet build time`` banner on import and
-    its ``argv[0]=`` line on every ``BulletClient(p.DIRECT)``. Python-level output inside the
+    For libraries that print from C: PyBullet's ``pybullet build time`` banner on import
+    (:mod:`difvar.envs.bullet` imports it so). Python-level output inside the
     block is flushed first and then silenced too; does nothing when the fds cannot be
     duplicated.
     """
@@ -341,18 +342,9 @@ def quiet_output() -> Iterator[None]:
         os.dup2(devnull, 2)
         yield
     finally:
+        with suppress(OSError, AttributeError):  # C stdio buffers: to /dev/null, not later to fd 1
+            ctypes.CDLL(None).fflush(None)
         for fd, old in zip((1, 2), saved, strict=True):
             os.dup2(old, fd)
             os.close(old)
         os.close(devnull)
-
-
-def import_quietly(module: str) -> None:
-    """Import ``module`` inside :func:`quiet_output` (no-op when it is already imported)."""
-    import importlib
-    import sys
-
-    if module in sys.modules:
-        return
-    with quiet_output():
-        importlib.import_module(module)

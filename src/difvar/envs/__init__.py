@@ -1,4 +1,11 @@
-"""Simulated command-following worlds (PyBullet, Gymnasium 1.x) and their registry."""
+"""Simulated command-following worlds (PyBullet, Gymnasium 1.x) and their registry.
+
+:mod:`.base` holds what every world shares (goal sounds, sound triggers, the camera, the
+observation convention), :mod:`.bullet` the quiet PyBullet import, :mod:`.assets` the generated
+robots and the URDF writer. The worlds: :mod:`.row` (Row), :mod:`.row_real` (Row-real),
+:mod:`.desk` and :mod:`.home` (packages). :data:`ENVS` names each world's class,
+:func:`make_env` builds one.
+"""
 
 from __future__ import annotations
 

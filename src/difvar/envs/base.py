@@ -22,11 +22,10 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-import pybullet as p
-from pybullet_utils import bullet_client
 
 from difvar.audio.bank import SoundBank
 from difvar.audio.corpora import corpus_dir
+from difvar.envs.bullet import DirectClient, p
 
 DOMAINS = ("original", "unseen")
 VOICES = ("train", "unseen")
@@ -174,7 +173,7 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
             }
         )
         self._silence = self.bank.silence()
-        self.client = bullet_client.BulletClient(connection_mode=p.DIRECT)
+        self.client = DirectClient()
         self._build_scene()
         self._t = 0
         self._goal = 0
@@ -188,7 +187,28 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
 
     @property
     def empty_intent(self) -> int:
+        """The intent id of a view that shows no intent (``M``)."""
         return self.n_intents
+
+    @property
+    def goal(self) -> int:
+        """The episode's goal intent id (drawn or given at reset)."""
+        return self._goal
+
+    @property
+    def goal_sound(self) -> np.ndarray:
+        """The episode's goal command S_g: MFCC ``(l, m)`` float32 (a copy)."""
+        return self._goal_sound.copy()
+
+    @property
+    def view_camera(self) -> Camera:
+        """The camera of the current view (a moving agent or domain randomisation changes it)."""
+        return self._current_camera()
+
+    def view_intent(self) -> int:
+        """The intent the current view shows (:attr:`empty_intent` when none); it decides the
+        current sound S_t."""
+        return self._view_intent()
 
     # ----------------------------------------------------------------- subclass API
     camera: Camera
@@ -305,3 +325,29 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
 def quat_down(yaw: float = 0.0) -> tuple[float, float, float, float]:
     """Quaternion of a tool pointing straight down, rotated by ``yaw`` about z."""
     return tuple(p.getQuaternionFromEuler([0.0, math.pi, yaw]))  # type: ignore[return-value]
+
+
+IK_TOLERANCE = 0.002  # m: inverse kinematics is re-solved until the tool point is this close
+IK_MAX_PASSES = 4  # ... or this many times
+
+
+def solve_ik(
+    client: DirectClient,
+    robot: int,
+    tip_link: int,
+    arm_joints: list[int],
+    goal: list[float],
+    orientation: tuple[float, float, float, float],
+) -> None:
+    """Set a kinematic arm's joints so that link ``tip_link`` reaches ``goal`` (world, m) with
+    ``orientation`` (quaternion): each pass solves from the last solution, until the link is
+    within :data:`IK_TOLERANCE` (at most :data:`IK_MAX_PASSES` passes)."""
+    for _ in range(IK_MAX_PASSES):
+        q = client.calculateInverseKinematics(
+            robot, tip_link, goal, orientation, maxNumIterations=50, residualThreshold=1e-5
+        )
+        for j in arm_joints:
+            client.resetJointState(robot, j, q[j])
+        pos = client.getLinkState(robot, tip_link, computeForwardKinematics=True)[4]
+        if math.dist(pos, goal) < IK_TOLERANCE:
+            break

@@ -31,8 +31,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from difvar.envs.assets import lowpoly_kuka_urdf
-from difvar.envs.base import Camera, CommandEnv, quat_down
+from difvar.envs.assets import KUKA_REST_POSE, lowpoly_kuka_urdf
+from difvar.envs.base import Camera, CommandEnv, quat_down, solve_ik
 
 # Geometry (metres, robot base at the origin, table top at z = 0).
 BLOCK_SIZE = 0.05
@@ -42,10 +42,7 @@ WORKSPACE_LO = np.array([0.40, -0.30])
 WORKSPACE_HI = np.array([0.72, 0.30])
 ROW_CENTER_LO = np.array([0.47, -0.11])
 ROW_CENTER_HI = np.array([0.64, 0.11])
-IK_TOLERANCE = 0.002
-IK_MAX_PASSES = 4
 ABOVE_RADIUS = 0.04
-REST_POSE = [0.0, 0.6, 0.0, -1.4, 0.0, 1.1, 0.0]
 MOVES = np.array([[0, 0], [1, 0], [-1, 0], [0, 1], [0, -1]], dtype=np.float64)
 
 
@@ -107,7 +104,7 @@ class RowEnv(CommandEnv):
         self.robot = c.loadURDF(lowpoly_kuka_urdf(), useFixedBase=True)
         self._tip_link = c.getNumJoints(self.robot) - 1
         self._arm_joints = list(range(7))
-        for j, q in zip(self._arm_joints, REST_POSE, strict=False):
+        for j, q in zip(self._arm_joints, KUKA_REST_POSE, strict=False):
             c.resetJointState(self.robot, j, q)
         vis = c.createVisualShape(
             c.GEOM_BOX, halfExtents=[BLOCK_SIZE / 2] * 3, rgbaColor=[0.85, 0.15, 0.12, 1]
@@ -134,7 +131,7 @@ class RowEnv(CommandEnv):
             np.c_[self._blocks, np.full(4, BLOCK_SIZE / 2)], self.image_size, self.image_size
         )
         self._order = np.argsort(uv[:, 0])
-        for j, q in zip(self._arm_joints, REST_POSE, strict=False):
+        for j, q in zip(self._arm_joints, KUKA_REST_POSE, strict=False):
             self.client.resetJointState(self.robot, j, q)
         if self.aligned_start:
             cells = self.lattice_points()
@@ -154,19 +151,7 @@ class RowEnv(CommandEnv):
         """Put the gripper tip at ``xy`` (clipped to the workspace) at the fixed height, by IK."""
         target = np.clip(xy, WORKSPACE_LO, WORKSPACE_HI)
         goal = [float(target[0]), float(target[1]), TIP_HEIGHT]
-        for _ in range(IK_MAX_PASSES):  # re-solve from the last solution until within tolerance
-            q = self.client.calculateInverseKinematics(
-                self.robot,
-                self._tip_link,
-                goal,
-                self._down,
-                maxNumIterations=50,
-                residualThreshold=1e-5,
-            )
-            for j in self._arm_joints:
-                self.client.resetJointState(self.robot, j, q[j])
-            if np.linalg.norm(self.tip_position() - goal) < IK_TOLERANCE:
-                break
+        solve_ik(self.client, self.robot, self._tip_link, self._arm_joints, goal, self._down)
         self._tip = target
 
     # ----------------------------------------------------------------- dynamics
@@ -199,6 +184,16 @@ class RowEnv(CommandEnv):
         return np.array(
             self.client.getLinkState(self.robot, self._tip_link, computeForwardKinematics=True)[4]
         )
+
+    @property
+    def gripper_xy(self) -> np.ndarray:
+        """Commanded gripper point ``(2,)`` m (x, y at the travel height; the arm follows it by
+        IK, see :meth:`tip_position`)."""
+        return self._tip.copy()
+
+    def object_positions(self) -> np.ndarray:
+        """Block (object) centres in their own index order, not the ordinal one, ``(4, 2)`` m."""
+        return self._blocks.copy()
 
     def block_positions(self) -> np.ndarray:
         """Block centres in ordinal (image left-to-right) order, ``(4, 2)`` metres."""

@@ -38,14 +38,16 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from difvar.envs.assets_robots import (
+from difvar.envs.assets import (
     KUKA_FINGER_MAX_OPENING,
     KUKA_FINGER_SIZE,
+    Primitive,
+    UrdfBuilder,
     lowpoly_kuka_gripper_urdf,
 )
-from difvar.envs.assets_urdf import Primitive, UrdfBuilder
-from difvar.envs.base import Camera, quat_down
-from difvar.envs.row import IK_MAX_PASSES, IK_TOLERANCE, REST_POSE, RowEnv
+from difvar.envs.assets import KUKA_REST_POSE as REST_POSE
+from difvar.envs.base import IK_MAX_PASSES, IK_TOLERANCE, Camera, quat_down
+from difvar.envs.row import RowEnv
 
 # Geometry (metres, robot base at the origin, table top at z = 0).
 TIP_HEIGHT = 0.15  # travel height of the tool tip (above the tallest object)
@@ -302,6 +304,11 @@ class RowRealEnv(RowEnv):
     def yaw(self) -> float:
         """Gripper yaw (rad): 0 (fingers close along x) or pi/2 (along y)."""
         return YAWS[self._yaw_index]
+
+    @property
+    def lifted_object(self) -> int | None:
+        """The object (index into :data:`OBJECTS`) the gripper holds up, or None."""
+        return self._lifted
 
     def _move_tip(self, xy: np.ndarray, height: float = TIP_HEIGHT) -> None:
         """Put the tool tip at ``xy`` (clipped to the workspace) and ``height``, by IK."""

@@ -13,7 +13,7 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from difvar.envs.assets import _cache_dir
+from difvar.envs.assets.mesh import cache_dir
 from difvar.utils import write_text_atomic
 
 Vec3 = tuple[float, float, float]
@@ -147,7 +147,7 @@ class UrdfBuilder:
         """Write the URDF (once per content) into the asset cache and return its path."""
         text = self.to_xml()
         digest = hashlib.sha1(text.encode()).hexdigest()[:12]
-        out = _cache_dir() / f"{self.name}_{digest}.urdf"
+        out = cache_dir() / f"{self.name}_{digest}.urdf"
         if not out.is_file():
             write_text_atomic(out, text)
         return out

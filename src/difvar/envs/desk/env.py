@@ -1,0 +1,343 @@
+"""The Desk env: a Franka Panda at a desk, :class:`DeskEnv` (see :mod:`difvar.envs.desk`).
+
+The env owns the PyBullet scene (the desk URDF, the pill case, the kinematic low-poly Panda)
+and a :class:`~difvar.envs.desk.mechanics.DeskMechanics` with the logical state: an action
+changes the mechanics, then :meth:`DeskEnv._sync` draws it (the arm by IK, joint positions, the
+pill case's pose, the bulb's and the LED's colours). Resets draw the start state; pair
+collection (:meth:`DeskEnv.exploration_step`) teleports to states whose views cover the intents.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from difvar.envs.assets import PANDA_REST_POSE, lowpoly_panda_urdf
+from difvar.envs.base import Camera, CommandEnv, quat_down, solve_ik
+from difvar.envs.desk import solver
+from difvar.envs.desk.labels import points_in_view, probe_points
+from difvar.envs.desk.layout import (
+    ACT_CLOSE,
+    ACT_OPEN,
+    ACT_STAY,
+    BULB,
+    BULB_OFF_RGBA,
+    BULB_ON_RGBA,
+    CLOCK,
+    DOOR,
+    DRAWER,
+    EXPLORE_NEAR_CABINET,
+    EXPLORE_TRIES,
+    GRIPPER,
+    INTENT_LIGHT_OFF,
+    INTENT_LIGHT_ON,
+    INTENT_MUTE,
+    INTENT_PICK,
+    LAYOUTS,
+    LED_MUTED_RGBA,
+    LED_RINGING_RGBA,
+    MOVES,
+    N_ACTIONS,
+    NEAR_CABINET_LO,
+    START_NEAR_STEPS,
+    START_NEAR_TASK,
+    WS_HI,
+    WS_LO,
+)
+from difvar.envs.desk.mechanics import DeskMechanics
+from difvar.envs.desk.scene import desk_urdf, pill_case_urdf
+
+DESK_CAMERA = Camera(eye=(0.25, -1.30, 0.95), target=(0.50, 0.02, -0.05), fov=35.0, far=4.0)
+
+
+class DeskEnv(CommandEnv):
+    """The Desk task. See :mod:`difvar.envs.desk`; extra args beyond :class:`CommandEnv`:
+
+    Args:
+        action_step: fingertip displacement per move action (m).
+        camera: override the static camera.
+        start_near_task: probability that an episode starts near a task object (any of them,
+            drawn at random; see ``START_NEAR_TASK``), else anywhere over the desk. Training and
+            evaluation use the same distribution.
+    """
+
+    intent_names = (
+        "activate light bulb",
+        "deactivate light bulb",
+        "mute alarm clock",
+        "pick up pill case",
+    )
+    robot_dim = 4
+
+    def __init__(
+        self,
+        sounds: str = "mix-desk",
+        domain: str = "original",
+        image_size: int = 64,
+        episode_length: int = 100,
+        action_step: float = 0.03,
+        camera: Camera | None = None,
+        start_near_task: float = START_NEAR_TASK,
+        **kwargs: Any,
+    ) -> None:
+        if not 0.0 <= start_near_task <= 1.0:
+            raise ValueError(f"start_near_task must be in [0, 1], got {start_near_task}")
+        self.start_near_task = float(start_near_task)
+        if domain not in LAYOUTS:
+            raise ValueError(f"domain must be one of {tuple(LAYOUTS)}, got {domain!r}")
+        self.layout = LAYOUTS[domain]
+        self.action_step = float(action_step)
+        self.camera = camera or DESK_CAMERA
+        self.action_space = gym.spaces.Discrete(N_ACTIONS)
+        self.mechanics = DeskMechanics(self.layout)
+        super().__init__(
+            sounds=sounds,
+            domain=domain,
+            image_size=image_size,
+            episode_length=episode_length,
+            **kwargs,
+        )
+
+    # ----------------------------------------------------------------- scene
+    def _build_scene(self) -> None:
+        c = self.client
+        self.desk = c.loadURDF(str(desk_urdf(self.layout)), useFixedBase=True)
+        joints = {
+            c.getJointInfo(self.desk, j)[1].decode(): j for j in range(c.getNumJoints(self.desk))
+        }
+        self._slider_joints = {name: joints[f"{name}_joint"] for name in self.mechanics.sliders}
+        self._button_joint = joints["button_joint"]
+        self._bulb_link = joints["bulb_joint"]
+        self._led_link = joints["led_joint"]
+        self._bulb_points = probe_points(c, self.desk, self._bulb_link, (0.6 * BULB.radius,))
+        self._led_points = probe_points(
+            c, self.desk, self._led_link, (0.35 * CLOCK.led_size[1], 0.3 * CLOCK.led_size[2])
+        )
+        self.case = c.loadURDF(str(pill_case_urdf(self.layout)), useFixedBase=False)
+        self.robot = c.loadURDF(lowpoly_panda_urdf(), useFixedBase=True)
+        names = {
+            c.getJointInfo(self.robot, j)[12].decode(): j for j in range(c.getNumJoints(self.robot))
+        }
+        self._tip_link = names["panda_grasptarget"]
+        self._finger_joints = [names["panda_leftfinger"], names["panda_rightfinger"]]
+        self._arm_joints = list(range(7))
+        for j, q in zip(self._arm_joints, PANDA_REST_POSE, strict=True):
+            c.resetJointState(self.robot, j, q)
+        self._down = quat_down(0.0)
+        self._bulb_shown: bool | None = None
+        self._ik_goal: np.ndarray | None = None
+        self._led_shown: bool | None = None
+
+    def _in_view(self, points: np.ndarray) -> bool:
+        eye = np.asarray(self._current_camera().eye, dtype=np.float64)
+        return points_in_view(self.client, eye, points, (self.robot, self.case))
+
+    def bulb_in_view(self) -> bool:
+        """Whether the camera sees the light bulb (not hidden by the arm or the pill case)."""
+        return self._in_view(self._bulb_points)
+
+    def led_in_view(self) -> bool:
+        """Whether the camera sees the alarm clock's LED."""
+        return self._in_view(self._led_points)
+
+    # ----------------------------------------------------------------- state
+    @property
+    def bulb_on(self) -> bool:
+        """Whether the light bulb is lit (the switch handle is past the middle of its rail)."""
+        return self.mechanics.bulb_on
+
+    @property
+    def muted(self) -> bool:
+        """Whether the alarm clock has been muted (its LED is red)."""
+        return self.mechanics.muted
+
+    def tip_position(self) -> np.ndarray:
+        """Commanded fingertip point ``(3,)`` m (the arm follows it by IK)."""
+        return self.mechanics.tip.copy()
+
+    def case_lifted(self) -> bool:
+        """CALVIN's "lifted": held by the gripper, more than 5 cm above where it rested."""
+        return self.mechanics.case_lifted()
+
+    def teleport(
+        self, tip: np.ndarray, opening: float | None = None, muted: bool | None = None
+    ) -> None:
+        """Put the fingertip at ``tip`` ``(3,)`` m (no contact check), optionally set the finger
+        opening (m) and the alarm's state, and draw the scene (the arm solved from rest)."""
+        m = self.mechanics
+        m.tip = np.asarray(tip, dtype=np.float64).copy()
+        if opening is not None:
+            m.opening = float(opening)
+        if muted is not None:
+            m.muted = bool(muted)
+        self._sync(full=True)
+
+    # ----------------------------------------------------------------- reset
+    def _reset_scene(self, rng: np.random.Generator) -> None:
+        goal, m = self._goal, self.mechanics
+        m.held = None
+        m.opening = GRIPPER.max_opening
+        m.muted = False
+        m.button_q = 0.0
+        m.sliders["door"].q = float(rng.uniform(0, DOOR.travel))
+        if goal == INTENT_LIGHT_ON:
+            on = False
+        elif goal == INTENT_LIGHT_OFF:
+            on = True
+        else:
+            on = bool(rng.random() < 0.5)
+        m.set_switch(on, rng)
+        in_drawer = bool(rng.random() < 0.5)
+        m.sliders["drawer"].q = (
+            0.0 if in_drawer or rng.random() < 0.5 else float(rng.uniform(0, DRAWER.max_open))
+        )
+        m.place_case(in_drawer, rng)
+        m.tip = m.free_start(rng)
+        if rng.random() < self.start_near_task:
+            m.tip = self.start_near(int(rng.integers(self.n_intents)), rng)
+        self._sync(full=True)
+
+    def start_near(self, task: int, rng: np.random.Generator) -> np.ndarray:
+        """A fingertip start ``(3,)`` m within ``START_NEAR_STEPS`` steps of where the solver
+        would first approach ``task``'s object (drawn independently of the episode's goal),
+        never below that point, lifted above anything under the fingers. Closes the fingers
+        half of the time."""
+        m = self.mechanics
+        opening, m.opening = m.opening, 0.0  # the approach point, not "close the fingers"
+        try:
+            _, target = solver.plan(m, task, self.action_step)
+        finally:
+            m.opening = opening
+        offset = rng.integers(-START_NEAR_STEPS, START_NEAR_STEPS + 1, size=3).astype(float)
+        offset[2] = abs(offset[2])
+        if rng.random() < 0.5:
+            m.opening = 0.0
+        tip = np.clip(target + offset * self.action_step, WS_LO, WS_HI)
+        return m.free_start(rng, tip, tip)
+
+    # ----------------------------------------------------------------- dynamics
+    def _apply_action(self, action: Any) -> None:
+        a = int(np.asarray(action).item())
+        if not 0 <= a < N_ACTIONS:
+            raise ValueError(f"DeskEnv action must be in [0, {N_ACTIONS}), got {action!r}")
+        if a == ACT_OPEN:
+            self.mechanics.open_fingers()
+        elif a == ACT_CLOSE:
+            self.mechanics.close_fingers()
+        elif a != ACT_STAY:
+            self.mechanics.move(MOVES[a] * self.action_step)
+        self._sync()
+
+    def _sync(self, full: bool = False) -> None:
+        """Push the logical state into PyBullet (arm by IK, joints, case pose, colours)."""
+        c, m = self.client, self.mechanics
+        goal = m.tip + np.array([0.0, 0.0, GRIPPER.fingertip_below_target])
+        if full:  # a teleport: solve from the rest pose, not from a far-away configuration
+            for j, q in zip(self._arm_joints, PANDA_REST_POSE, strict=True):
+                c.resetJointState(self.robot, j, q)
+            self._ik_goal = None
+        if self._ik_goal is None or not np.array_equal(goal, self._ik_goal):
+            solve_ik(c, self.robot, self._tip_link, self._arm_joints, goal.tolist(), self._down)
+            self._ik_goal = goal
+        for j in self._finger_joints:
+            c.resetJointState(self.robot, j, m.opening / 2)
+        for name, s in m.sliders.items():
+            c.resetJointState(self.desk, self._slider_joints[name], s.q)
+        c.resetJointState(self.desk, self._button_joint, m.button_q)
+        if m.held == "case":
+            m.case_xyz = np.r_[m.tip[:2], m.tip[2] - m.case_offset + self.layout.case_size[2] / 2]
+        c.resetBasePositionAndOrientation(self.case, m.case_xyz.tolist(), [0, 0, 0, 1])
+        if full or self._bulb_shown != m.bulb_on:
+            self._bulb_shown = m.bulb_on
+            rgba = BULB_ON_RGBA if m.bulb_on else BULB_OFF_RGBA
+            c.changeVisualShape(self.desk, self._bulb_link, rgbaColor=list(rgba))
+        if full or self._led_shown != m.muted:
+            self._led_shown = m.muted
+            rgba = LED_MUTED_RGBA if m.muted else LED_RINGING_RGBA
+            c.changeVisualShape(self.desk, self._led_link, rgbaColor=list(rgba))
+
+    # ----------------------------------------------------------------- task
+    def _view_intent(self) -> int:
+        if self.case_lifted():
+            return INTENT_PICK
+        if self.muted and self.led_in_view():
+            return INTENT_MUTE
+        if self.bulb_in_view():
+            return INTENT_LIGHT_ON if self.bulb_on else INTENT_LIGHT_OFF
+        return self.empty_intent
+
+    def _robot_state(self) -> np.ndarray:
+        m = self.mechanics
+        xyz = 2 * (m.tip - WS_LO) / (WS_HI - WS_LO) - 1
+        return np.r_[np.clip(xyz, -1, 1), 2 * m.opening / GRIPPER.max_opening - 1]
+
+    def _is_success(self) -> bool:
+        return self.mechanics.goal_done(self._goal)
+
+    def _task_reward(self) -> float:
+        """Hand-tuned reward (E2E / Oracle only): 1 on success, else minus the distance (m) from
+        the fingertip to where the scripted solver is heading next."""
+        if self._is_success():
+            return 1.0
+        target = solver.plan(self.mechanics, self._goal, self.action_step)[1]
+        return -float(np.linalg.norm(target - self.mechanics.tip))
+
+    def oracle_action(self) -> int:
+        """The scripted solver's action (privileged state: part poses, joint positions)."""
+        return solver.oracle_action(self.mechanics, self._goal, self.action_step)
+
+    # ----------------------------------------------------------------- pair collection
+    def exploration_step(
+        self, rng: np.random.Generator
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """Teleport to a random state whose view intent is near-uniform over the 4 intents + empty.
+
+        The drawer, door, switch and pill case are re-placed. The arm goes anywhere in its
+        workspace, or, with probability ``EXPLORE_NEAR_CABINET``, near the cabinet, where it can
+        hide the bulb or the alarm clock: those views must be in the data, or the encoder reads
+        a hidden clock as anything (PPO found that). For a light intent or "mute" the arm is
+        re-drawn (up to ``EXPLORE_TRIES`` times) until the bulb (the LED) is in view; for the
+        empty view, until the bulb is hidden, else (the arm seldom can) until the clock is
+        hidden, a view of a light intent. The label is what the final view shows
+        (:meth:`_view_intent`).
+        """
+        m = self.mechanics
+        label = int(rng.integers(self.n_intents + 1))
+        m.held = None
+        m.opening = GRIPPER.max_opening if rng.random() < 0.5 else 0.0
+        m.button_q = 0.0
+        m.sliders["door"].q = float(rng.uniform(0, DOOR.travel))
+        in_drawer = bool(rng.random() < 0.5)
+        m.sliders["drawer"].q = (
+            float(rng.uniform(0, DRAWER.max_open))
+            if rng.random() < 0.6
+            else (0.0 if in_drawer else DRAWER.max_open)
+        )
+        m.place_case(in_drawer, rng)
+        lit = {INTENT_LIGHT_ON: True, INTENT_LIGHT_OFF: False}.get(label, bool(rng.random() < 0.5))
+        m.set_switch(lit, rng)
+        m.muted = label == INTENT_MUTE or (label == INTENT_PICK and bool(rng.random() < 0.5))
+        if label == INTENT_PICK or rng.random() < 0.1:
+            m.hold_case_at(rng, lifted=label == INTENT_PICK)
+            self._sync(full=True)
+            return self._observe()
+        wishes: dict[int, tuple[Any, ...]] = {
+            INTENT_LIGHT_ON: (self.bulb_in_view,),
+            INTENT_LIGHT_OFF: (self.bulb_in_view,),
+            INTENT_MUTE: (self.led_in_view,),
+            # Empty: the bulb hidden; where the arm cannot hide it, the clock hidden instead.
+            self.empty_intent: (
+                lambda: not self.bulb_in_view(),
+                lambda: not self.led_in_view(),
+            ),
+        }
+        for wish in wishes[label]:
+            for _ in range(EXPLORE_TRIES):
+                near = rng.random() < EXPLORE_NEAR_CABINET
+                m.tip = m.free_start(rng, NEAR_CABINET_LO if near else WS_LO, WS_HI)
+                self._sync(full=True)
+                if wish():
+                    return self._observe()
+        return self._observe()
