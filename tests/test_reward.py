@@ -19,10 +19,10 @@ def test_reward_is_the_dot_product_and_uses_the_ending_episode(tiny_rep: Path) -
     venv = make_vec_env("row", 2, seed=0, kind="dummy", env_kwargs={"episode_length": 3})
     env = IntrinsicRewardVecEnv(venv, model, reward="ic")
     obs = env.reset()
-    goal_sounds = np.stack([e._goal_sound for e in venv.envs])
+    goal_sounds = np.stack([e.goal_sound for e in venv.envs])
     np.testing.assert_allclose(obs["v_goal"], _embed(model, sounds=goal_sounds), atol=1e-5)
     for t in range(3):
-        goal_before = np.stack([e._goal_sound for e in venv.envs]).copy()
+        goal_before = np.stack([e.goal_sound for e in venv.envs]).copy()
         obs, reward, dones, infos = env.step(np.array([3, 4]))
         v_goal = _embed(model, sounds=goal_before)
         if t < 2:
@@ -41,7 +41,7 @@ def test_reward_is_the_dot_product_and_uses_the_ending_episode(tiny_rep: Path) -
                     _embed(model, images=images[i : i + 1])[0],
                     atol=1e-5,
                 )
-            new_goal = _embed(model, sounds=np.stack([e._goal_sound for e in venv.envs]))
+            new_goal = _embed(model, sounds=np.stack([e.goal_sound for e in venv.envs]))
             np.testing.assert_allclose(obs["v_goal"], new_goal, atol=1e-5)
         v_img = _embed(model, images=images)
         cur = _embed(model, sounds=np.stack([i["sound"] for i in infos]))

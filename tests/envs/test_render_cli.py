@@ -6,24 +6,6 @@ from typer.testing import CliRunner
 
 from difvar.cli import app
 
-# A tiny spoken corpus with 5 intents, built once per session in DIFVAR_DATA/sounds/ (shared
-# with the env test files).
-ENV_SOUNDS = "env-test-sounds"
-ENV_INTENTS = ("lamp on", "lamp off", "tv on", "tv off", "pillow")
-
-
-@pytest.fixture(scope="session")
-def env_sounds(data_root: Path) -> str:
-    from difvar.audio.corpora import SpeechCorpusSpec, build_speech_corpus
-
-    out = data_root / "sounds" / ENV_SOUNDS
-    if not (out / "manifest.csv").is_file():
-        spec = SpeechCorpusSpec(
-            name=ENV_SOUNDS, intents=ENV_INTENTS, phrases={i: (i,) for i in ENV_INTENTS}
-        )
-        build_speech_corpus(spec, out, n_espeak=3, takes=1, jobs=1, progress=False)
-    return ENV_SOUNDS
-
 
 @pytest.mark.parametrize(
     ("env", "domain", "frames"),

@@ -1,0 +1,138 @@
+"""Desk-specific checks: start states, what the view shows, contact, the drawer, the starts."""
+
+import numpy as np
+import pytest
+
+from difvar.envs import desk as D
+
+
+@pytest.fixture()
+def env(make_world) -> D.DeskEnv:
+    return make_world("desk")
+
+
+def test_light_tasks_start_opposite_and_alarm_rings(env: D.DeskEnv) -> None:
+    for seed in range(4):
+        _, info = env.reset(seed=seed, options={"intent": D.INTENT_LIGHT_ON})
+        assert not env.bulb_on and not env.muted and env.bulb_in_view()
+        assert info["intent"] == D.INTENT_LIGHT_OFF  # the view shows the opposite of the goal
+        _, info = env.reset(seed=seed, options={"intent": D.INTENT_LIGHT_OFF})
+        assert env.bulb_on and not info["is_success"]
+        assert info["intent"] == D.INTENT_LIGHT_ON
+
+
+def _hide(env: D.DeskEnv, in_view, seed: int = 0) -> None:
+    """Move the arm near the cabinet until ``in_view()`` is False."""
+    rng = np.random.default_rng(seed)
+    for _ in range(500):
+        env.teleport(env.mechanics.free_start(rng, D.NEAR_CABINET_LO, D.WS_HI))
+        if not in_view():
+            return
+    pytest.fail("the arm never hid the part")
+
+
+def test_view_intent_is_what_the_camera_shows(make_world) -> None:
+    e = make_world("desk", domain="original")
+    e.reset(seed=0, options={"intent": D.INTENT_MUTE})
+    e.teleport(e.tip_position(), muted=True)
+    assert e.led_in_view() and e.view_intent() == D.INTENT_MUTE
+    _hide(e, e.led_in_view)  # the red LED hidden by the arm: the bulb decides
+    assert e.view_intent() == (D.INTENT_LIGHT_ON if e.bulb_on else D.INTENT_LIGHT_OFF)
+    e = make_world("desk", domain="unseen")
+    e.reset(seed=0, options={"intent": D.INTENT_LIGHT_ON})
+    _hide(e, e.bulb_in_view)  # bulb hidden, alarm ringing: nothing shown
+    assert e.view_intent() == e.empty_intent
+
+
+@pytest.mark.parametrize("domain", ["original", "unseen"])
+def test_exploration_shows_every_intent_and_hidden_parts(make_world, domain: str) -> None:
+    e = make_world("desk", domain=domain)
+    rng = np.random.default_rng(0)
+    e.reset(seed=0)
+    counts = np.zeros(e.n_intents + 1, int)
+    clock_hidden = 0
+    for _ in range(150):
+        _, info = e.exploration_step(rng)
+        counts[info["intent"]] += 1
+        clock_hidden += not e.led_in_view()
+    assert counts[:4].min() >= 15, counts
+    # The arm hides the bulb in the unseen layout only; the clock is hidden in both.
+    assert counts[4] >= (10 if domain == "unseen" else 0), counts
+    assert clock_hidden >= 3
+
+
+def test_pressing_the_button_mutes_the_alarm(env: D.DeskEnv) -> None:
+    env.reset(seed=5, options={"intent": D.INTENT_MUTE})
+    bx, by = env.layout.button_xy
+    env.teleport(np.array([bx, by, 0.1]), opening=0.0)
+    rewards, info = [], {}
+    for _ in range(5):
+        _, reward, _, _, info = env.step(D.ACT_DOWN)
+        rewards.append(reward)
+    assert env.muted and info["is_success"] and rewards[-1] == 1.0
+    assert rewards[0] < 0  # minus the distance to the button before the press
+    assert env.mechanics.button_q >= D.BUTTON.press_depth
+    assert info["intent"] == D.INTENT_MUTE
+
+
+def test_pill_case_in_the_closed_drawer_needs_the_drawer_opened(env: D.DeskEnv) -> None:
+    m = env.mechanics
+    for seed in range(40):
+        env.reset(seed=seed, options={"intent": D.INTENT_PICK})
+        if m.case_parent == "drawer" and m.sliders["drawer"].q == 0.0:
+            break
+    else:
+        pytest.fail("no episode with the pill case in the closed drawer")
+    assert not D.case_accessible(m, env.action_step)
+    # Straight down above the case: the desk top stops the fingers, closing grasps nothing.
+    env.teleport(np.array([*m.case_xyz[:2], 0.1]))
+    for _ in range(6):
+        env.step(D.ACT_DOWN)
+    assert env.tip_position()[2] == pytest.approx(D.GRIPPER.tip_clearance)  # on the desk top
+    env.step(D.ACT_CLOSE)
+    assert m.held is None and m.opening == 0.0
+    # The scripted solver opens the drawer first.
+    env.reset(seed=seed, options={"intent": D.INTENT_PICK})
+    info = {}
+    for _ in range(env.episode_length):
+        _, _, _, _, info = env.step(env.oracle_action())
+    assert info["is_success"] and m.sliders["drawer"].q > 0.1
+    assert m.held == "case" and info["intent"] == D.INTENT_PICK
+
+
+def test_unseen_domain_moves_and_restyles_the_desk() -> None:
+    a, b = D.LAYOUTS["original"], D.LAYOUTS["unseen"]
+    for attr in ("drawer_y", "button_xy", "switch_y", "bulb_y", "clock_y"):
+        assert getattr(a, attr) != getattr(b, attr), attr
+    assert a.desk_rgba != b.desk_rgba and a.case_rgba != b.case_rgba
+    assert a.case_size != b.case_size
+    assert D.desk_urdf(a) != D.desk_urdf(b)
+
+
+def test_some_episodes_start_near_a_task_object(make_world) -> None:
+    """start_near_task: starts near a task object are a few solver moves from that task; the
+    solver still succeeds from every start; the probability is checked."""
+
+    def solver_steps(e: D.DeskEnv, limit: int = 60) -> int:
+        for t in range(limit):
+            _, _, _, _, info = e.step(e.oracle_action())
+            if info["is_success"]:
+                return t + 1
+        return limit
+
+    e = make_world("desk", start_near_task=0.0)
+    free, near = [], []
+    for ep in range(5):
+        e.reset(seed=400 + ep, options={"intent": D.INTENT_MUTE})
+        free.append(solver_steps(e))
+        e.reset(seed=400 + ep, options={"intent": D.INTENT_MUTE})
+        e.teleport(e.start_near(D.INTENT_MUTE, np.random.default_rng(ep)))
+        near.append(solver_steps(e))
+    assert max(free) < 60 and max(near) <= 12
+    assert np.mean(near) < np.mean(free)
+    e = make_world("desk", start_near_task=1.0)
+    for ep in range(4):
+        e.reset(seed=500 + ep, options={"intent": ep % 4})
+        assert solver_steps(e) < 60
+    with pytest.raises(ValueError, match="start_near_task"):
+        make_world("desk", start_near_task=1.5)

@@ -1,0 +1,81 @@
+"""Row-real-specific checks: ordinal objects, pre-grasp poses, the grasp, domain randomization."""
+
+import math
+
+import numpy as np
+import pytest
+
+from difvar.envs import row_real as R
+
+
+@pytest.fixture()
+def env(make_world) -> R.RowRealEnv:
+    return make_world("row-real")
+
+
+def test_objects_are_ordered_left_to_right_in_the_image(env: R.RowRealEnv) -> None:
+    for seed in range(6):
+        env.reset(seed=seed)
+        pts = np.c_[env.block_positions(), np.full(4, 0.05)]
+        u = env.view_camera.project(pts, 64, 64)[:, 0]
+        assert np.all(np.diff(u) > 0)
+        assert sorted(env.object_names()) == sorted(o.name for o in R.OBJECTS)
+
+
+def test_each_object_has_its_own_pregrasp_pose(env: R.RowRealEnv) -> None:
+    env.reset(seed=0)
+    names = [o.name for o in R.OBJECTS]
+    for k, name in enumerate(names):
+        center = env.object_positions()[k]
+        ok = [env.grasp_would_lift(center, yaw) == k for yaw in R.YAWS]
+        expected = {"mug": [False, True], "pudding box": [True, False]}.get(name, [True, True])
+        assert ok == expected, name
+
+
+def test_grasp_predictor_matches_the_contact_checked_grasp(env: R.RowRealEnv) -> None:
+    rng = np.random.default_rng(1)
+    agree = lifted = 0
+    trials = 24
+    for i in range(trials):
+        env.reset(seed=50 + i)
+        k = int(rng.integers(4))
+        xy = env.object_positions()[k] + rng.uniform(-0.03, 0.03, 2)
+        env._yaw_index = int(rng.integers(2))
+        env._move_tip(xy)
+        predicted = env.grasp_would_lift()
+        env._grasp()
+        agree += predicted == env.lifted_object
+        lifted += env.lifted_object is not None
+    assert agree == trials and 0 < lifted < trials
+
+
+def test_domain_randomization_and_the_unseen_shift(make_world) -> None:
+    orig = make_world("row-real")
+    cams, spacings = [], []
+    for seed in range(5):
+        orig.reset(seed=seed)
+        cam = orig.view_camera
+        assert R.FOV_RANGE[0] <= cam.fov <= R.FOV_RANGE[1]
+        cams.append(cam.eye)
+        ys = np.sort(orig.object_positions()[:, 1])
+        spacings.append(np.diff(ys))
+    assert len(set(cams)) == 5
+    assert np.all(np.concatenate(spacings) <= R.SPACING_RANGE[1] + 1e-9)
+    uns = make_world("row-real", domain="unseen")
+    uns.reset(seed=0)
+    cam = uns.view_camera
+    assert (cam.eye, cam.target, cam.fov) == (R.UNSEEN_EYE, R.UNSEEN_TARGET, R.UNSEEN_FOV)
+    assert not R.FOV_RANGE[0] <= cam.fov <= R.FOV_RANGE[1]
+    assert np.any(np.abs(np.array(cam.eye) - R.BASE_EYE) > R.EYE_JITTER)
+    np.testing.assert_allclose(np.diff(np.sort(uns.object_positions()[:, 1])), R.UNSEEN_SPACING)
+    assert R.SPACING_RANGE[1] < R.UNSEEN_SPACING
+    assert not set(orig.bank.speakers) & set(uns.bank.speakers)
+
+
+def test_rotate_toggles_the_yaw(env: R.RowRealEnv) -> None:
+    env.reset(seed=0)
+    for _ in range(3):
+        before = env.yaw
+        obs, *_ = env.step(R.ACT_ROTATE)
+        assert env.yaw == (math.pi / 2 if before == 0.0 else 0.0)
+        assert obs["robot"][2] == (1.0 if env.yaw else -1.0)

@@ -1,0 +1,196 @@
+"""Checks every world passes (parametrized over row, desk, home and row-real by ``world``)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from difvar.envs import GYM_IDS
+
+# sha256 (first 16 hex digits) of a short trajectory per world and domain: images, robot
+# states, labels, rewards, which clips were drawn and the final RNG state (see
+# ``trajectory_digest``). Recorded before the worlds became packages; a refactor must keep them.
+PINNED = {
+    "row/original": "e8b9ae04e7aaaec3",
+    "row/unseen": "efb96b7f6b314580",
+    "desk/original": "25f1656845dfe995",
+    "desk/unseen": "f3a2094da7820bdc",
+    "home/original": "0f74c517cac30482",
+    "home/unseen": "8f6fd3ae9a1410e9",
+    "row-real/original": "d1b74bb5b99424d5",
+    "row-real/unseen": "eaf5330e7896a83a",
+}
+
+
+def trajectory_digest(env, clip_index) -> str:
+    """Three resets (intent 0, a drawn one, the last), 10 steps each (solver and random moves
+    alternating) and 3 exploration steps after each, hashed."""
+    h = hashlib.sha256()
+
+    def feed(obs, info, outcome=None) -> None:
+        goal = clip_index(env.goal_bank, obs["sound"])
+        current = clip_index(env.bank, info["sound"])
+        names = tuple(
+            None if k is None else b.paths[k]
+            for k, b in ((goal, env.goal_bank), (current, env.bank))
+        )
+        h.update(np.ascontiguousarray(obs["image"]).tobytes())
+        h.update(np.asarray(obs["robot"], np.float32).tobytes())
+        labels = (int(info["intent"]), int(info["goal"]), bool(info["is_success"]))
+        h.update(repr((*labels, *(n or "silence" for n in names), outcome)).encode())
+
+    env.action_space.seed(0)
+    rng = np.random.default_rng(0)
+    for ep, intent in enumerate((0, None, env.n_intents - 1)):
+        obs, info = env.reset(seed=10 + ep, options=None if intent is None else {"intent": intent})
+        feed(obs, info)
+        for t in range(10):
+            a = env.oracle_action() if t % 2 == 0 else env.action_space.sample()
+            obs, reward, terminated, truncated, info = env.step(a)
+            feed(obs, info, (repr(reward), terminated, truncated))
+        for _ in range(3):
+            feed(*env.exploration_step(rng))
+    h.update(json.dumps(env.np_random.bit_generator.state, sort_keys=True).encode())
+    return h.hexdigest()[:16]
+
+
+@pytest.mark.parametrize("domain", ["original", "unseen"])
+def test_trajectories_are_pinned(world, domain: str, make_world, clip_index) -> None:
+    env = make_world(world.name, domain=domain)
+    assert trajectory_digest(env, clip_index) == PINNED[f"{world.name}/{domain}"]
+
+
+def test_check_env(world, make_world) -> None:
+    check_env(make_world(world.name, **world.kwargs), skip_render_check=True)
+
+
+def test_registered_with_gymnasium(world, env_sounds: str) -> None:
+    e = gym.make(GYM_IDS[world.name], sounds=env_sounds, domain="unseen")
+    obs, _ = e.reset(seed=1)
+    assert obs["image"].shape == (3, 64, 64) and obs["robot"].shape == (world.robot_dim,)
+    e.close()
+
+
+def test_observation_and_info(world, make_world, clip_index) -> None:
+    env = make_world(world.name, **world.kwargs)
+    assert env.episode_length == world.episode_length
+    assert env.action_space.n == world.n_actions
+    for seed in range(3):
+        obs, info = env.reset(seed=seed)
+        assert obs["image"].dtype == np.uint8 and obs["image"].shape == (3, 64, 64)
+        np.testing.assert_array_equal(obs["image"], env.camera_image())
+        assert obs["robot"].dtype == np.float32 and obs["robot"].shape == (world.robot_dim,)
+        if world.robot_state is not None:
+            np.testing.assert_allclose(obs["robot"], world.robot_state(env), atol=1e-6)
+        assert set(info) >= {"intent", "goal", "sound", "is_success", "t"}
+        assert info["goal"] == env.goal and info["t"] == 0
+        # the goal command is a clip of the goal intent, never silence
+        goal_clip = clip_index(env.goal_bank, obs["sound"])
+        assert goal_clip is not None and env.goal_bank.labels[goal_clip] == env.goal
+        np.testing.assert_array_equal(obs["sound"], env.goal_sound)
+        assert info["intent"] == env.view_intent()
+        current = clip_index(env.bank, info["sound"])
+        if info["intent"] == env.empty_intent:
+            assert current is None
+        else:
+            assert env.bank.labels[current] == info["intent"]
+
+
+def test_goal_sound_stays_for_the_episode(world, make_world) -> None:
+    env = make_world(world.name, **world.kwargs)
+    env.action_space.seed(0)
+    obs, _ = env.reset(seed=5)
+    goal_sound = obs["sound"].copy()
+    for t in range(1, 6):
+        obs, *_, info = env.step(env.action_space.sample())
+        np.testing.assert_array_equal(obs["sound"], goal_sound)
+        assert info["t"] == t
+
+
+def test_exploration_labels_are_the_views_and_sounds_match(world, make_world, clip_index) -> None:
+    env = make_world(world.name, **world.kwargs)
+    rng = np.random.default_rng(0)
+    counts = np.zeros(env.n_intents + 1, int)
+    for k in range(60):
+        if k % 20 == 0:
+            env.reset(seed=k)
+        _, info = env.exploration_step(rng)
+        intent = info["intent"]
+        counts[intent] += 1
+        assert intent == env.view_intent()
+        current = clip_index(env.bank, info["sound"])
+        assert (current is None) == (intent == env.empty_intent)
+        assert current is None or env.bank.labels[current] == intent
+    assert counts[: env.n_intents].min() >= 3, counts
+    assert counts[-1] >= (3 if world.explores_empty else 0), counts
+
+
+def test_bad_action_and_domain(world, make_world) -> None:
+    env = make_world(world.name, **world.kwargs)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action"):
+        env.step(world.n_actions)
+    with pytest.raises(ValueError, match="domain"):
+        make_world(world.name, domain="mars")
+
+
+def test_seeding_is_deterministic(world, make_world) -> None:
+    a, b = make_world(world.name, **world.kwargs), make_world(world.name, **world.kwargs)
+    oa, ia = a.reset(seed=7)
+    ob, ib = b.reset(seed=7)
+    for act in (1, 3, 2, 4, 1):
+        oa, ra, *_, ia = a.step(act)
+        ob, rb, *_, ib = b.step(act)
+        assert ra == rb
+    for key in oa:
+        np.testing.assert_array_equal(oa[key], ob[key])
+    np.testing.assert_array_equal(ia["sound"], ib["sound"])
+    assert (ia["intent"], ia["goal"]) == (ib["intent"], ib["goal"])
+
+
+@pytest.mark.parametrize("domain", ["original", "unseen"])
+def test_scripted_solver_succeeds(world, domain: str, make_world) -> None:
+    env = make_world(world.name, domain=domain)
+    for ep in range(world.solver_episodes):
+        env.reset(seed=200 + ep, options={"intent": ep % env.n_intents})
+        terminated = truncated = False
+        t, reward, info = 0, 0.0, {}
+        while not (terminated or truncated):
+            _, reward, terminated, truncated, info = env.step(env.oracle_action())
+            t += 1
+            if world.succeeds_at_end and not truncated:
+                assert not info["is_success"]
+        assert info["is_success"], f"episode {ep} (intent {ep % env.n_intents})"
+        if world.shows_success:
+            assert info["intent"] == env.goal  # the view shows the goal reached
+        assert reward == 1.0  # the task reward's success value
+        if world.terminates:
+            assert terminated and t <= env.episode_length
+        else:
+            assert truncated and not terminated and t == env.episode_length
+
+
+def test_collect_pairs(world, env_sounds: str, tmp_path: Path) -> None:
+    from difvar.config import CollectConfig
+    from difvar.envs import env_class
+    from difvar.pipeline import collect
+    from difvar.representation import load_pairs
+
+    path = collect(
+        CollectConfig(env=world.name, sounds=env_sounds, n=40, steps_per_episode=10),
+        tmp_path / "pairs.h5",
+        progress=False,
+    )
+    data = load_pairs(path)
+    m = len(env_class(world.name).intent_names)
+    assert len(data) == 40 and data.images.shape[1:] == (3, 64, 64)
+    assert data.n_intents == m
+    assert (data.empty == (data.intents == m)).all()
+    assert data.empty.any() or not world.explores_empty
+    assert len(np.unique(data.intents[~data.empty])) >= m - 1
