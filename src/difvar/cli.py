@@ -57,9 +57,6 @@ Force = Annotated[bool, typer.Option(help="start OUT over if other arguments mad
 
 def _mount() -> None:
     """Sub-command groups live beside the code they drive."""
-    from difvar.utils import import_quietly
-
-    import_quietly("pybullet")  # before the envs import it: no C banner in command output
     from difvar.audio.cli import app as sounds_app
     from difvar.envs.cli import render
     from difvar.experiments.cli import app as experiment_app
