@@ -8,9 +8,9 @@ import sys
 from pathlib import Path
 
 
-def test_render_prints_no_simulator_noise(env_sounds: str, data_root: Path, tmp_path: Path) -> None:
+def test_render_prints_no_simulator_noise(wordset: Path, data_root: Path, tmp_path: Path) -> None:
     out = tmp_path / "row.gif"
-    cmd = [sys.executable, "-m", "difvar.cli", "render", "--env", "row", "--sounds", env_sounds]
+    cmd = [sys.executable, "-m", "difvar.cli", "render", "--env", "row", "--sounds", "wordset"]
     r = subprocess.run(
         [*cmd, "--size", "16", "--out", str(out)],
         capture_output=True,
