@@ -12,11 +12,12 @@ from difvar.cli import app
     [("desk", "unseen", 101), ("home", "original", None), ("row-real", "unseen", 41)],
 )
 def test_render_records_an_oracle_episode(
-    env: str, domain: str, frames: int | None, env_sounds: str, tmp_path: Path
+    env: str, domain: str, frames: int | None, env_sounds: str, data_root: Path, tmp_path: Path
 ) -> None:
     # frames: reset + one per step (Home stops at success); the GIF writer merges repeats.
     out = tmp_path / f"{env}.gif"
-    args = ["render", "--env", env, "--domain", domain, "--sounds", env_sounds]
+    corpus = str(data_root / "sounds" / env_sounds)  # the tests' own set: not a registered name
+    args = ["render", "--env", env, "--domain", domain, "--sounds-dir", corpus]
     r = CliRunner().invoke(app, [*args, "--out", str(out), "--size", "32", "--intent", "0"])
     assert r.exit_code == 0, r.output
     assert "success 1/1" in " ".join(r.output.split())
@@ -26,10 +27,10 @@ def test_render_records_an_oracle_episode(
     assert video[0].shape[:2] == (32, 32) and 2 <= len(video) <= 101
 
 
-def test_render_rejects_bad_arguments(env_sounds: str, tmp_path: Path) -> None:
+def test_render_rejects_bad_arguments(env_sounds: str, data_root: Path, tmp_path: Path) -> None:
     runner = CliRunner()
     r = runner.invoke(app, ["render", "--env", "nope", "--out", str(tmp_path / "a.gif")])
-    assert r.exit_code != 0 and "unknown env" in r.output
+    assert r.exit_code == 2 and "'nope' is not one of 'row', 'desk', 'home', 'row-real'" in r.output
     r = runner.invoke(app, ["render", "--env", "desk", "--out", str(tmp_path / "a.avi")])
     assert r.exit_code != 0 and ".gif" in r.output
     r = runner.invoke(
@@ -38,8 +39,8 @@ def test_render_rejects_bad_arguments(env_sounds: str, tmp_path: Path) -> None:
             "render",
             "--env",
             "desk",
-            "--sounds",
-            env_sounds,
+            "--sounds-dir",
+            str(data_root / "sounds" / env_sounds),
             "--intent",
             "7",
             "--out",
