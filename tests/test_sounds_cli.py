@@ -76,6 +76,6 @@ def test_bad_arguments_are_clear_errors(tmp_path: Path) -> None:
     res = runner.invoke(app, ["build", "nsynth", "--out", str(tmp_path / "n"), "--n-espeak", "3"])
     assert res.exit_code == 2 and "do not apply" in res.output
     res = runner.invoke(app, ["build", "nope"])
-    assert res.exit_code == 2 and "unknown sound set" in res.output
+    assert res.exit_code == 2 and "'nope' is not one of 'wordset'" in res.output
     res = runner.invoke(app, ["import", "us8k", str(tmp_path)])
     assert res.exit_code == 2 and "UrbanSound8K.csv" in res.output
