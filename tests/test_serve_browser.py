@@ -128,7 +128,10 @@ def test_teach_finetune_try_in_a_browser(wordset: Path, tmp_path: Path) -> None:
             page.locator("#pairs .pair .del").first.click()
             page.wait_for_function("document.querySelectorAll('#pairs .pair').length === 2")
             assert len(list(pairs.glob("pair-*.png"))) == 2
-            assert "2 pairs taught" in page.inner_text("#pair-count")
+            # The counter asks the server again after the list is redrawn: wait for its answer.
+            page.wait_for_function(
+                "document.getElementById('pair-count').textContent.includes('2 pairs taught')"
+            )
 
             # ---- Fine-tune: a tiny job to the end, live; still there after a reload.
             page.goto(base + "/finetune")
