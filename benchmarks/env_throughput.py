@@ -88,7 +88,7 @@ def oracle_success(env: CommandEnv, episodes: int, seed: int = 10_000) -> dict[s
     lengths = []
     for ep in range(episodes):
         goal = ep % env.n_intents
-        env.reset(seed=seed + ep, options={"intent": goal})
+        env.reset(seed=seed + ep, options={"goal": goal})
         info: dict = {}
         terminated = truncated = False
         t = 0

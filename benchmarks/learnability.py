@@ -44,15 +44,15 @@ def episode_stats(env: CommandEnv, episodes: int, policy: str, seed: int) -> dic
     success, seen, seen_steps, steps_total, first_success = [], [], 0, 0, []
     for e in range(episodes):
         goal = e % env.n_intents
-        obs, info = env.reset(seed=seed * 100_003 + e, options={"intent": goal})
-        ever_seen = info["intent"] == goal
+        obs, info = env.reset(seed=seed * 100_003 + e, options={"goal": goal})
+        ever_seen = info["view_intent"] == goal
         t_success = None
         done = False
         while not done:
             a = env.oracle_action() if policy == "solver" else env.action_space.sample()
             obs, _, term, trunc, info = env.step(a)
             steps_total += 1
-            hit = info["intent"] == goal
+            hit = info["view_intent"] == goal
             seen_steps += int(hit)
             ever_seen |= hit
             if info["is_success"] and t_success is None:

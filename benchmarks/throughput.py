@@ -113,7 +113,7 @@ def ms_per_action(model: DifVAR, rep_path: Path) -> dict[str, float]:
         for i in range(600):
             t = time.perf_counter()
             with torch.inference_mode():
-                v_goal = model.embed_sounds(torch.as_tensor(obs["sound"][None])).numpy()
+                v_goal = model.embed_sounds(torch.as_tensor(obs["goal_sound"][None])).numpy()
                 t_goal = time.perf_counter()
                 v_img = model.embed_images(torch.as_tensor(obs["image"][None])).numpy()
                 t_rep = time.perf_counter()

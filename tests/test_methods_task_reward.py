@@ -52,21 +52,23 @@ def _venv(wordset: Path, sound: bool, with_labels: bool = True) -> TaskObsVecEnv
 def test_labels_follow_the_env_and_vanish_at_test_time(wordset: Path) -> None:
     venv = _venv(wordset, sound=False)
     obs = venv.reset()
-    goals = venv.get_attr("_goal")
+    goals = venv.get_attr("goal")
     assert obs["label_goal"][:, 0].tolist() == goals
-    assert obs["intent"].argmax(1).tolist() == goals and "sound" not in obs
+    assert obs["goal_intent"].argmax(1).tolist() == goals and "goal_sound" not in obs
     for _ in range(3):  # episode_length 3: the third step ends every episode
         obs, _, dones, infos = venv.step(np.zeros(2, np.int64))
     assert dones.all()
     for info in infos:
         term = info["terminal_observation"]
-        assert term["label_view"][0] == info["intent"] and term["label_goal"][0] == info["goal"]
+        assert (
+            term["label_view"][0] == info["view_intent"] and term["label_goal"][0] == info["goal"]
+        )
     assert (obs["label_view"] == -1).all()  # first view of a new episode: unknown, not guessed
     venv.close()
     test = _venv(wordset, sound=True, with_labels=False)
     obs = test.reset()
     assert (obs["label_view"] == -1).all() and (obs["label_goal"] == -1).all()
-    assert obs["sound"].shape == (2, 100, 40)
+    assert obs["goal_sound"].shape == (2, 100, 40)
     test.close()
 
 

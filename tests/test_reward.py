@@ -44,7 +44,7 @@ def test_reward_is_the_dot_product_and_uses_the_ending_episode(tiny_rep: Path) -
             new_goal = _embed(model, sounds=np.stack([e.goal_sound for e in venv.envs]))
             np.testing.assert_allclose(obs["v_goal"], new_goal, atol=1e-5)
         v_img = _embed(model, images=images)
-        cur = _embed(model, sounds=np.stack([i["sound"] for i in infos]))
+        cur = _embed(model, sounds=np.stack([i["current_sound"] for i in infos]))
         expected = (v_img * v_goal).sum(1) + (cur * v_goal).sum(1)
         np.testing.assert_allclose(reward, expected, atol=1e-5)
         assert set(obs) == {"image", "robot", "v_image", "v_goal"}
@@ -72,7 +72,7 @@ def test_rectified_reward_clips_each_cosine_term_at_zero(tiny_rep: Path) -> None
         obs, reward, dones, infos = env.step(rng.integers(0, 5, size=4))
         assert not dones.any()
         img = (obs["v_image"] * v_goal).sum(1)
-        cur = (_embed(model, sounds=np.stack([i["sound"] for i in infos])) * v_goal).sum(1)
+        cur = (_embed(model, sounds=np.stack([i["current_sound"] for i in infos])) * v_goal).sum(1)
         np.testing.assert_allclose(reward, np.maximum(img, 0) + np.maximum(cur, 0), atol=1e-5)
         assert (reward >= 0).all()
     env.close()

@@ -13,12 +13,12 @@ def env(make_world) -> D.DeskEnv:
 
 def test_light_tasks_start_opposite_and_alarm_rings(env: D.DeskEnv) -> None:
     for seed in range(4):
-        _, info = env.reset(seed=seed, options={"intent": D.INTENT_LIGHT_ON})
+        _, info = env.reset(seed=seed, options={"goal": D.INTENT_LIGHT_ON})
         assert not env.bulb_on and not env.muted and env.bulb_in_view()
-        assert info["intent"] == D.INTENT_LIGHT_OFF  # the view shows the opposite of the goal
-        _, info = env.reset(seed=seed, options={"intent": D.INTENT_LIGHT_OFF})
+        assert info["view_intent"] == D.INTENT_LIGHT_OFF  # the view shows the opposite of the goal
+        _, info = env.reset(seed=seed, options={"goal": D.INTENT_LIGHT_OFF})
         assert env.bulb_on and not info["is_success"]
-        assert info["intent"] == D.INTENT_LIGHT_ON
+        assert info["view_intent"] == D.INTENT_LIGHT_ON
 
 
 def _hide(env: D.DeskEnv, in_view, seed: int = 0) -> None:
@@ -33,13 +33,13 @@ def _hide(env: D.DeskEnv, in_view, seed: int = 0) -> None:
 
 def test_view_intent_is_what_the_camera_shows(make_world) -> None:
     e = make_world("desk", domain="original")
-    e.reset(seed=0, options={"intent": D.INTENT_MUTE})
+    e.reset(seed=0, options={"goal": D.INTENT_MUTE})
     e.teleport(e.tip_position(), muted=True)
     assert e.led_in_view() and e.view_intent() == D.INTENT_MUTE
     _hide(e, e.led_in_view)  # the red LED hidden by the arm: the bulb decides
     assert e.view_intent() == (D.INTENT_LIGHT_ON if e.bulb_on else D.INTENT_LIGHT_OFF)
     e = make_world("desk", domain="unseen")
-    e.reset(seed=0, options={"intent": D.INTENT_LIGHT_ON})
+    e.reset(seed=0, options={"goal": D.INTENT_LIGHT_ON})
     _hide(e, e.bulb_in_view)  # bulb hidden, alarm ringing: nothing shown
     assert e.view_intent() == e.empty_intent
 
@@ -53,7 +53,7 @@ def test_exploration_shows_every_intent_and_hidden_parts(make_world, domain: str
     clock_hidden = 0
     for _ in range(150):
         _, info = e.exploration_step(rng)
-        counts[info["intent"]] += 1
+        counts[info["view_intent"]] += 1
         clock_hidden += not e.led_in_view()
     assert counts[:4].min() >= 15, counts
     # The arm hides the bulb in the unseen layout only; the clock is hidden in both.
@@ -62,7 +62,7 @@ def test_exploration_shows_every_intent_and_hidden_parts(make_world, domain: str
 
 
 def test_pressing_the_button_mutes_the_alarm(env: D.DeskEnv) -> None:
-    env.reset(seed=5, options={"intent": D.INTENT_MUTE})
+    env.reset(seed=5, options={"goal": D.INTENT_MUTE})
     bx, by = env.layout.button_xy
     env.teleport(np.array([bx, by, 0.1]), opening=0.0)
     rewards, info = [], {}
@@ -72,13 +72,13 @@ def test_pressing_the_button_mutes_the_alarm(env: D.DeskEnv) -> None:
     assert env.muted and info["is_success"] and rewards[-1] == 1.0
     assert rewards[0] < 0  # minus the distance to the button before the press
     assert env.mechanics.button_q >= D.BUTTON.press_depth
-    assert info["intent"] == D.INTENT_MUTE
+    assert info["view_intent"] == D.INTENT_MUTE
 
 
 def test_pill_case_in_the_closed_drawer_needs_the_drawer_opened(env: D.DeskEnv) -> None:
     m = env.mechanics
     for seed in range(40):
-        env.reset(seed=seed, options={"intent": D.INTENT_PICK})
+        env.reset(seed=seed, options={"goal": D.INTENT_PICK})
         if m.case_parent == "drawer" and m.sliders["drawer"].q == 0.0:
             break
     else:
@@ -92,12 +92,12 @@ def test_pill_case_in_the_closed_drawer_needs_the_drawer_opened(env: D.DeskEnv) 
     env.step(D.ACT_CLOSE)
     assert m.held is None and m.opening == 0.0
     # The scripted solver opens the drawer first.
-    env.reset(seed=seed, options={"intent": D.INTENT_PICK})
+    env.reset(seed=seed, options={"goal": D.INTENT_PICK})
     info = {}
     for _ in range(env.episode_length):
         _, _, _, _, info = env.step(env.oracle_action())
     assert info["is_success"] and m.sliders["drawer"].q > 0.1
-    assert m.held == "case" and info["intent"] == D.INTENT_PICK
+    assert m.held == "case" and info["view_intent"] == D.INTENT_PICK
 
 
 def test_unseen_domain_moves_and_restyles_the_desk() -> None:
@@ -123,16 +123,16 @@ def test_some_episodes_start_near_a_task_object(make_world) -> None:
     e = make_world("desk", start_near_task=0.0)
     free, near = [], []
     for ep in range(5):
-        e.reset(seed=400 + ep, options={"intent": D.INTENT_MUTE})
+        e.reset(seed=400 + ep, options={"goal": D.INTENT_MUTE})
         free.append(solver_steps(e))
-        e.reset(seed=400 + ep, options={"intent": D.INTENT_MUTE})
+        e.reset(seed=400 + ep, options={"goal": D.INTENT_MUTE})
         e.teleport(e.start_near(D.INTENT_MUTE, np.random.default_rng(ep)))
         near.append(solver_steps(e))
     assert max(free) < 60 and max(near) <= 12
     assert np.mean(near) < np.mean(free)
     e = make_world("desk", start_near_task=1.0)
     for ep in range(4):
-        e.reset(seed=500 + ep, options={"intent": ep % 4})
+        e.reset(seed=500 + ep, options={"goal": ep % 4})
         assert solver_steps(e) < 60
     with pytest.raises(ValueError, match="start_near_task"):
         make_world("desk", start_near_task=1.5)

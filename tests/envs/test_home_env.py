@@ -36,14 +36,14 @@ def test_floor_plans_are_fixed_and_the_unseen_ones_use_new_things() -> None:
 
 def test_task_object_starts_opposite_and_toggle_needs_it_in_view(env: H.HomeEnv) -> None:
     for seed in range(3):
-        env.reset(seed=seed, options={"intent": H.LAMP_ON})
+        env.reset(seed=seed, options={"goal": H.LAMP_ON})
         assert not env.lamp_on
-        env.reset(seed=seed, options={"intent": H.TV_OFF})
+        env.reset(seed=seed, options={"goal": H.TV_OFF})
         assert env.tv_on
-        _, info = env.reset(seed=seed, options={"intent": H.FIND_PILLOW})
+        _, info = env.reset(seed=seed, options={"goal": H.FIND_PILLOW})
         assert "pillow" not in env.visible_objects() and not info["is_success"]
     for seed in range(20):
-        env.reset(seed=seed, options={"intent": H.LAMP_ON})
+        env.reset(seed=seed, options={"goal": H.LAMP_ON})
         if "lamp" not in env.visible_objects():
             break
     else:
@@ -57,15 +57,15 @@ def test_toggle_switches_the_object_in_view(env: H.HomeEnv) -> None:
     env.reset(seed=3)
     for _ in range(100):
         _, info = env.exploration_step(rng)
-        if info["intent"] == H.TV_OFF:  # the TV alone in view, off
+        if info["view_intent"] == H.TV_OFF:  # the TV alone in view, off
             break
     else:
         pytest.fail("no view of the TV alone")
     lamp = env.lamp_on
     _, _, _, _, info = env.step(H.TOGGLE_ON)
-    assert env.tv_on and info["intent"] == H.TV_ON and env.lamp_on == lamp
+    assert env.tv_on and info["view_intent"] == H.TV_ON and env.lamp_on == lamp
     _, _, _, _, info = env.step(H.TOGGLE_OFF)
-    assert not env.tv_on and info["intent"] == H.TV_OFF
+    assert not env.tv_on and info["view_intent"] == H.TV_OFF
 
 
 def test_sound_only_when_exactly_one_task_object_in_view(env: H.HomeEnv) -> None:
@@ -76,13 +76,13 @@ def test_sound_only_when_exactly_one_task_object_in_view(env: H.HomeEnv) -> None
             env.reset(seed=k)
         _, info = env.exploration_step(rng)
         seen = env.visible_objects()
-        counts[info["intent"]] += 1
-        assert bool(info["sound"].any()) == (len(seen) == 1)
-        if info["intent"] in (H.LAMP_ON, H.LAMP_OFF):
-            assert seen == {"lamp"} and env.lamp_on == (info["intent"] == H.LAMP_ON)
-        if info["intent"] in (H.TV_ON, H.TV_OFF):
-            assert seen == {"tv"} and env.tv_on == (info["intent"] == H.TV_ON)
-        if info["intent"] == H.FIND_PILLOW:
+        counts[info["view_intent"]] += 1
+        assert bool(info["current_sound"].any()) == (len(seen) == 1)
+        if info["view_intent"] in (H.LAMP_ON, H.LAMP_OFF):
+            assert seen == {"lamp"} and env.lamp_on == (info["view_intent"] == H.LAMP_ON)
+        if info["view_intent"] in (H.TV_ON, H.TV_OFF):
+            assert seen == {"tv"} and env.tv_on == (info["view_intent"] == H.TV_ON)
+        if info["view_intent"] == H.FIND_PILLOW:
             assert seen == {"pillow"}
     assert counts.min() >= 10, counts
 

@@ -34,21 +34,21 @@ def trajectory_digest(env, clip_index) -> str:
     h = hashlib.sha256()
 
     def feed(obs, info, outcome=None) -> None:
-        goal = clip_index(env.goal_bank, obs["sound"])
-        current = clip_index(env.bank, info["sound"])
+        goal = clip_index(env.goal_bank, obs["goal_sound"])
+        current = clip_index(env.bank, info["current_sound"])
         names = tuple(
             None if k is None else b.paths[k]
             for k, b in ((goal, env.goal_bank), (current, env.bank))
         )
         h.update(np.ascontiguousarray(obs["image"]).tobytes())
         h.update(np.asarray(obs["robot"], np.float32).tobytes())
-        labels = (int(info["intent"]), int(info["goal"]), bool(info["is_success"]))
+        labels = (int(info["view_intent"]), int(info["goal"]), bool(info["is_success"]))
         h.update(repr((*labels, *(n or "silence" for n in names), outcome)).encode())
 
     env.action_space.seed(0)
     rng = np.random.default_rng(0)
     for ep, intent in enumerate((0, None, env.n_intents - 1)):
-        obs, info = env.reset(seed=10 + ep, options=None if intent is None else {"intent": intent})
+        obs, info = env.reset(seed=10 + ep, options=None if intent is None else {"goal": intent})
         feed(obs, info)
         for t in range(10):
             a = env.oracle_action() if t % 2 == 0 else env.action_space.sample()
@@ -88,28 +88,28 @@ def test_observation_and_info(world, make_world, clip_index) -> None:
         assert obs["robot"].dtype == np.float32 and obs["robot"].shape == (world.robot_dim,)
         if world.robot_state is not None:
             np.testing.assert_allclose(obs["robot"], world.robot_state(env), atol=1e-6)
-        assert set(info) >= {"intent", "goal", "sound", "is_success", "t"}
+        assert set(info) >= {"view_intent", "goal", "current_sound", "is_success", "t"}
         assert info["goal"] == env.goal and info["t"] == 0
         # the goal command is a clip of the goal intent, never silence
-        goal_clip = clip_index(env.goal_bank, obs["sound"])
+        goal_clip = clip_index(env.goal_bank, obs["goal_sound"])
         assert goal_clip is not None and env.goal_bank.labels[goal_clip] == env.goal
-        np.testing.assert_array_equal(obs["sound"], env.goal_sound)
-        assert info["intent"] == env.view_intent()
-        current = clip_index(env.bank, info["sound"])
-        if info["intent"] == env.empty_intent:
+        np.testing.assert_array_equal(obs["goal_sound"], env.goal_sound)
+        assert info["view_intent"] == env.view_intent()
+        current = clip_index(env.bank, info["current_sound"])
+        if info["view_intent"] == env.empty_intent:
             assert current is None
         else:
-            assert env.bank.labels[current] == info["intent"]
+            assert env.bank.labels[current] == info["view_intent"]
 
 
 def test_goal_sound_stays_for_the_episode(world, make_world) -> None:
     env = make_world(world.name, **world.kwargs)
     env.action_space.seed(0)
     obs, _ = env.reset(seed=5)
-    goal_sound = obs["sound"].copy()
+    goal_sound = obs["goal_sound"].copy()
     for t in range(1, 6):
         obs, *_, info = env.step(env.action_space.sample())
-        np.testing.assert_array_equal(obs["sound"], goal_sound)
+        np.testing.assert_array_equal(obs["goal_sound"], goal_sound)
         assert info["t"] == t
 
 
@@ -121,10 +121,10 @@ def test_exploration_labels_are_the_views_and_sounds_match(world, make_world, cl
         if k % 20 == 0:
             env.reset(seed=k)
         _, info = env.exploration_step(rng)
-        intent = info["intent"]
+        intent = info["view_intent"]
         counts[intent] += 1
         assert intent == env.view_intent()
-        current = clip_index(env.bank, info["sound"])
+        current = clip_index(env.bank, info["current_sound"])
         assert (current is None) == (intent == env.empty_intent)
         assert current is None or env.bank.labels[current] == intent
     assert counts[: env.n_intents].min() >= 3, counts
@@ -150,15 +150,15 @@ def test_seeding_is_deterministic(world, make_world) -> None:
         assert ra == rb
     for key in oa:
         np.testing.assert_array_equal(oa[key], ob[key])
-    np.testing.assert_array_equal(ia["sound"], ib["sound"])
-    assert (ia["intent"], ia["goal"]) == (ib["intent"], ib["goal"])
+    np.testing.assert_array_equal(ia["current_sound"], ib["current_sound"])
+    assert (ia["view_intent"], ia["goal"]) == (ib["view_intent"], ib["goal"])
 
 
 @pytest.mark.parametrize("domain", ["original", "unseen"])
 def test_scripted_solver_succeeds(world, domain: str, make_world) -> None:
     env = make_world(world.name, domain=domain)
     for ep in range(world.solver_episodes):
-        env.reset(seed=200 + ep, options={"intent": ep % env.n_intents})
+        env.reset(seed=200 + ep, options={"goal": ep % env.n_intents})
         terminated = truncated = False
         t, reward, info = 0, 0.0, {}
         while not (terminated or truncated):
@@ -168,7 +168,7 @@ def test_scripted_solver_succeeds(world, domain: str, make_world) -> None:
                 assert not info["is_success"]
         assert info["is_success"], f"episode {ep} (intent {ep % env.n_intents})"
         if world.shows_success:
-            assert info["intent"] == env.goal  # the view shows the goal reached
+            assert info["view_intent"] == env.goal  # the view shows the goal reached
         assert reward == 1.0  # the task reward's success value
         if world.terminates:
             assert terminated and t <= env.episode_length

@@ -46,7 +46,9 @@ def test_steps_resets_and_terminal_observations_match_a_dummy_vec_env(pair) -> N
     assert sharded.num_envs == dummy.num_envs == 3
     assert sharded.observation_space == dummy.observation_space
     _assert_same_obs(sharded.reset(), dummy.reset())
-    assert [i["intent"] for i in sharded.reset_infos] == [i["intent"] for i in dummy.reset_infos]
+    assert [i["view_intent"] for i in sharded.reset_infos] == [
+        i["view_intent"] for i in dummy.reset_infos
+    ]
     rng = np.random.default_rng(0)
     dones_seen = 0
     for t in range(2 * EPISODE + 1):
@@ -59,8 +61,12 @@ def test_steps_resets_and_terminal_observations_match_a_dummy_vec_env(pair) -> N
         assert done_s.all() == ((t + 1) % EPISODE == 0)
         for i_s, i_d in zip(infos_s, infos_d, strict=True):
             assert i_s.keys() == i_d.keys()
-            assert (i_s["intent"], i_s["goal"], i_s["t"]) == (i_d["intent"], i_d["goal"], i_d["t"])
-            np.testing.assert_array_equal(i_s["sound"], i_d["sound"])
+            assert (i_s["view_intent"], i_s["goal"], i_s["t"]) == (
+                i_d["view_intent"],
+                i_d["goal"],
+                i_d["t"],
+            )
+            np.testing.assert_array_equal(i_s["current_sound"], i_d["current_sound"])
             if "terminal_observation" in i_d:
                 dones_seen += 1
                 assert i_s["TimeLimit.truncated"] == i_d["TimeLimit.truncated"] is True

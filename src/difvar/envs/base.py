@@ -3,9 +3,11 @@
 Every env follows one convention (Gymnasium 1.x):
 
 * observation ``Dict``: ``image`` ``(3, H, W)`` uint8 (camera), ``robot`` ``(k,)`` float32
-  (robot state M_t), ``sound`` ``(l, m)`` float32 (the goal command's MFCC S_g, fixed per episode);
-* ``info``: ``intent`` (intent id of the current view, ``M`` = empty), ``goal`` (the goal intent id),
-  ``sound`` (the current sound S_t, zeros when none), ``is_success`` (bool);
+  (robot state M_t), ``goal_sound`` ``(l, m)`` float32 (the goal command's MFCC S_g, fixed per
+  episode);
+* ``info``: ``view_intent`` (intent id of the current view, ``M`` = empty), ``goal`` (the goal
+  intent id), ``current_sound`` (the current sound S_t, zeros when none), ``is_success`` (bool),
+  ``t`` (steps taken); ``reset(options={"goal": i})`` fixes the episode's goal intent;
 * the env's reward is the hand-tuned task reward (used only by the E2E and Oracle baselines);
   Dif-VAR replaces it with its intrinsic reward and never reads it.
 """
@@ -169,7 +171,9 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
             {
                 "image": gym.spaces.Box(0, 255, (3, self.image_size, self.image_size), np.uint8),
                 "robot": gym.spaces.Box(-1.0, 1.0, (self.robot_dim,), np.float32),
-                "sound": gym.spaces.Box(-MFCC_BOUND, MFCC_BOUND, (n_frames, n_mfcc), np.float32),
+                "goal_sound": gym.spaces.Box(
+                    -MFCC_BOUND, MFCC_BOUND, (n_frames, n_mfcc), np.float32
+                ),
             }
         )
         self._silence = self.bank.silence()
@@ -251,7 +255,7 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         super().reset(seed=seed)
         options = options or {}
-        goal = options.get("intent", self.goal_intent)
+        goal = options.get("goal", self.goal_intent)
         self._goal = int(self.np_random.integers(self.n_intents)) if goal is None else int(goal)
         self._goal_sound = self.goal_bank.sample(self._goal, self.np_random)
         self._t = 0
@@ -283,12 +287,12 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
         obs = {
             "image": self.camera_image(),
             "robot": self._robot_state().astype(np.float32),
-            "sound": self._goal_sound.copy(),
+            "goal_sound": self._goal_sound.copy(),
         }
         info = {
-            "intent": intent,
+            "view_intent": intent,
             "goal": self._goal,
-            "sound": sound,
+            "current_sound": sound,
             "is_success": bool(self._is_success()),
             "t": self._t,
         }

@@ -64,7 +64,7 @@ def render(
     successes = []
     for ep in range(episodes):
         goal = intent if intent is not None else ep % e.n_intents
-        e.reset(seed=seed + ep, options={"intent": goal})
+        e.reset(seed=seed + ep, options={"goal": goal})
         frames.append(e.render())
         truncated = terminated = False
         info: dict = {}

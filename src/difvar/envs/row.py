@@ -10,18 +10,17 @@ Studied from the authors' environment, rebuilt for speed:
 * when the gripper is above a block the env emits that block's sound S_t, otherwise none (the
   empty intent); success = the gripper is above the target block at the end of the episode.
 
-Action and horizon (our choice, documented in the README): 5 discrete actions
-(stay, +x, -x, +y, -y); a move is ``action_step`` = (5.5 cm, 11 cm): half the block spacing
-across the row, the block spacing along it. ``episode_length`` = 20 steps. The gripper starts
-on the lattice of those steps that passes through the block centres (``aligned_start``), and a
-move that would leave the workspace is a no-op, so every reachable cell is either exactly
-above a block or clearly not: 5.5 cm off the row, or beyond its ends. Two earlier designs
-failed on this point (README, "Row: action lattice"): 5 cm steps from a random start put the
-cell above a block up to 3.5 cm off-centre and its empty neighbour 4-5 cm away (one pixel
-at 64 px), and 5.5 cm steps along the row put cells midway between two blocks, which Dif-VAR
-sees as "above a block" (image reward ~0.5), so the greedy policy parked there. Any start is
-at most 10 moves from any block (8 measured over 100 resets), so 20 steps leave room to arrive
-and stay. The authors' 2 cm x 100 steps needs ~3M steps of PPO.
+Action and horizon (our choice, see docs/design.md): 5 discrete actions (stay, +x, -x, +y, -y); a
+move is ``action_step`` = (5.5 cm, 11 cm): half the block spacing across the row, the block
+spacing along it. ``episode_length`` = 20 steps. The gripper starts on the lattice of those steps
+that passes through the block centres (``aligned_start``), and a move that would leave the
+workspace is a no-op, so every reachable cell is either exactly above a block or clearly not: 5.5
+cm off the row, or beyond its ends. Two earlier designs failed on this point: 5 cm steps from a
+random start put the cell above a block up to 3.5 cm off-centre and its empty neighbour 4-5 cm
+away (one pixel at 64 px), and 5.5 cm steps along the row put cells midway between two blocks,
+which Dif-VAR sees as "above a block" (image reward ~0.5), so the greedy policy parked there. Any
+start is at most 10 moves from any block (8 measured over 100 resets), so 20 steps leave room to
+arrive and stay. The authors' 2 cm x 100 steps needs ~3M steps of PPO.
 """
 
 from __future__ import annotations

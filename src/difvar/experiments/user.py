@@ -75,7 +75,7 @@ def collect_user_pairs(
                 if tries and tries % 20 == 0:
                     env.reset(seed=int(rng.integers(2**31)))
                 obs, info = env.exploration_step(rng)
-                if info["intent"] == want:
+                if info["view_intent"] == want:
                     break
             else:
                 raise RuntimeError(

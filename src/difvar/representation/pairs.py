@@ -151,7 +151,7 @@ def collect_pairs(
     rng = np.random.default_rng(seed)
     obs, _ = env.reset(seed=seed)  # type: ignore[attr-defined]
     images = np.empty((n, *obs["image"].shape), np.uint8)
-    sounds = np.empty((n, *obs["sound"].shape), np.float32)
+    sounds = np.empty((n, *obs["goal_sound"].shape), np.float32)
     intents = np.empty(n, np.int64)
     episode = np.empty(n, np.int64)
     ep = 0
@@ -164,8 +164,8 @@ def collect_pairs(
             o, info = env.exploration_step(rng)  # type: ignore[attr-defined]
             images[i], sounds[i], intents[i], episode[i] = (
                 o["image"],
-                info["sound"],
-                info["intent"],
+                info["current_sound"],
+                info["view_intent"],
                 ep,
             )
             if i % 100 == 0:

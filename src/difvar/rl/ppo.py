@@ -34,6 +34,7 @@ from difvar.config import (
     RLConfig,
     save_config,
 )
+from difvar.rl.compat import load_ppo
 from difvar.utils import (
     atomic_path,
     read_json_if_present,
@@ -251,7 +252,8 @@ def _start_model(
     source = resume if resume is not None else init_policy
     if source is None:
         return new_model(env), False
-    model = ppo_cls.load(
+    model = load_ppo(
+        ppo_cls,
         source,
         env=env,
         device=device,

@@ -51,7 +51,7 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
 
     Args:
         venv: a VecEnv of :class:`difvar.envs.CommandEnv` (Dict observations with ``image``,
-            ``robot``, ``sound``; infos with ``sound``).
+            ``robot``, ``goal_sound``; infos with ``current_sound``).
         model: the frozen representation.
         reward: ``"i"`` (Eq. 4), ``"ic"`` (Eq. 5), or their rectified forms ``"i+"``, ``"ic+"``.
         device: torch device for the forward passes.
@@ -72,11 +72,11 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
                 f"'+' = rectified), got {reward!r}"
             )
         space = venv.observation_space
-        if not isinstance(space, gym.spaces.Dict) or not {"image", "robot", "sound"} <= set(
+        if not isinstance(space, gym.spaces.Dict) or not {"image", "robot", "goal_sound"} <= set(
             space.spaces
         ):
             raise ValueError(
-                "IntrinsicRewardVecEnv needs Dict observations with image, robot and sound"
+                "IntrinsicRewardVecEnv needs Dict observations with image, robot and goal_sound"
             )
         d = int(model.embed_dim)
         if image_features and not hasattr(model, "embed_images_with_features"):
@@ -104,7 +104,7 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         self._rectify = REWARD_KINDS[reward].rectified
         self.device = device
         self._goal_v = np.zeros((self.num_envs, d), np.float32)
-        self._sound_shape = space["sound"].shape
+        self._sound_shape = space["goal_sound"].shape
         self._sound_cache: dict[bytes, np.ndarray] = {}
 
     # ------------------------------------------------------------------ model calls
@@ -169,7 +169,7 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
     def reset(self) -> dict[str, np.ndarray]:  # type: ignore[override]
         obs = self.venv.reset()
         assert isinstance(obs, dict)
-        self._goal_v = self._embed_sounds(obs["sound"])
+        self._goal_v = self._embed_sounds(obs["goal_sound"])
         v_image, h_image = self._embed_images(obs["image"])
         return self._policy_obs(obs["image"], h_image, obs["robot"], v_image, self._goal_v)
 
@@ -187,9 +187,9 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         v_images, h_images = self._embed_images(images)
         v_step, v_new = v_images[: self.num_envs], v_images[self.num_envs :]
         h_step = None if h_images is None else h_images[: self.num_envs]
-        sounds = [obs["sound"][done_idx]]
+        sounds = [obs["goal_sound"][done_idx]]
         if self._current_sound:
-            sounds.insert(0, np.stack([info["sound"] for info in infos]))
+            sounds.insert(0, np.stack([info["current_sound"] for info in infos]))
         v_sounds = self._embed_sounds(np.concatenate(sounds))
         reward = self._term(np.sum(v_step * self._goal_v, axis=1))
         if self._current_sound:

@@ -218,7 +218,7 @@ def try_episode(
     world = World(robot.cfg, domain, seed)
     try:
         if wanted is not None:
-            world.obs, world.info = world.env.reset(seed=seed, options={"intent": wanted})
+            world.obs, world.info = world.env.reset(seed=seed, options={"goal": wanted})
         horizon = steps or world.env.episode_length
         yield {"t": 0, "png": png_bytes(world.display(display_size)), "action": None}
         for t in range(1, horizon + 1):
@@ -231,7 +231,7 @@ def try_episode(
                 "similarity": a.similarity,
                 "empty": a.empty,
             }
-        at = int(world.info["intent"])
+        at = int(world.info["view_intent"])
         names = robot.intent_names
         yield {
             "done": True,

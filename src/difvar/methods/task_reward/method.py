@@ -31,6 +31,7 @@ from difvar.methods.base import FinetuneJob, Method, copy_run_files, run_config
 from difvar.methods.labels import episodes_in, task_reward_labels
 from difvar.methods.task_reward.observations import ClipIntents, IntentFn, TaskObsVecEnv
 from difvar.methods.task_reward.policy import AuxPPO, make_aux_ppo
+from difvar.rl.compat import load_ppo
 from difvar.rl.evaluate import evaluate_per_intent, summarize
 from difvar.rl.ppo import POLICY_FILE, RUN_FILE, run_ppo
 from difvar.rl.vec import goal_vec_env, make_vec_env, run_env_kwargs
@@ -229,7 +230,7 @@ class TaskRewardMethod(Method):
             cfg.n_envs,
             lambda s, n: self.labels(s, n, facts, "finetune")["total"],
         )
-        saved = PPO.load(run / POLICY_FILE, device="cpu")
+        saved = load_ppo(PPO, run / POLICY_FILE, device="cpu")
         n_steps = steps // envs
         custom = {"n_steps": n_steps, "batch_size": max(1, min(int(saved.batch_size), steps))}
         del saved
@@ -268,7 +269,7 @@ class TaskRewardMethod(Method):
     def evaluate_run(self, run_dir: Path, cfg: EvalConfig, progress: bool = True) -> dict[str, Any]:
         rl = run_config(run_dir)
         self.task = self.task_config(run_dir)
-        model = AuxPPO.load(run_dir / POLICY_FILE, device=resolve_device("auto"))
+        model = load_ppo(AuxPPO, run_dir / POLICY_FILE, device=resolve_device("auto"))
 
         def venv(seed: int) -> VecEnv:
             overrides = {"voices": cfg.voices}

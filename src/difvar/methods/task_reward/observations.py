@@ -1,7 +1,7 @@
 """What the task-reward baselines' policies observe, and the labels their auxiliary losses use.
 
 :class:`TaskObsVecEnv` turns a VecEnv of :class:`difvar.envs.CommandEnv` into the policy's
-observations (``image``, ``robot`` and ``sound`` or ``intent``) and adds the supervision of the
+observations (``image``, ``robot`` and ``goal_sound`` or ``goal_intent``) and adds the supervision of the
 auxiliary losses as two extra keys, ``label_view`` (intent of the current view, ``M`` = empty)
 and ``label_goal`` (intent of the goal command); ``-1`` = unknown (not trained on). They ride in
 the observation so SB3's rollout buffer stores them with the step they belong to; the policy's
@@ -62,12 +62,13 @@ class TaskObsVecEnv(VecEnvWrapper):
     """Policy observations for task-reward baselines; the env's reward is kept as it is.
 
     Args:
-        venv: VecEnv of CommandEnvs (``image``, ``robot``, ``sound``; infos with ``intent``).
+        venv: VecEnv of CommandEnvs (``image``, ``robot``, ``goal_sound``; infos with
+            ``view_intent``).
         n_intents: M.
         goal_labeler: goal MFCC -> true intent (for ``label_goal``).
-        sound: include the goal MFCC as ``sound`` (E2E).
+        sound: include the goal MFCC as ``goal_sound`` (E2E).
         intent_fn: goal MFCC ``(K, l, m)`` -> intent ids ``(K,)`` shown to the policy as a
-            one-hot ``intent`` (Oracle: the truth, ANR: ASR + NLU); ``None``: no such key.
+            one-hot ``goal_intent`` (Oracle: the truth, ANR: ASR + NLU); ``None``: no such key.
         with_labels: fill ``label_*`` (training); ``False``: all ``-1`` (testing).
 
     The label of the first observation of an auto-reset episode is unknown (-1): a VecEnv
@@ -85,16 +86,18 @@ class TaskObsVecEnv(VecEnvWrapper):
         with_labels: bool = True,
     ) -> None:
         space = venv.observation_space
-        if not isinstance(space, gym.spaces.Dict) or not {"image", "robot", "sound"} <= set(
+        if not isinstance(space, gym.spaces.Dict) or not {"image", "robot", "goal_sound"} <= set(
             space.spaces
         ):
-            raise ValueError("TaskObsVecEnv needs Dict observations with image, robot and sound")
+            raise ValueError(
+                "TaskObsVecEnv needs Dict observations with image, robot and goal_sound"
+            )
         m = int(n_intents)
         spaces: dict[str, gym.spaces.Space] = {"image": space["image"], "robot": space["robot"]}
         if sound:
-            spaces["sound"] = space["sound"]
+            spaces["goal_sound"] = space["goal_sound"]
         if intent_fn is not None:
-            spaces["intent"] = gym.spaces.Box(0.0, 1.0, (m,), np.float32)
+            spaces["goal_intent"] = gym.spaces.Box(0.0, 1.0, (m,), np.float32)
         spaces[LABEL_PREFIX + "view"] = gym.spaces.Box(UNKNOWN, m, (1,), np.float32)
         spaces[LABEL_PREFIX + "goal"] = gym.spaces.Box(UNKNOWN, m, (1,), np.float32)
         super().__init__(venv, observation_space=gym.spaces.Dict(spaces))
@@ -128,9 +131,9 @@ class TaskObsVecEnv(VecEnvWrapper):
     ) -> dict[str, np.ndarray]:
         out = {"image": image, "robot": robot}
         if self.sound:
-            out["sound"] = sound
+            out["goal_sound"] = sound
         if self.intent_fn is not None:
-            out["intent"] = intent.copy()
+            out["goal_intent"] = intent.copy()
         known = self.with_labels
         out[LABEL_PREFIX + "view"] = (view if known else np.full_like(view, UNKNOWN)).astype(
             np.float32
@@ -144,23 +147,25 @@ class TaskObsVecEnv(VecEnvWrapper):
         obs = self.venv.reset()
         assert isinstance(obs, dict)
         infos = getattr(self.venv, "reset_infos", None) or [{} for _ in range(self.num_envs)]
-        view = np.array([int(i.get("intent", UNKNOWN)) for i in infos], np.int64)
-        self._episode_start(np.arange(self.num_envs), obs["sound"])
-        return self._obs(obs["image"], obs["robot"], obs["sound"], view, self._goal, self._intent)
+        view = np.array([int(i.get("view_intent", UNKNOWN)) for i in infos], np.int64)
+        self._episode_start(np.arange(self.num_envs), obs["goal_sound"])
+        return self._obs(
+            obs["image"], obs["robot"], obs["goal_sound"], view, self._goal, self._intent
+        )
 
     def step_wait(
         self,
     ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, list[dict[str, Any]]]:  # type: ignore[override]
         obs, reward, dones, infos = self.venv.step_wait()
         assert isinstance(obs, dict)
-        view = np.array([int(info["intent"]) for info in infos], np.int64)
+        view = np.array([int(info["view_intent"]) for info in infos], np.int64)
         done_idx = np.flatnonzero(dones)
 
         def final(i: int, term: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
             one = self._obs(
                 term["image"][None],
                 term["robot"][None],
-                term["sound"][None],
+                term["goal_sound"][None],
                 view[i : i + 1],
                 self._goal[i : i + 1],
                 self._intent[i : i + 1],
@@ -169,8 +174,8 @@ class TaskObsVecEnv(VecEnvWrapper):
 
         rewrite_terminal_observations(infos, done_idx, final)
         view[done_idx] = UNKNOWN
-        self._episode_start(done_idx, obs["sound"][done_idx])
+        self._episode_start(done_idx, obs["goal_sound"][done_idx])
         policy_obs = self._obs(
-            obs["image"], obs["robot"], obs["sound"], view, self._goal, self._intent
+            obs["image"], obs["robot"], obs["goal_sound"], view, self._goal, self._intent
         )
         return policy_obs, reward, dones, infos

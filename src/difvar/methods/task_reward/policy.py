@@ -1,8 +1,8 @@
 """The task-reward baselines' networks: image, robot, intent and sound features, auxiliary
 heads, and PPO that also trains them.
 
-* :class:`TaskFeatures`: NatureCNN on ``image``; ``robot`` and the one-hot ``intent`` as they
-  are; :class:`SoundCNN` on the goal MFCC ``sound`` (E2E). Keys ``label_*`` are never read.
+* :class:`TaskFeatures`: NatureCNN on ``image``; ``robot`` and the one-hot ``goal_intent`` as
+  they are; :class:`SoundCNN` on the goal MFCC ``goal_sound`` (E2E). Keys ``label_*`` are never read.
 * :class:`AuxPolicy`: SB3's multi-input actor-critic with two classification heads, the intent
   of the current view (image features, ``M + 1`` classes) and of the goal (sound features).
 * :class:`AuxPPO`: after each PPO update it minimises the heads' cross-entropy on the labels of
@@ -63,7 +63,8 @@ class SoundCNN(MFCCStandardisation):
 
 
 class TaskFeatures(BaseFeaturesExtractor):
-    """Features of ``image`` (NatureCNN), ``robot``, ``intent`` (one-hot) and ``sound`` (MFCC CNN).
+    """Features of ``image`` (NatureCNN), ``robot``, ``goal_intent`` (one-hot) and ``goal_sound``
+    (MFCC CNN).
 
     Keys named ``label_*`` are left out of the network: they are supervision, not input.
     """
@@ -81,11 +82,11 @@ class TaskFeatures(BaseFeaturesExtractor):
         spaces = observation_space.spaces
         self.image = NatureCNN(spaces["image"], features_dim=image_features)
         dim = image_features
-        self.vector_keys = [k for k in ("robot", "intent") if k in spaces]
+        self.vector_keys = [k for k in ("robot", "goal_intent") if k in spaces]
         dim += sum(int(np.prod(spaces[k].shape)) for k in self.vector_keys)
         self.sound: SoundCNN | None = None
-        if "sound" in spaces:
-            m = spaces["sound"].shape[-1]
+        if "goal_sound" in spaces:
+            m = spaces["goal_sound"].shape[-1]
             self.sound = SoundCNN(
                 tuple(sound_channels),
                 sound_features,
@@ -99,7 +100,7 @@ class TaskFeatures(BaseFeaturesExtractor):
         parts = [self.image(observations["image"])]
         parts += [observations[k].flatten(1) for k in self.vector_keys]
         if self.sound is not None:
-            parts.append(self.sound(observations["sound"]))
+            parts.append(self.sound(observations["goal_sound"]))
         return torch.cat(parts, dim=1)
 
 
@@ -107,7 +108,7 @@ class AuxPolicy(MultiInputActorCriticPolicy):
     """SB3's multi-input actor-critic plus auxiliary heads on the image and sound features.
 
     Args (beyond SB3's): ``n_view_classes`` (M + 1), ``n_goal_classes`` (M), and whether each
-    head exists (``aux_view``, ``aux_goal``; the goal head needs a ``sound`` input).
+    head exists (``aux_view``, ``aux_goal``; the goal head needs a ``goal_sound`` input).
     """
 
     def __init__(
@@ -163,7 +164,7 @@ class AuxPolicy(MultiInputActorCriticPolicy):
         out: dict[str, tuple[torch.Tensor, float]] = {}
         heads = (
             ("view", self.view_head, lambda: fe.image(pre["image"])),
-            ("goal", self.goal_head, lambda: fe.sound(pre["sound"])),  # type: ignore[misc]
+            ("goal", self.goal_head, lambda: fe.sound(pre["goal_sound"])),  # type: ignore[misc]
         )
         for name, head, feats in heads:
             if head is None:
