@@ -83,13 +83,7 @@ class RowEnv(CommandEnv):
         self._tip = np.zeros(2)
         self._blocks = np.zeros((4, 2))
         self._order = np.arange(4)
-        super().__init__(
-            sounds=sounds,
-            domain=domain,
-            image_size=image_size,
-            episode_length=episode_length,
-            **kwargs,
-        )
+        super().__init__(sounds, domain, image_size, episode_length, **kwargs)
 
     # ----------------------------------------------------------------- scene
     def _build_scene(self) -> None:

@@ -92,13 +92,7 @@ class DeskEnv(CommandEnv):
         self.camera = camera or DESK_CAMERA
         self.action_space = gym.spaces.Discrete(N_ACTIONS)
         self.mechanics = DeskMechanics(self.layout)
-        super().__init__(
-            sounds=sounds,
-            domain=domain,
-            image_size=image_size,
-            episode_length=episode_length,
-            **kwargs,
-        )
+        super().__init__(sounds, domain, image_size, episode_length, **kwargs)
 
     # ----------------------------------------------------------------- scene
     def _build_scene(self) -> None:

@@ -92,13 +92,7 @@ class HomeEnv(CommandEnv):
         self._pos = np.zeros(2)
         self._heading = 0
         self._on = {"lamp": False, "tv": False}
-        super().__init__(
-            sounds=sounds,
-            domain=domain,
-            image_size=image_size,
-            episode_length=episode_length,
-            **kwargs,
-        )
+        super().__init__(sounds, domain, image_size, episode_length, **kwargs)
 
     # ----------------------------------------------------------------- scene
     def _build_scene(self) -> None:
