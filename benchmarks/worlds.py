@@ -104,11 +104,17 @@ def main() -> None:
     ap.add_argument("--n-envs", type=int, default=8)
     ap.add_argument("--pairs", type=int, default=8_000, help="Dif-VAR training pairs")
     ap.add_argument("--rep-epochs", type=int, default=30)
+    ap.add_argument(
+        "--sound-augment", type=float, default=0.0, help="Dif-VAR: fraction of sounds augmented"
+    )
     ap.add_argument("--reward", default="ic+", help="base RL reward: i, ic, i+, ic+")
     ap.add_argument("--labels", default="", help="label budgets, e.g. 0,50,150,300")
     ap.add_argument("--ft-rl-steps", type=int, default=30_000, help="RL steps per budget")
     ap.add_argument("--old-pairs", type=int, default=2_000)
     ap.add_argument("--episodes-per-intent", type=int, default=50)
+    ap.add_argument(
+        "--goal-sampling", default="uniform", help="training goals: uniform or by_failure"
+    )
     ap.add_argument("--run", type=Path, default=None, help="default checkpoints/<env>-<sounds>")
     args = ap.parse_args()
     sounds = default_sounds(args.env)
@@ -125,7 +131,12 @@ def main() -> None:
             print(f"collecting {args.pairs} pairs in {args.env} -> {pairs}", flush=True)
             collect(CollectConfig(env=args.env, sounds=sounds, n=args.pairs), pairs)
         print(f"training Dif-VAR ({args.rep_epochs} epochs) -> {rep}", flush=True)
-        train_rep(pairs, rep, RepTrainConfig(epochs=args.rep_epochs), sounds)
+        train_rep(
+            pairs,
+            rep,
+            RepTrainConfig(epochs=args.rep_epochs, sound_augment=args.sound_augment),
+            sounds,
+        )
         (rep / "last.pt").unlink(missing_ok=True)  # the training checkpoint; rep.pt is the result
     t_rep = time.time() - t0
 
@@ -141,6 +152,7 @@ def main() -> None:
         reward=args.reward,
         ppo=PPOConfig(extractor=args.extractor),
         checkpoint_every=args.eval_every,
+        goal_sampling=args.goal_sampling,
     )  # type: ignore[arg-type]
     target = args.eval_every
     while target <= args.steps:

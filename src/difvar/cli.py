@@ -33,6 +33,7 @@ from difvar.config import (
     EnvName,
     EvalConfig,
     FinetuneConfig,
+    GoalSamplingKind,
     MethodName,
     Norm,
     RepModelConfig,
@@ -145,6 +146,7 @@ def train_rep(
     device: str = config_option(RepTrainConfig, "device"),
     force: Force = False,
     proxy_steps: int = config_option(RepTrainConfig, "proxy_steps"),
+    sound_augment: float = config_option(RepTrainConfig, "sound_augment"),
 ) -> None:
     """Train Dif-VAR (SupCon + BCE); resumes from OUT/last.pt."""
     from difvar.pipeline import train_rep as do_train
@@ -160,6 +162,7 @@ def train_rep(
         seed=seed,
         device=device,
         proxy_steps=proxy_steps,
+        sound_augment=sound_augment,
     )
     info = pairs_info(pairs)
     if sounds and info.get("sounds") and info["sounds"] != sounds:
@@ -200,6 +203,7 @@ def train_rl(
     seed: int = config_option(RLConfig, "seed"),
     device: str = config_option(RLConfig, "device"),
     checkpoint_every: int | None = config_option(RLConfig, "checkpoint_every"),
+    goal_sampling: GoalSamplingKind = config_option(RLConfig, "goal_sampling"),
     force: Force = False,
 ) -> None:
     """Train PPO with the intrinsic reward; resumes from OUT/checkpoints."""
@@ -222,6 +226,7 @@ def train_rl(
         seed=seed,
         device=device,
         checkpoint_every=checkpoint_every,
+        goal_sampling=goal_sampling,
     )
     inputs = {}
     if rep is not None:

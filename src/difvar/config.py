@@ -40,6 +40,8 @@ Extractor = Literal["nature", "keypoints", "features"]
 Norm = Literal["none", "group"]
 """Normalisation after each conv of Dif-VAR's encoders."""
 RewardKind = Literal["i", "ic", "i+", "ic+"]
+
+GoalSamplingKind = Literal["uniform", "by_failure"]
 """Dif-VAR's intrinsic reward (Sec. 3.2); :data:`REWARD_KINDS` says what each pays."""
 
 
@@ -132,6 +134,21 @@ class RepTrainConfig(StrictModel):
     )
     image_shift: int = Field(
         2, ge=0, description="max random image shift (px) used as augmentation"
+    )
+    sound_augment: float = Field(
+        0.0,
+        ge=0,
+        le=1,
+        description="fraction of each batch's sounds heard as a random view instead: rate, "
+        "shift, SpecAugment-style time and coefficient masks, loudness, noise, plus the "
+        "vocal-tract-length and telephone-band levers below "
+        "(difvar.representation.generalisation.augment_mfcc); 0 = the paper's clean MFCC",
+    )
+    sound_vtlp: float = Field(
+        0.15, ge=0, lt=1, description="sound_augment: vocal-tract-length warp, 1 +- this"
+    )
+    sound_band_limit_p: float = Field(
+        0.3, ge=0, le=1, description="sound_augment: chance a view is a telephone band"
     )
     seed: int = Field(0, ge=0)
     device: str = "auto"
@@ -231,6 +248,24 @@ class RLConfig(StrictModel):
     device: str = "auto"
     torch_threads: int = Field(1, ge=1)
     env_kwargs: dict[str, Any] = Field(default_factory=dict)
+    goal_sampling: GoalSamplingKind = Field(
+        "uniform",
+        description="how training draws each episode's goal intent: uniform, or by_failure = "
+        "more often the intents the policy fails on in training (difvar.rl.goals); "
+        "evaluation always draws uniformly or per intent",
+    )
+    goal_sampling_floor: float = Field(
+        0.2,
+        gt=0,
+        description="by_failure: weight of an intent always reached, against 1 + floor for "
+        "one never reached",
+    )
+    goal_sampling_window: int = Field(
+        100, ge=1, description="by_failure: last training episodes per intent that count"
+    )
+    goal_sampling_min_episodes: int = Field(
+        10, ge=1, description="by_failure: episodes of an intent before its rate counts"
+    )
 
 
 class FinetuneConfig(StrictModel):

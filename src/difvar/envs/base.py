@@ -159,6 +159,7 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
         if goal_intent is not None and not 0 <= goal_intent < self.n_intents:
             raise ValueError(f"goal_intent must be in [0, {self.n_intents}), got {goal_intent}")
         self.goal_intent = goal_intent
+        self.goal_weights: np.ndarray | None = None
         self.goal_bank = (
             self.bank
             if goal_sounds is None
@@ -249,6 +250,26 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
         """The camera of the current episode (domain randomisation may change it)."""
         return self.camera
 
+    def set_goal_weights(self, weights: Any | None) -> None:
+        """Draw the goal intent of later episodes with these probabilities (``(n_intents,)``,
+        non-negative, normalised here); ``None`` = uniform, the default. A fixed
+        ``goal_intent`` or ``reset(options={"goal": i})`` still wins. Training only
+        (:class:`difvar.rl.goals.GoalSampling`); evaluation draws goals uniformly or per intent."""
+        if weights is None:
+            self.goal_weights = None
+            return
+        w = np.asarray(weights, dtype=np.float64)
+        if (
+            w.shape != (self.n_intents,)
+            or (w < 0).any()
+            or not np.isfinite(w).all()
+            or w.sum() <= 0
+        ):
+            raise ValueError(
+                f"goal weights must be {self.n_intents} non-negative numbers, not all 0; got {weights}"
+            )
+        self.goal_weights = w / w.sum()
+
     # ----------------------------------------------------------------- gym API
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -256,7 +277,13 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
         super().reset(seed=seed)
         options = options or {}
         goal = options.get("goal", self.goal_intent)
-        self._goal = int(self.np_random.integers(self.n_intents)) if goal is None else int(goal)
+        if goal is None:
+            goal = (
+                self.np_random.integers(self.n_intents)
+                if self.goal_weights is None
+                else self.np_random.choice(self.n_intents, p=self.goal_weights)
+            )
+        self._goal = int(goal)
         self._goal_sound = self.goal_bank.sample(self._goal, self.np_random)
         self._t = 0
         self._reset_scene(self.np_random)

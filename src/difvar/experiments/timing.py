@@ -9,7 +9,7 @@ networks, which have their default sizes), then times the method's own test loop
     model s/action = (t_eval(E) - t_eval(1) - t_env(E - 1)) / ((E - 1) * T * n_intents)
 
 where ``t_eval(E)`` runs E episodes per intent (one env per intent, batched), the difference
-with E = 1 cancels loading and building, and ``t_env`` steps the same envs with random actions
+with E = 1 cancels loading and building (each the fastest of ``TIMING_REPEATS`` runs), and ``t_env`` steps the same envs with random actions
 for the same number of steps. ANR's intents come from a transcript cache during the test, so
 its ASR + NLU per command is timed apart (pocketsphinx on test clips) and added once per
 episode (``/ T``). Writes ``cells/``, ``table5.json`` and ``table5.md``.
@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import statistics
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +36,7 @@ ALL_METHODS = ("anr", "e2e", "var", "difvar-flat", "difvar-hier", "oracle")
 ASR_CLIPS = 10  # test clips transcribed to time ANR's ASR + NLU per command
 TINY_STEPS = 256  # PPO steps of a run trained only to be timed
 TINY_N_ENVS = 2
+TIMING_REPEATS = 3  # each evaluation is timed this often and its fastest run counts (timeit's rule)
 
 
 def _tiny_run(
@@ -58,6 +60,18 @@ def _tiny_run(
     )
     get_method(method).train(cfg, run, rep=pairs if method == "var" else rep, progress=False)
     return run
+
+
+def _fastest(fn: Callable[[], Any], repeats: int = TIMING_REPEATS) -> float:
+    """Wall seconds of the fastest of ``repeats`` calls of ``fn``: other jobs on the machine
+    only ever add time, so the minimum is the least disturbed measurement (and a difference of
+    two such times does not go negative when a single run is delayed)."""
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
 
 
 def _env_seconds(env: str, env_kwargs: dict[str, Any], steps: int, seed: int) -> float:
@@ -135,12 +149,9 @@ def timing_cell(
     probe.close()
     ev = EvalConfig(domain="unseen", episodes_per_intent=1, seeds=1)
     m.evaluate_run(trained, ev, progress=False)  # warm-up (caches, first CUDA calls)
-    t0 = time.perf_counter()
-    m.evaluate_run(trained, ev, progress=False)
-    t_one = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    m.evaluate_run(trained, ev.model_copy(update={"episodes_per_intent": episodes}), progress=False)
-    t_many = time.perf_counter() - t0
+    t_one = _fastest(lambda: m.evaluate_run(trained, ev, progress=False))
+    many = ev.model_copy(update={"episodes_per_intent": episodes})
+    t_many = _fastest(lambda: m.evaluate_run(trained, many, progress=False))
     steps = (episodes - 1) * length
     kwargs = {"sounds": rl.sounds, "domain": "unseen", "image_size": rl.image_size}
     t_env = _env_seconds(rl.env, {**kwargs, **rl.env_kwargs}, steps, ev.seed)

@@ -26,7 +26,7 @@ import torch
 from torch import nn
 
 from difvar.config import RepModelConfig, RepTrainConfig, save_config
-from difvar.representation.generalisation import rep_generalisation
+from difvar.representation.generalisation import ProxyConfig, augment_mfcc, rep_generalisation
 from difvar.representation.losses import empty_bce_loss, ssc_loss, supcon_loss
 from difvar.representation.model import EMBED_BATCH, DifVAR
 from difvar.representation.pairs import PairData
@@ -79,6 +79,29 @@ def random_shift(images: torch.Tensor, max_shift: int, gen: torch.Generator) -> 
     dx = torch.randint(0, 2 * max_shift + 1, (n,), generator=gen)
     dy = torch.randint(0, 2 * max_shift + 1, (n,), generator=gen)
     return torch.stack([pad[i, :, dy[i] : dy[i] + h, dx[i] : dx[i] + w] for i in range(n)])
+
+
+def augment_sounds(
+    sounds: torch.Tensor,
+    has_sound: torch.Tensor,
+    model: DifVAR,
+    cfg: RepTrainConfig,
+    gen: torch.Generator,
+) -> torch.Tensor:
+    """A batch's MFCC ``(B, l, m)`` float32 (CPU) with a ``cfg.sound_augment`` fraction of its
+    sounds (``has_sound`` ``(B,)`` bool; "nothing here" stays silent) replaced by a random view
+    (:func:`difvar.representation.generalisation.augment_mfcc`). Unchanged when it is 0."""
+    if cfg.sound_augment <= 0:
+        return sounds
+    pick = (torch.rand(len(sounds), generator=gen) < cfg.sound_augment) & has_sound
+    if not pick.any():
+        return sounds
+    view = ProxyConfig(vtlp=cfg.sound_vtlp, band_limit_p=cfg.sound_band_limit_p)
+    mean = model.f_sound.mfcc_mean.detach().cpu()
+    std = model.f_sound.mfcc_std.detach().cpu()
+    out = sounds.clone()
+    out[pick] = augment_mfcc(sounds[pick], mean, std, gen, view)
+    return out
 
 
 def _batches(n: int, batch_size: int, rng: np.random.Generator) -> list[np.ndarray]:
@@ -341,9 +364,12 @@ def train_representation(
                 img = random_shift(torch.as_tensor(train.images[b]), cfg.image_shift, gen).to(
                     device
                 )
-                snd = torch.as_tensor(train.sounds[b], device=device)
+                has_sound = torch.as_tensor(~train.empty[b])
+                snd = augment_sounds(
+                    torch.as_tensor(train.sounds[b]), has_sound, model, cfg, gen
+                ).to(device)
                 y = torch.as_tensor(train.intents[b], device=device)
-                ne = torch.as_tensor(~train.empty[b], device=device)
+                ne = has_sound.to(device)
                 loss, parts = loss_fn(model(img, snd), y, ne, cfg)
                 opt.zero_grad(set_to_none=True)
                 loss.backward()

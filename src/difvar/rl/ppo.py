@@ -205,13 +205,19 @@ def save_checkpoint(model: PPO, folder: Path) -> Path:
 
 
 def learn_and_save(
-    model: PPO, cfg: RLConfig, run: Path, *, resumed: bool, progress: bool = True
+    model: PPO,
+    cfg: RLConfig,
+    run: Path,
+    *,
+    resumed: bool,
+    progress: bool = True,
+    callbacks: list[BaseCallback] | None = None,
 ) -> tuple[CurveCallback, int, float]:
     """Train ``model`` up to ``cfg.steps`` env steps with checkpoints, then save it.
 
     Writes ``run/policy.zip`` and a final ``checkpoints/ppo_<steps>_steps.zip`` (so a later call
     with a larger budget resumes from here). Returns the curve, the steps trained now and the
-    wall time (s).
+    wall time (s). ``callbacks`` run beside the curve and the checkpoints.
     """
     done_steps = int(model.num_timesteps) if resumed else 0
     remaining = max(0, cfg.steps - done_steps)
@@ -223,7 +229,7 @@ def learn_and_save(
     if remaining:
         model.learn(
             remaining,
-            callback=CallbackList([curve, ckpt]),
+            callback=CallbackList([curve, ckpt, *(callbacks or [])]),
             reset_num_timesteps=not resumed,
             tb_log_name="ppo",
             progress_bar=progress,
@@ -278,6 +284,7 @@ def run_ppo(
     reward: str | None = None,
     progress: bool = True,
     extra_run_info: dict[str, Any] | None = None,
+    callbacks: list[BaseCallback] | None = None,
 ) -> dict[str, Any]:
     """Train a PPO on ``venv`` (wrapped in a VecMonitor here) for ``cfg.steps`` env steps.
 
@@ -291,6 +298,7 @@ def run_ppo(
         new_model: builds a fresh PPO on the monitored VecEnv (no checkpoint, no init policy).
         reward: the reward kind, recorded in ``run.json`` when given.
         extra_run_info: more entries for ``run.json``.
+        callbacks: more SB3 callbacks for ``learn`` (e.g. :class:`difvar.rl.goals.GoalSampling`).
     """
     run = Path(run_dir)
     run.mkdir(parents=True, exist_ok=True)
@@ -303,7 +311,9 @@ def run_ppo(
         model, resumed = _start_model(
             run, env, device, new_model, ppo_cls, init_policy, custom_objects
         )
-        curve, remaining, wall = learn_and_save(model, cfg, run, resumed=resumed, progress=progress)
+        curve, remaining, wall = learn_and_save(
+            model, cfg, run, resumed=resumed, progress=progress, callbacks=callbacks
+        )
     finally:
         env.close()
     prev = read_json_if_present(run / RUN_FILE)
