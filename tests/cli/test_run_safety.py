@@ -236,7 +236,7 @@ def test_a_really_killed_save_is_cleaned_by_the_next(row_pairs, tmp_path: Path) 
         "print('go', flush=True);"
         f"save_pairs({str(tmp_path / 'p.h5')!r}, d)"
     )
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1] / "src")}
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[2] / "src")}
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, env=env)
     assert proc.stdout is not None and proc.stdout.readline().strip() == b"go"
     import time

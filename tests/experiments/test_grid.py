@@ -13,7 +13,7 @@ import pytest
 
 from difvar.experiments.grid import Cell, CellLock, GridOptions, read_cell, run_grid
 
-TESTS = Path(__file__).resolve().parent
+TESTS = Path(__file__).resolve().parents[1]  # tests/, which holds grid_cells.py
 SRC = TESTS.parent / "src"
 
 

@@ -41,7 +41,7 @@ def test_train_rep_is_deterministic_and_resumes_bit_identically(
 
     # a run killed after its first epoch's last.pt, then rerun with the same arguments
     killed = tmp_path / "killed"
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1] / "src")}
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[2] / "src")}
     cmd = [
         sys.executable,
         "-m",

@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 RAY = Path(sys.executable).with_name("ray")
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 OBJECT_STORE = 80 * 1024 * 1024  # bytes per node: cells pass small dicts only
 SEEDS = 3
 
