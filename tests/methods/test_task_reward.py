@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from checks import assert_rates_add_up
 from rl_budgets import tiny_rl
 
 from difvar.config import EvalConfig, FinetuneConfig, TaskRLConfig
@@ -126,4 +127,4 @@ def test_train_evaluate_finetune(name: str, wordset: Path, tmp_path: Path) -> No
     )
     assert 0 < ft["label_usage"]["total"] <= 40
     assert ft["domain"] == "unseen"
-    assert 0.0 <= method.evaluate(tmp_path / "ft", EVAL, progress=False)["success_rate"] <= 1
+    assert_rates_add_up(method.evaluate(tmp_path / "ft", EVAL, progress=False))

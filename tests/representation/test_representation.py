@@ -5,7 +5,9 @@ import h5py
 import numpy as np
 import pytest
 import torch
+from checks import nearest_centroid_accuracy
 
+from difvar.audio import SoundBank
 from difvar.config import RepModelConfig, RepTrainConfig
 from difvar.representation import (
     DifVAR,
@@ -52,13 +54,22 @@ def test_pairs_roundtrip_and_errors(row_pairs, tmp_path: Path) -> None:
         load_pairs(tmp_path / "missing.h5")
 
 
-def test_train_writes_checkpoint_metrics_and_resumes(tiny_rep: Path, row_pairs) -> None:
+def test_train_writes_checkpoint_metrics_and_resumes(
+    tiny_rep: Path, row_pairs, wordset: Path
+) -> None:
     for f in ("rep.pt", "last.pt", "config.yaml", "rep-metrics.json", "loss.png", "embeddings.png"):
         assert (tiny_rep / f).is_file(), f
     assert any((tiny_rep / "tb").iterdir())
     metrics = json.loads((tiny_rep / "rep-metrics.json").read_text())
-    for k in ("sound_intent_acc_unseen", "image_intent_acc", "image_empty_acc"):
-        assert 0.0 <= metrics[k] <= 1.0
+    bank = SoundBank(wordset, "unseen")
+    assert metrics["sound_intent_acc_unseen"] == pytest.approx(
+        nearest_centroid_accuracy(tiny_rep, bank.features, bank.labels), abs=1e-6
+    )
+    assert metrics["unseen_clips"] == len(bank.labels)
+    n = metrics["heldout_pairs"]  # the empty head is right on a whole number of held-out pairs
+    assert n > 0 and metrics["image_empty_acc"] * n == pytest.approx(
+        round(metrics["image_empty_acc"] * n), abs=1e-6
+    )
     model = load_representation(tiny_rep)
     assert model.centroids.shape == (4, 32)
     # Resume: training again with the same config finds last.pt at the final epoch, trains nothing.

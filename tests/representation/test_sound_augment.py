@@ -5,7 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 import torch
+from checks import nearest_centroid_accuracy
 
 from difvar.audio import SoundBank
 from difvar.config import RepModelConfig, RepTrainConfig
@@ -53,5 +55,7 @@ def test_training_with_augmented_sounds(row_pairs, wordset: Path, tmp_path: Path
     cfg = RepTrainConfig(epochs=2, batch_size=64, sound_augment=0.5)
     aug = train_representation(row_pairs, cfg, tmp_path / "aug", unseen, progress=False)
     assert np.isfinite(aug["final_loss"]) and aug["final_loss"] != clean["final_loss"]
-    assert 0 <= aug["sound_intent_acc_unseen"] <= 1
+    assert aug["sound_intent_acc_unseen"] == pytest.approx(
+        nearest_centroid_accuracy(tmp_path / "aug" / "rep.pt", *unseen), abs=1e-6
+    )
     assert load_representation(tmp_path / "aug" / "rep.pt").cfg == RepModelConfig()

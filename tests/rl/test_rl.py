@@ -1,6 +1,7 @@
 import json
 from pathlib import Path
 
+from checks import assert_rates_add_up
 from rl_budgets import TINY_PPO, tiny_rl
 
 from difvar.config import EvalConfig
@@ -24,7 +25,7 @@ def test_train_resume_and_evaluate(tiny_rep: Path, tmp_path: Path) -> None:
     )
     saved = json.loads((run / "eval-unseen.json").read_text())
     assert saved == json.loads(json.dumps(res))
-    assert 0.0 <= saved["success_rate"] <= 1.0
+    assert_rates_add_up(saved)
     assert saved["episodes"] == 8 and len(saved["per_intent"]) == 4
     assert (
         saved["domain"] == "unseen" and saved["env"] == "row" and saved["method"] == "difvar-flat"
