@@ -115,6 +115,9 @@ def main() -> None:
     ap.add_argument(
         "--goal-sampling", default="uniform", help="training goals: uniform or by_failure"
     )
+    ap.add_argument(
+        "--scale-embeddings", action="store_true", help="features policy: v^I, v^S_g x sqrt(d)"
+    )
     ap.add_argument("--run", type=Path, default=None, help="default checkpoints/<env>-<sounds>")
     args = ap.parse_args()
     sounds = default_sounds(args.env)
@@ -150,7 +153,7 @@ def main() -> None:
         steps=args.steps,
         n_envs=args.n_envs,
         reward=args.reward,
-        ppo=PPOConfig(extractor=args.extractor),
+        ppo=PPOConfig(extractor=args.extractor, scale_embeddings=args.scale_embeddings),
         checkpoint_every=args.eval_every,
         goal_sampling=args.goal_sampling,
     )  # type: ignore[arg-type]

@@ -221,6 +221,11 @@ class PPOConfig(StrictModel):
         256, ge=1, description="features extractor: width of its layer on [h^I, v^I, v^S_g, M]"
     )
     head_width: int = Field(128, ge=1, description="hidden layer of the pi and vf heads")
+    scale_embeddings: bool = Field(
+        False,
+        description="features extractor: v^I and v^S_g times sqrt(d), on the scale of the "
+        "layer-normalised h^I (as unit vectors the command is 1/d of an h^I dimension)",
+    )
 
 
 class RLConfig(StrictModel):

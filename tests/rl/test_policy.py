@@ -10,6 +10,7 @@ from difvar.rl.policy import (
     SpatialSoftArgmax,
     extractor_kwargs,
     extractor_width,
+    policy_kwargs,
     uses_image_features,
 )
 
@@ -107,3 +108,20 @@ def test_features_extractor_is_configured_by_ppo_config() -> None:
     assert kw["features_extractor_class"] is ImageFeatureExtractor
     assert kw["features_extractor_kwargs"] == {"width": 96}
     assert extractor_width(PPOConfig(extractor="keypoints", appearance_dim=48)) == 48
+
+
+def test_scaled_embeddings_enter_the_layer_on_the_scale_of_h_image() -> None:
+    space = _feature_space()
+    plain = ImageFeatureExtractor(space, width=8)
+    scaled = ImageFeatureExtractor(space, width=8, scale_embeddings=True)
+    scaled.load_state_dict(plain.state_dict())  # the same weights
+    rng = np.random.default_rng(1)
+    obs = {k: torch.as_tensor(rng.random((3, *space[k].shape), dtype=np.float32)) for k in space}
+    d = space["v_goal"].shape[0]
+    by_hand = {**obs, "v_image": obs["v_image"] * d**0.5, "v_goal": obs["v_goal"] * d**0.5}
+    torch.testing.assert_close(scaled(obs), plain(by_hand))
+    assert scaled.gains["robot"] == 1.0 and scaled.gains["v_goal"] == pytest.approx(d**0.5)
+    kw = extractor_kwargs("features", 8, 32, scale_embeddings=True)
+    assert kw["features_extractor_kwargs"] == {"width": 8, "scale_embeddings": True}
+    ppo = PPOConfig(extractor="features", scale_embeddings=True)
+    assert policy_kwargs(ppo)["features_extractor_kwargs"]["scale_embeddings"] is True

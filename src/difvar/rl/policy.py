@@ -26,6 +26,7 @@ from difvar.config import Extractor, PPOConfig
 
 EXTRACTORS = get_args(Extractor)
 IMAGE_FEATURES_KEY = "h_image"
+EMBEDDING_KEYS = ("v_image", "v_goal")  # Dif-VAR's unit embeddings v^I_t and v^S_g
 
 
 def uses_image_features(extractor: str) -> bool:
@@ -102,17 +103,23 @@ class KeypointExtractor(BaseFeaturesExtractor):
 
 
 class ImageFeatureExtractor(BaseFeaturesExtractor):
-    """``[LayerNorm(h^I), v^I, v^S_g, M]`` -> Linear -> ReLU, ``(B, width)``.
+    """``[LayerNorm(h^I), s v^I, s v^S_g, M]`` -> Linear -> ReLU, ``(B, width)``.
 
     h^I is post-ReLU and unnormalised (its scale depends on the Dif-VAR checkpoint), so it is
-    layer-normalised first; the unit vectors and the robot state are used as they are.
+    layer-normalised first: each of its dimensions has unit variance. The embeddings v^I and
+    v^S_g are unit vectors of d dimensions (about 1 / sqrt(d) each), so at ``s = 1`` the command
+    carries 1 / d of the energy of one h^I dimension per dimension; ``scale_embeddings`` sets
+    ``s = sqrt(d)``, the same scale as h^I. The robot state is used as it is.
 
     Args:
         observation_space: Dict with ``h_image`` and any number of other flat Boxes.
         width: output size.
+        scale_embeddings: multiply ``v_image`` and ``v_goal`` by ``sqrt(d)``.
     """
 
-    def __init__(self, observation_space: gym.spaces.Dict, width: int = 256) -> None:
+    def __init__(
+        self, observation_space: gym.spaces.Dict, width: int = 256, scale_embeddings: bool = False
+    ) -> None:
         if IMAGE_FEATURES_KEY not in observation_space.spaces:
             raise ValueError(
                 f"the 'features' extractor needs an {IMAGE_FEATURES_KEY!r} observation "
@@ -124,10 +131,16 @@ class ImageFeatureExtractor(BaseFeaturesExtractor):
         vec_dim = sum(int(observation_space[k].shape[0]) for k in self.vector_keys)
         self.norm = nn.LayerNorm(h_dim)
         self.net = nn.Sequential(nn.Linear(h_dim + vec_dim, width), nn.ReLU())
+        self.gains = {
+            k: float(observation_space[k].shape[0]) ** 0.5
+            if scale_embeddings and k in EMBEDDING_KEYS
+            else 1.0
+            for k in self.vector_keys
+        }
 
     def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
         parts = [self.norm(observations[IMAGE_FEATURES_KEY].float())]
-        parts += [observations[k].flatten(1).float() for k in self.vector_keys]
+        parts += [observations[k].flatten(1).float() * self.gains[k] for k in self.vector_keys]
         return self.net(torch.cat(parts, dim=1))
 
 
@@ -140,7 +153,9 @@ def extractor_width(ppo: PPOConfig) -> int:
     }[ppo.extractor]
 
 
-def extractor_kwargs(name: str, width: int, keypoints: int) -> dict[str, Any]:
+def extractor_kwargs(
+    name: str, width: int, keypoints: int, scale_embeddings: bool = False
+) -> dict[str, Any]:
     """SB3 ``policy_kwargs`` entries for extractor ``name`` (see :data:`EXTRACTORS`).
 
     ``width`` is the extractor's free width: NatureCNN's output size, the keypoints
@@ -150,7 +165,8 @@ def extractor_kwargs(name: str, width: int, keypoints: int) -> dict[str, Any]:
     if name == "features":
         return {
             "features_extractor_class": ImageFeatureExtractor,
-            "features_extractor_kwargs": {"width": width},
+            "features_extractor_kwargs": {"width": width}
+            | ({"scale_embeddings": True} if scale_embeddings else {}),
         }
     if name == "nature":
         return {
@@ -178,6 +194,6 @@ def policy_kwargs(
 
     width = extractor_width(ppo) if features_dim is None else features_dim
     return {
-        **extractor_kwargs(ppo.extractor, width, ppo.keypoints),
+        **extractor_kwargs(ppo.extractor, width, ppo.keypoints, ppo.scale_embeddings),
         "net_arch": head_arch(ppo.head_width if hidden is None else hidden),
     }
