@@ -18,7 +18,11 @@ file, which only Dif-VAR training and D_old need, lives in ``runs/worlds-<env>/`
    place, before and after K user pairs.
 
 Writes ``benchmarks/results/worlds_<env>.json``, merges the world's entry into
-``benchmarks/results/worlds.json`` and plots every world's curve into ``worlds.png``.
+``benchmarks/results/worlds.json`` and plots every world's curve into ``worlds.png``; with
+``--variant NAME`` (a trial beside the shipped run) only ``worlds_<env>_<NAME>.json``.
+Training levers: ``--goal-sampling by_failure`` (goals the policy fails on are given more
+often, :mod:`difvar.rl.goals`), ``--scale-embeddings`` (the features policy's v^I and v^S_g on
+the scale of h^I) and ``--sound-augment F`` (Dif-VAR hears a fraction F of its sounds augmented).
 """
 
 from __future__ import annotations
@@ -48,6 +52,7 @@ from difvar.utils import atomic_path, read_json, write_json  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 METHOD = "difvar-flat"
+KEPT_FIELDS = ("random_policy_success", "scripted_solver_success")  # not measured here
 
 
 def prune_checkpoints(policy: Path) -> None:
@@ -117,6 +122,12 @@ def main() -> None:
     )
     ap.add_argument(
         "--scale-embeddings", action="store_true", help="features policy: v^I, v^S_g x sqrt(d)"
+    )
+    ap.add_argument(
+        "--variant",
+        default="",
+        help="write the results only to worlds_<env>_<variant>.json (a trial beside the "
+        "world's shipped run), not to worlds.json",
     )
     ap.add_argument("--run", type=Path, default=None, help="default checkpoints/<env>-<sounds>")
     args = ap.parse_args()
@@ -220,6 +231,8 @@ def main() -> None:
         "sounds": sounds,
         "method": METHOD,
         "extractor": args.extractor,
+        "scale_embeddings": args.scale_embeddings,
+        "goal_sampling": args.goal_sampling,
         "reward": args.reward,
         "steps": steps_now,
         "pairs": args.pairs,
@@ -244,12 +257,18 @@ def main() -> None:
     if learn.is_file() and args.env in read_json(learn):
         entry["learnability"] = read_json(learn)[args.env]
     RESULTS.mkdir(parents=True, exist_ok=True)
-    write_json(RESULTS / f"worlds_{args.env}.json", entry)
     allp = RESULTS / "worlds.json"
     every = read_json(allp) if allp.is_file() else {}
-    every[args.env] = entry
-    write_json(allp, every)
-    plot_worlds(every, RESULTS / "worlds.png")
+    # the world's random-policy and scripted-solver rates come from benchmarks/learnability.py
+    kept = {k: v for k, v in every.get(args.env, {}).items() if k in KEPT_FIELDS}
+    entry = {**entry, **{k: v for k, v in kept.items() if k not in entry}}
+    if args.variant:
+        write_json(RESULTS / f"worlds_{args.env}_{args.variant}.json", entry)
+    else:
+        write_json(RESULTS / f"worlds_{args.env}.json", entry)
+        every[args.env] = entry
+        write_json(allp, every)
+        plot_worlds(every, RESULTS / "worlds.png")
     print(
         json.dumps(
             {
