@@ -34,6 +34,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+import yaml
+
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from difvar.config import (  # noqa: E402
@@ -233,6 +235,9 @@ def main() -> None:
         "extractor": args.extractor,
         "scale_embeddings": args.scale_embeddings,
         "goal_sampling": args.goal_sampling,
+        "sound_augment": (yaml.safe_load((rep / "config.yaml").read_text()) or {}).get(
+            "sound_augment", 0.0
+        ),
         "reward": args.reward,
         "steps": steps_now,
         "pairs": args.pairs,
