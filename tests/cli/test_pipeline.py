@@ -1,6 +1,7 @@
 import json
 from pathlib import Path
 
+from checks import assert_rates_add_up
 from typer.testing import CliRunner
 
 from difvar.cli import app
@@ -15,10 +16,12 @@ def test_demo_end_to_end_tiny(wordset: Path, tmp_path: Path) -> None:
         DemoBudget(pairs=300, rep_epochs=1, rl_steps=512, n_envs=2, episodes_per_intent=1),
         progress=False,
     )
-    assert 0.0 <= summary["success_rate_unseen"] <= 1.0
     saved = json.loads((out / "demo.json").read_text())
     assert saved["budget"]["rl_steps"] == 512 and saved["run_dir"].endswith("policy")
-    assert (out / "policy" / "eval-unseen.json").is_file()
+    evaluation = json.loads((out / "policy" / "eval-unseen.json").read_text())
+    assert_rates_add_up(evaluation)  # 1 episode per intent: each intent 0 or 1
+    assert summary["success_rate_unseen"] == evaluation["success_rate"]
+    assert saved["per_intent"] == evaluation["per_intent"]
 
 
 def test_cli_collect_train_evaluate(wordset: Path, tiny_run: Path, tmp_path: Path) -> None:
