@@ -228,6 +228,7 @@ def train_rl(
         checkpoint_every=checkpoint_every,
         goal_sampling=goal_sampling,
     )
+    get_method(method).check_config(cfg)  # before any file is written
     inputs = {}
     if rep is not None:
         inputs["rep"] = input_record(rep, "representation (a folder from `difvar train-rep`)")

@@ -47,6 +47,11 @@ def _refused(args: list[str], *needles: str) -> str:
         (["train-rl", "--out", "r", "--env", "nosuch"], ["--env", "nosuch"]),
         (["train-rl", "--out", "r", "--method", "nosuch"], ["--method", "difvar-flat"]),
         (["train-rl", "--out", "r"], ["--rep", "train-rep"]),
+        (
+            ["train-rl", "--out", "r", "--rep", "x", "--method", "difvar-hier"]
+            + ["--goal-sampling", "by_failure"],
+            ["--goal-sampling by_failure", "difvar-hier", "fixed goal"],
+        ),
         (["train-rl", "--out", "r", "--rep", "no/such/rep"], ["no/such/rep", "no such"]),
         (
             ["train-rl", "--out", "r", "--rep", "x", "--checkpoint-every", "0"],

@@ -48,8 +48,8 @@ class WorldSpec:
 
     ``robot_state(env)`` is the exact expected robot state M_t (None: noisy, checked in the
     world's own tests); ``kwargs`` are constructor arguments for the checks (Home: three floor
-    plans, each plan's analysis costs about a second); ``terminates`` says whether an episode
-    ends on success (else it runs to ``episode_length``).
+    plans, each plan's analysis costs about a second). Every world's episode runs to
+    ``episode_length`` (Home's ``end_at_success`` is tested in its own file).
     """
 
     name: str
@@ -57,7 +57,6 @@ class WorldSpec:
     n_actions: int
     robot_dim: int
     robot_state: Callable[[Any], np.ndarray] | None
-    terminates: bool = False
     succeeds_at_end: bool = False
     explores_empty: bool = True
     shows_success: bool = True
@@ -69,7 +68,7 @@ WORLDS = {
     "row": WorldSpec("row", 20, 5, 2, _row_state, solver_episodes=12),
     "desk": WorldSpec("desk", 100, 9, 4, _desk_state, explores_empty=False),
     "home": WorldSpec(
-        "home", 50, 8, 81, None, terminates=True, shows_success=False, solver_episodes=10,
+        "home", 50, 8, 81, None, shows_success=False, solver_episodes=10,
         kwargs={"floor_plans": (201, 202, 203)},
     ),
     "row-real": WorldSpec("row-real", 40, 6, 3, _row_real_state, succeeds_at_end=True),

@@ -112,3 +112,23 @@ def test_moves_rotations_and_local_grid(env: H.HomeEnv) -> None:
 def test_bad_floor_plans(make_world) -> None:
     with pytest.raises(ValueError, match="floor_plans"):
         make_world("home", floor_plans=(199,))
+
+
+def test_episode_runs_on_after_success_unless_end_at_success(env: H.HomeEnv) -> None:
+    """By default (the paper) reaching the goal does not end the episode; the toggled state
+    holds, so success is still true at the last step. ``end_at_success`` ends it there."""
+    for end_at_success in (False, True):
+        env.end_at_success = end_at_success
+        env.reset(seed=5, options={"goal": H.LAMP_ON})
+        steps, reached, terminated, truncated, info = 0, None, False, False, {}
+        while not (terminated or truncated):
+            _, _, terminated, truncated, info = env.step(env.oracle_action())
+            steps += 1
+            if info["is_success"] and reached is None:
+                reached = steps
+        assert reached is not None and info["is_success"] and env.lamp_on
+        if end_at_success:
+            assert terminated and steps == reached < env.episode_length
+        else:
+            assert truncated and not terminated and steps == env.episode_length
+    env.end_at_success = False

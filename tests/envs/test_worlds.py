@@ -16,12 +16,14 @@ from difvar.envs import GYM_IDS
 # sha256 (first 16 hex digits) of a short trajectory per world and domain: images, robot
 # states, labels, rewards, which clips were drawn and the final RNG state (see
 # ``trajectory_digest``). Recorded before the worlds became packages; a refactor must keep them.
+# home/original changed when Home's episodes stopped ending at success (with
+# ``end_at_success=True`` it is still the old 0f74c517cac30482).
 PINNED = {
     "row/original": "e8b9ae04e7aaaec3",
     "row/unseen": "efb96b7f6b314580",
     "desk/original": "25f1656845dfe995",
     "desk/unseen": "f3a2094da7820bdc",
-    "home/original": "0f74c517cac30482",
+    "home/original": "ba19c50efc3c7e90",
     "home/unseen": "8f6fd3ae9a1410e9",
     "row-real/original": "d1b74bb5b99424d5",
     "row-real/unseen": "eaf5330e7896a83a",
@@ -170,10 +172,7 @@ def test_scripted_solver_succeeds(world, domain: str, make_world) -> None:
         if world.shows_success:
             assert info["view_intent"] == env.goal  # the view shows the goal reached
         assert reward == 1.0  # the task reward's success value
-        if world.terminates:
-            assert terminated and t <= env.episode_length
-        else:
-            assert truncated and not terminated and t == env.episode_length
+        assert truncated and not terminated and t == env.episode_length
 
 
 def test_collect_pairs(world, env_sounds: str, tmp_path: Path) -> None:

@@ -68,3 +68,24 @@ def test_training_by_failure_logs_success_and_sets_weights(tiny_rep: Path, tmp_p
     expected = goal_weights(rates, cfg.goal_sampling_floor)
     for i in range(4):
         assert weights[f"goals/weight_{i}"] == pytest.approx(expected[i], abs=1e-5)
+
+
+def test_every_method_that_draws_goals_samples_them_by_failure(tmp_path: Path) -> None:
+    """The task-reward baselines train through the same loop, so the option reaches them."""
+    cfg = tiny_rl(
+        steps=192,
+        method="oracle",
+        goal_sampling="by_failure",
+        goal_sampling_min_episodes=1,
+        env_kwargs={"episode_length": 6},
+    )
+    get_method("oracle").train(cfg, tmp_path, progress=False)
+    weights = _scalars(tmp_path, "goals/weight_")
+    assert len(weights) == 4 and sum(weights.values()) == pytest.approx(1.0, abs=1e-5)
+
+
+def test_a_method_with_fixed_goals_refuses_goals_by_failure(tiny_rep: Path, tmp_path: Path) -> None:
+    cfg = tiny_rl(method="difvar-hier", goal_sampling="by_failure")
+    with pytest.raises(ValueError, match="fixed goal"):
+        get_method("difvar-hier").train(cfg, tmp_path / "run", rep=tiny_rep, progress=False)
+    assert not (tmp_path / "run").exists()  # refused before any file is written

@@ -57,6 +57,17 @@ class Method(abc.ABC):
     """
 
     name: str = ""
+    #: whether training draws each episode's goal (so ``RLConfig.goal_sampling="by_failure"``
+    #: can weight it); False for a method whose envs each pose one fixed goal.
+    draws_goals: bool = True
+
+    def check_config(self, cfg: RLConfig) -> None:
+        """Raise ``ValueError`` (one line) for settings this method cannot honour."""
+        if cfg.goal_sampling == "by_failure" and not self.draws_goals:
+            raise ValueError(
+                f"--goal-sampling by_failure: {self.name} gives each env one fixed goal, so "
+                "there is no draw to weight; use --goal-sampling uniform with this method"
+            )
 
     def train(
         self,
@@ -68,6 +79,7 @@ class Method(abc.ABC):
     ) -> dict[str, Any]:
         """Train the policy into ``run_dir`` (``rep``: the representation or pairs a method
         learns from, if any); returns the run info (also in ``run.json``)."""
+        self.check_config(cfg)
         return self.train_run(cfg, Path(run_dir), None if rep is None else Path(rep), progress)
 
     @abc.abstractmethod

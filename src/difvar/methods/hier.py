@@ -161,6 +161,7 @@ class DifVarHier(Method):
     """Dif-VAR with one policy per group of intents, selected by Eq. 7 ("Ours (H)")."""
 
     name = "difvar-hier"
+    draws_goals = False  # each sub-policy's envs pose fixed goals of its group
 
     def __init__(self, hier: HierConfig | None = None) -> None:
         self.hier = hier or HierConfig()

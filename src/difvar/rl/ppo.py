@@ -35,6 +35,7 @@ from difvar.config import (
     save_config,
 )
 from difvar.rl.compat import load_ppo
+from difvar.rl.goals import GoalSampling
 from difvar.utils import (
     atomic_path,
     read_json_if_present,
@@ -298,7 +299,9 @@ def run_ppo(
         new_model: builds a fresh PPO on the monitored VecEnv (no checkpoint, no init policy).
         reward: the reward kind, recorded in ``run.json`` when given.
         extra_run_info: more entries for ``run.json``.
-        callbacks: more SB3 callbacks for ``learn`` (e.g. :class:`difvar.rl.goals.GoalSampling`).
+        callbacks: more SB3 callbacks for ``learn``. Every run also gets
+            :class:`difvar.rl.goals.GoalSampling` (per-intent training success in TensorBoard;
+            goals drawn by failure when ``cfg.goal_sampling`` says so).
     """
     run = Path(run_dir)
     run.mkdir(parents=True, exist_ok=True)
@@ -307,12 +310,18 @@ def run_ppo(
     torch.set_num_threads(cfg.torch_threads)
     device = resolve_device(cfg.device)
     env = VecMonitor(venv(device) if callable(venv) else venv)
+    goals = GoalSampling(cfg, int(env.get_attr("n_intents", [0])[0]))
     try:
         model, resumed = _start_model(
             run, env, device, new_model, ppo_cls, init_policy, custom_objects
         )
         curve, remaining, wall = learn_and_save(
-            model, cfg, run, resumed=resumed, progress=progress, callbacks=callbacks
+            model,
+            cfg,
+            run,
+            resumed=resumed,
+            progress=progress,
+            callbacks=[goals, *(callbacks or [])],
         )
     finally:
         env.close()

@@ -24,7 +24,6 @@ from difvar.config import RLConfig
 from difvar.envs import env_class
 from difvar.representation import load_representation
 from difvar.representation.train import REP_FILE, rep_file
-from difvar.rl.goals import GoalSampling
 from difvar.rl.policy import policy_kwargs, uses_image_features
 from difvar.rl.ppo import (
     POLICY_FILE,
@@ -156,7 +155,6 @@ def train_rl(
         reward=cfg.reward,
         progress=progress,
         extra_run_info=extra_run_info,
-        callbacks=[GoalSampling(cfg, len(env_class(cfg.env).intent_names))],
     )
     _plot_curve(info["curve"], run / "progress.png")
     return info

@@ -20,8 +20,11 @@ its own living rooms from primitives, rendered by PyBullet's TinyRenderer:
   the agent and rotated with its heading, with noise (cells flip with probability 0.05 and get
   Gaussian noise of std 0.1), flattened to 81 values in [-1, 1];
 * intents: floor lamp on, floor lamp off, TV on, TV off, find pillow. The task object starts in
-  the opposite state (for "find pillow": no pillow in view). Success when the target state is
-  reached at any step (the episode terminates then); "find pillow": a pillow in view (close);
+  the opposite state (for "find pillow": no pillow in view). Success when the target state
+  holds at the episode's last step (the episode runs its 50 steps, as in the paper; the toggles
+  keep their state, so the agent must stay with a found pillow); "find pillow": a pillow in view
+  (close). ``end_at_success=True`` ends the episode on the step the target state is reached
+  (the behaviour before; docs/worlds.md says why it is no longer the default);
 * current sound S_t, as in the authors' code: non-empty only when exactly one task object (type:
   the floor lamp, the TV, the pillows) is in view; it is the intent that object's state shows
   (lamp lit: "lamp on", lamp dark: "lamp off", likewise the TV; a pillow: "find pillow").

@@ -62,6 +62,12 @@ class HomeEnv(CommandEnv):
 
     Args:
         floor_plans: plans to draw from (default: the domain's, 201-220 or 226-230).
+        end_at_success: end the episode (``terminated``) on the step the goal is reached.
+            Default False, as in the paper (Sec. 3.1: an episode runs until ``t`` exceeds
+            ``T``): the agent must keep the goal's state (a lit lamp, a pillow in view) until
+            the end, where success is judged. With termination, a success pays Dif-VAR's
+            reward once while a view the reward mistakes for the goal pays on every step, so
+            PPO learns to prefer the mistake (docs/worlds.md, "Home: why it did not learn").
     """
 
     intent_names = ("floor lamp on", "floor lamp off", "TV on", "TV off", "find pillow")
@@ -74,6 +80,7 @@ class HomeEnv(CommandEnv):
         image_size: int = 64,
         episode_length: int = 50,
         floor_plans: tuple[int, ...] | list[int] | None = None,
+        end_at_success: bool = False,
         **kwargs: Any,
     ) -> None:
         if domain not in DOMAIN_PLANS:
@@ -83,6 +90,7 @@ class HomeEnv(CommandEnv):
         if not plans or bad:
             raise ValueError(f"floor_plans must be non-empty, within 201..230; bad: {bad}")
         self.floor_plans = plans
+        self.end_at_success = bool(end_at_success)
         self.action_space = gym.spaces.Discrete(len(ACTION_NAMES))
         self.camera = camera_for(np.array([1.0, 1.0]), 0)
         self._plan_id: int | None = None
@@ -316,7 +324,8 @@ class HomeEnv(CommandEnv):
 
     def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         obs, reward, _, truncated, info = super().step(action)
-        return obs, reward, bool(info["is_success"]), truncated, info
+        terminated = self.end_at_success and bool(info["is_success"])
+        return obs, reward, terminated, truncated, info
 
     # ----------------------------------------------------------------- task
     def _view_intent(self) -> int:
@@ -389,7 +398,7 @@ class HomeEnv(CommandEnv):
         obj = self._target_object()
         if obj in self._visible():
             if obj == "pillow":
-                return ROTATE_LEFT  # already successful; any action
+                return TOGGLE_OFF  # already successful: a toggle keeps the pose (and the view)
             return TOGGLE_ON if self._goal in (LAMP_ON, TV_ON) else TOGGLE_OFF
         cache = self._cache[self._plan_id]
         dist = distance_field(cache, obj)
