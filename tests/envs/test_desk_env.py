@@ -120,7 +120,7 @@ def test_some_episodes_start_near_a_task_object(make_world) -> None:
                 return t + 1
         return limit
 
-    e = make_world("desk", start_near_task=0.0)
+    e = make_world("desk", start_near_task=0.0, start_on_path=0.0)
     free, near = [], []
     for ep in range(5):
         e.reset(seed=400 + ep, options={"goal": D.INTENT_MUTE})
@@ -130,9 +130,41 @@ def test_some_episodes_start_near_a_task_object(make_world) -> None:
         near.append(solver_steps(e))
     assert max(free) < 60 and max(near) <= 12
     assert np.mean(near) < np.mean(free)
-    e = make_world("desk", start_near_task=1.0)
+    e = make_world("desk", start_near_task=1.0, start_on_path=0.0)
     for ep in range(4):
         e.reset(seed=500 + ep, options={"goal": ep % 4})
         assert solver_steps(e) < 60
     with pytest.raises(ValueError, match="start_near_task"):
         make_world("desk", start_near_task=1.5)
+
+
+def test_starts_along_the_solver_path_are_a_few_steps_short_of_a_task(make_world) -> None:
+    """start_on_path: the solver walks a task (independent of the goal) until it is at most
+    START_PATH_REMAINING steps from done, never done; the light task toggles the bulb."""
+    e = make_world("desk", start_on_path=0.0, start_near_task=0.0)
+    m = e.mechanics
+    for ep in range(8):
+        task = ep % 4
+        goal = (D.INTENT_MUTE, D.INTENT_PICK, D.INTENT_LIGHT_ON, D.INTENT_LIGHT_OFF)[ep % 4]
+        e.reset(seed=600 + ep, options={"goal": goal})
+        bulb = m.bulb_on
+        k = e.walk_solver_path(task, np.random.default_rng(ep))
+        assert k >= 0 and m.bulb_on == bulb  # a light task is never switched by the walk
+        todo = (D.INTENT_LIGHT_OFF if bulb else D.INTENT_LIGHT_ON) if task < 2 else task
+        assert not m.goal_done(todo)
+        for _t in range(D.START_PATH_REMAINING):
+            D.act_on(m, D.oracle_action(m, todo, e.action_step), e.action_step)
+            if m.goal_done(todo):
+                break
+        assert m.goal_done(todo), (ep, task)
+    e = make_world("desk", domain="unseen", start_on_path=1.0)
+    starts = [(700 + ep, ep % 4) for ep in range(6)]
+    starts.append((4, D.INTENT_LIGHT_ON))  # beside the case: closing grasped it, so the solver
+    for seed, goal in starts:  # now rises a step before it closes the fingers
+        _, info = e.reset(seed=seed, options={"goal": goal})
+        assert not info["is_success"]  # a start never shows the goal done
+        for _ in range(e.episode_length):
+            _, _, _, truncated, info = e.step(e.oracle_action())
+        assert info["is_success"]
+    with pytest.raises(ValueError, match="start_on_path"):
+        make_world("desk", start_on_path=-0.1)

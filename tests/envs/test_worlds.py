@@ -17,12 +17,13 @@ from difvar.envs import GYM_IDS
 # states, labels, rewards, which clips were drawn and the final RNG state (see
 # ``trajectory_digest``). Recorded before the worlds became packages; a refactor must keep them.
 # home/original changed when Home's episodes stopped ending at success (with
-# ``end_at_success=True`` it is still the old 0f74c517cac30482).
+# ``end_at_success=True`` it is still the old 0f74c517cac30482); desk/* when Desk began to
+# start along the solver's path (with ``start_on_path=0``: still 25f16568..., f3a2094d...).
 PINNED = {
     "row/original": "e8b9ae04e7aaaec3",
     "row/unseen": "efb96b7f6b314580",
-    "desk/original": "25f1656845dfe995",
-    "desk/unseen": "f3a2094da7820bdc",
+    "desk/original": "be18c50237e3ec51",
+    "desk/unseen": "48ae252c8313adbd",
     "home/original": "ba19c50efc3c7e90",
     "home/unseen": "8f6fd3ae9a1410e9",
     "row-real/original": "d1b74bb5b99424d5",

@@ -50,7 +50,7 @@ The package: :mod:`.layout` (geometry, the two domains' layouts, actions, intent
 
 from __future__ import annotations
 
-from difvar.envs.desk.env import DESK_CAMERA, DeskEnv
+from difvar.envs.desk.env import DESK_CAMERA, DeskEnv, act_on
 from difvar.envs.desk.layout import (
     ACT_CLOSE,
     ACT_DOWN,
@@ -78,6 +78,8 @@ from difvar.envs.desk.layout import (
     START_LO,
     START_NEAR_STEPS,
     START_NEAR_TASK,
+    START_ON_PATH,
+    START_PATH_REMAINING,
     SWITCH,
     WS_HI,
     WS_LO,
@@ -85,7 +87,7 @@ from difvar.envs.desk.layout import (
 )
 from difvar.envs.desk.mechanics import Column, DeskMechanics, Slider
 from difvar.envs.desk.scene import desk_urdf, pill_case_urdf
-from difvar.envs.desk.solver import case_accessible
+from difvar.envs.desk.solver import case_accessible, oracle_action
 
 __all__ = [
     "ACTION_NAMES",
@@ -115,6 +117,8 @@ __all__ = [
     "START_LO",
     "START_NEAR_STEPS",
     "START_NEAR_TASK",
+    "START_ON_PATH",
+    "START_PATH_REMAINING",
     "SWITCH",
     "WS_HI",
     "WS_LO",
@@ -123,7 +127,9 @@ __all__ = [
     "DeskLayout",
     "DeskMechanics",
     "Slider",
+    "act_on",
     "case_accessible",
+    "oracle_action",
     "desk_urdf",
     "pill_case_urdf",
 ]

@@ -9,6 +9,7 @@ collection (:meth:`DeskEnv.exploration_step`) teleports to states whose views co
 
 from __future__ import annotations
 
+import copy
 from typing import Any
 
 import gymnasium as gym
@@ -43,6 +44,8 @@ from difvar.envs.desk.layout import (
     NEAR_CABINET_LO,
     START_NEAR_STEPS,
     START_NEAR_TASK,
+    START_ON_PATH,
+    START_PATH_REMAINING,
     WS_HI,
     WS_LO,
 )
@@ -50,6 +53,17 @@ from difvar.envs.desk.mechanics import DeskMechanics
 from difvar.envs.desk.scene import desk_urdf, pill_case_urdf
 
 DESK_CAMERA = Camera(eye=(0.25, -1.30, 0.95), target=(0.50, 0.02, -0.05), fov=35.0, far=4.0)
+
+
+def act_on(m: DeskMechanics, action: int, step: float) -> None:
+    """Apply one of the 9 actions to the mechanics (moves of ``step`` m)."""
+    if action == ACT_OPEN:
+        m.open_fingers()
+    elif action == ACT_CLOSE:
+        m.close_fingers()
+    elif action != ACT_STAY:
+        m.move(MOVES[action] * step)
+    m.carry_case()
 
 
 class DeskEnv(CommandEnv):
@@ -61,6 +75,12 @@ class DeskEnv(CommandEnv):
         start_near_task: probability that an episode starts near a task object (any of them,
             drawn at random; see ``START_NEAR_TASK``), else anywhere over the desk. Training and
             evaluation use the same distribution.
+        start_on_path: probability that an episode starts part of the way along the scripted
+            solver's path for a task drawn independently of the goal (a reverse curriculum over
+            start states, fixed: training and evaluation share it): from the usual start, the
+            solver works on that task until it is ``START_PATH_REMAINING`` or fewer steps from
+            done (never done). The light task is the one that toggles the
+            bulb's current state. Checked before ``start_near_task``.
     """
 
     intent_names = (
@@ -80,11 +100,14 @@ class DeskEnv(CommandEnv):
         action_step: float = 0.03,
         camera: Camera | None = None,
         start_near_task: float = START_NEAR_TASK,
+        start_on_path: float = START_ON_PATH,
         **kwargs: Any,
     ) -> None:
-        if not 0.0 <= start_near_task <= 1.0:
-            raise ValueError(f"start_near_task must be in [0, 1], got {start_near_task}")
+        for name, p_ in (("start_near_task", start_near_task), ("start_on_path", start_on_path)):
+            if not 0.0 <= p_ <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1], got {p_}")
         self.start_near_task = float(start_near_task)
+        self.start_on_path = float(start_on_path)
         if domain not in LAYOUTS:
             raise ValueError(f"domain must be one of {tuple(LAYOUTS)}, got {domain!r}")
         self.layout = LAYOUTS[domain]
@@ -189,9 +212,30 @@ class DeskEnv(CommandEnv):
         )
         m.place_case(in_drawer, rng)
         m.tip = m.free_start(rng)
-        if rng.random() < self.start_near_task:
+        if self.start_on_path > 0 and rng.random() < self.start_on_path:
+            self.walk_solver_path(int(rng.integers(self.n_intents)), rng)
+        elif rng.random() < self.start_near_task:
             m.tip = self.start_near(int(rng.integers(self.n_intents)), rng)
         self._sync(full=True)
+
+    def walk_solver_path(self, task: int, rng: np.random.Generator) -> int:
+        """Move the mechanics ``k`` solver steps towards ``task`` (drawn independently of the
+        goal): ``k = n - j``, ``n`` the steps the solver needs from here (at most the episode
+        length), ``j`` uniform in ``[1, START_PATH_REMAINING]`` (``k >= 0``), so the start is a
+        few steps short of the task done. The light task becomes the one that toggles the bulb.
+        Returns ``k``."""
+        m = self.mechanics
+        if task in (INTENT_LIGHT_ON, INTENT_LIGHT_OFF):
+            task = INTENT_LIGHT_OFF if m.bulb_on else INTENT_LIGHT_ON
+        trial = copy.deepcopy(m)
+        n = 0
+        while n < self.episode_length and not trial.goal_done(task):
+            act_on(trial, solver.oracle_action(trial, task, self.action_step), self.action_step)
+            n += 1
+        k = max(0, n - int(rng.integers(1, START_PATH_REMAINING + 1)))
+        for _ in range(k):
+            act_on(m, solver.oracle_action(m, task, self.action_step), self.action_step)
+        return k
 
     def start_near(self, task: int, rng: np.random.Generator) -> np.ndarray:
         """A fingertip start ``(3,)`` m within ``START_NEAR_STEPS`` steps of where the solver
@@ -216,12 +260,7 @@ class DeskEnv(CommandEnv):
         a = int(np.asarray(action).item())
         if not 0 <= a < N_ACTIONS:
             raise ValueError(f"DeskEnv action must be in [0, {N_ACTIONS}), got {action!r}")
-        if a == ACT_OPEN:
-            self.mechanics.open_fingers()
-        elif a == ACT_CLOSE:
-            self.mechanics.close_fingers()
-        elif a != ACT_STAY:
-            self.mechanics.move(MOVES[a] * self.action_step)
+        act_on(self.mechanics, a, self.action_step)
         self._sync()
 
     def _sync(self, full: bool = False) -> None:
@@ -240,8 +279,7 @@ class DeskEnv(CommandEnv):
         for name, s in m.sliders.items():
             c.resetJointState(self.desk, self._slider_joints[name], s.q)
         c.resetJointState(self.desk, self._button_joint, m.button_q)
-        if m.held == "case":
-            m.case_xyz = np.r_[m.tip[:2], m.tip[2] - m.case_offset + self.layout.case_size[2] / 2]
+        m.carry_case()
         c.resetBasePositionAndOrientation(self.case, m.case_xyz.tolist(), [0, 0, 0, 1])
         if full or self._bulb_shown != m.bulb_on:
             self._bulb_shown = m.bulb_on

@@ -155,6 +155,10 @@ SAFE_Z = 0.08  # the scripted solver travels at this height
 # within START_NEAR_STEPS action steps of where the solver would approach it, and above it.
 START_NEAR_TASK = 0.5
 START_NEAR_STEPS = 2
+# ... or, with this probability (checked first), part of the way along the scripted solver's path
+# for a task drawn independently of the goal (DeskEnv.walk_solver_path).
+START_ON_PATH = 0.5
+START_PATH_REMAINING = 4  # ... at most this many solver steps short of the task done
 # Pair collection (exploration_step): where the arm can hide the bulb or the alarm clock.
 NEAR_CABINET_LO = np.array([0.52, -0.36, 0.12])
 EXPLORE_NEAR_CABINET = 0.35

@@ -130,6 +130,12 @@ class DeskMechanics:
         """z of the pill case's bottom (m)."""
         return float(self.case_xyz[2] - self.layout.case_size[2] / 2)
 
+    def carry_case(self) -> None:
+        """A held pill case follows the fingertip (its centre under the tip by its offset)."""
+        if self.held == "case":
+            half_z = self.layout.case_size[2] / 2
+            self.case_xyz = np.r_[self.tip[:2], self.tip[2] - self.case_offset + half_z]
+
     def case_lifted(self) -> bool:
         """CALVIN's "lifted": held by the gripper, more than 5 cm above where it rested."""
         return self.held == "case" and self.case_bottom() > self.case_rest_bottom + LIFT_HEIGHT
@@ -408,11 +414,11 @@ class DeskMechanics:
             out.append(("case", self.case_rect(), (b, b + lo.case_size[2])))
         return out
 
-    def close_fingers(self) -> None:
-        """Close the fingers: they grasp the first part between them at finger height (and
-        centre on it), else close fully."""
+    def grasp_candidate(self) -> tuple[str, Rect] | None:
+        """What closing the fingers now would grasp: the first part between the open fingers
+        at finger height, as (owner, footprint), or None."""
         if self.held is not None or self.opening <= 0.0:
-            return
+            return None
         tx, ty, tz = self.tip
         gap = (ty - self.opening / 2, ty + self.opening / 2)
         fingers_x = (tx - GRIPPER.finger_half_x, tx + GRIPPER.finger_half_x)
@@ -421,15 +427,26 @@ class DeskMechanics:
             x_ok = fingers_x[0] < rect[1] and rect[0] < fingers_x[1]
             z_ok = tz < z1 and z0 < tz + GRIPPER.finger_pad
             if between and x_ok and z_ok:
-                width = rect[3] - rect[2]
-                # The fingers centre on the part (the hand is compliant along y).
-                self.tip[1] = (rect[2] + rect[3]) / 2
-                self.opening = width
-                self.held = owner
-                if owner == "case":
-                    self.case_offset = tz - self.case_bottom()
-                    self.case_parent = "gripper"
-                return
+                return owner, rect
+        return None
+
+    def close_fingers(self) -> None:
+        """Close the fingers: they grasp the first part between them at finger height (and
+        centre on it), else close fully."""
+        if self.held is not None or self.opening <= 0.0:
+            return
+        tz = self.tip[2]
+        found = self.grasp_candidate()
+        if found is not None:
+            owner, rect = found
+            # The fingers centre on the part (the hand is compliant along y).
+            self.tip[1] = (rect[2] + rect[3]) / 2
+            self.opening = rect[3] - rect[2]
+            self.held = owner
+            if owner == "case":
+                self.case_offset = tz - self.case_bottom()
+                self.case_parent = "gripper"
+            return
         self.opening = 0.0
 
     def open_fingers(self) -> None:

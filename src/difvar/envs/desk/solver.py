@@ -38,6 +38,14 @@ def case_accessible(m: DeskMechanics, step: float) -> bool:
     return m.case_xyz[0] + GRIPPER.finger_half_x + step / 2 < DESK.front_x - 0.005
 
 
+def _close_clear(m: DeskMechanics, step: float) -> tuple[str, np.ndarray]:
+    """Close the fingers for a push or a press, first rising one step while closing them here
+    would grasp a part (a start beside the pill case or a knob)."""
+    if m.grasp_candidate() is not None:
+        return "goto", m.tip + np.array([0.0, 0.0, step])
+    return "close", m.tip.copy()
+
+
 def plan(m: DeskMechanics, goal: int, step: float) -> tuple[str, np.ndarray]:
     """The solver's next step towards intent ``goal`` with moves of ``step`` (m): ``(kind,
     target)``, ``goto`` a point, or an ``act`` to take.
@@ -55,7 +63,7 @@ def plan(m: DeskMechanics, goal: int, step: float) -> tuple[str, np.ndarray]:
         if m.held is not None:
             return "open", tip.copy()
         if m.opening > 0:
-            return "close", tip.copy()
+            return _close_clear(m, step)
         at = (
             abs(tip[1] - pre[1]) <= step / 2 + EPS
             and tip[2] < SWITCH.height
@@ -69,7 +77,7 @@ def plan(m: DeskMechanics, goal: int, step: float) -> tuple[str, np.ndarray]:
         if m.held is not None:
             return "open", tip.copy()
         if m.opening > 0:
-            return "close", tip.copy()
+            return _close_clear(m, step)
         return "goto", np.array([bx, by, WS_LO[2]])
     # Pick up the pill case.
     if m.held == "case":
