@@ -452,6 +452,7 @@ def demo(
     out: Annotated[Path, typer.Option(help="run folder")] = Path("runs/demo"),
     pairs: int = config_option(DemoBudget, "pairs"),
     rep_epochs: int = config_option(DemoBudget, "rep_epochs"),
+    rep_threads: int = config_option(DemoBudget, "rep_threads"),
     rl_steps: int = config_option(DemoBudget, "rl_steps"),
     n_envs: int = config_option(DemoBudget, "n_envs"),
 ) -> None:
@@ -459,7 +460,13 @@ def demo(
     from difvar.pipeline import run_demo
     from difvar.utils import check_destination
 
-    budget = DemoBudget(pairs=pairs, rep_epochs=rep_epochs, rl_steps=rl_steps, n_envs=n_envs)
+    budget = DemoBudget(
+        pairs=pairs,
+        rep_epochs=rep_epochs,
+        rep_threads=rep_threads,
+        rl_steps=rl_steps,
+        n_envs=n_envs,
+    )
     check_destination(out, folder=True)
     run_demo(out, budget)
 

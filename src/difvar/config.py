@@ -340,8 +340,15 @@ class DemoBudget(StrictModel):
 
     pairs: int = Field(12_000, ge=1, description="image-sound pairs collected in Row")
     rep_epochs: int = Field(10, ge=1, description="Dif-VAR training epochs")
-    # 92.5 % on unseen speakers at 150k PPO steps (benchmarks/results/demo_2core_loaded.json)
-    rl_steps: int = Field(150_000, ge=1, description="PPO env steps")
+    rep_threads: int = Field(
+        2,
+        ge=1,
+        description="torch threads for Dif-VAR training (the demo runs one stage at a time, so "
+        "training may use both cores of a 2-core machine; at most the machine's CPU count)",
+    )
+    # 93.5 % at 150k and 90.5 % at 105k PPO steps on unseen speakers, quiet 2-core machine
+    # (benchmarks/results/demo_2core_quiet.json); 105k keeps the demo within 20 minutes
+    rl_steps: int = Field(105_000, ge=1, description="PPO env steps")
     n_envs: int = Field(8, ge=1, le=MAX_ENVS, description="parallel envs")
     extractor: Extractor = Field(
         "features", description="policy extractor; MLP on the frozen image features: ~2x steps/s"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 from typing import Any
@@ -90,9 +91,9 @@ def run_demo(
 
     con.rule("[bold]3/5 training Dif-VAR (SupCon + BCE)")
     t = time.time()
-    rep_metrics = train_rep(
-        pairs, out / "rep", RepTrainConfig(epochs=b.rep_epochs), "wordset", progress
-    )
+    threads = max(1, min(b.rep_threads, os.cpu_count() or 1))
+    rep_cfg = RepTrainConfig(epochs=b.rep_epochs, num_threads=threads)
+    rep_metrics = train_rep(pairs, out / "rep", rep_cfg, "wordset", progress)
     times["train_rep"] = time.time() - t
     con.print({k: round(v, 3) for k, v in rep_metrics.items() if isinstance(v, float)})
 

@@ -1,6 +1,8 @@
 import json
+import os
 from pathlib import Path
 
+import yaml
 from checks import assert_rates_add_up
 from typer.testing import CliRunner
 
@@ -22,6 +24,8 @@ def test_demo_end_to_end_tiny(wordset: Path, tmp_path: Path) -> None:
     assert_rates_add_up(evaluation)  # 1 episode per intent: each intent 0 or 1
     assert summary["success_rate_unseen"] == evaluation["success_rate"]
     assert saved["per_intent"] == evaluation["per_intent"]
+    rep_cfg = yaml.safe_load((out / "rep" / "config.yaml").read_text())
+    assert rep_cfg["num_threads"] == min(DemoBudget().rep_threads, os.cpu_count() or 1)
 
 
 def test_cli_collect_train_evaluate(wordset: Path, tiny_run: Path, tmp_path: Path) -> None:

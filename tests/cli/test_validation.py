@@ -74,6 +74,7 @@ def _refused(args: list[str], *needles: str) -> str:
         (["collect-user-pairs", "--env", "nosuch", "--out", "u", "--labels", "3"], ["--env"]),
         (["collect-user-pairs", "--env", "row", "--out", "u", "--labels", "0"], ["--n"]),
         (["demo", "--rl-steps", "0"], ["--rl-steps"]),
+        (["demo", "--rep-threads", "0"], ["--rep-threads"]),
     ],
 )
 def test_bad_values_are_one_line_errors(
