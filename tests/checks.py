@@ -23,6 +23,12 @@ def assert_rates_add_up(res: dict[str, Any]) -> None:
     assert res["success_rate"] == pytest.approx(float(np.mean(per)), abs=1e-9)
 
 
+def assert_whole_fraction(rate: float, n: int) -> None:
+    """``rate`` is some whole count out of ``n`` (a fraction a wrong normalisation would miss)."""
+    assert n > 0 and 0 <= rate * n <= n, (rate, n)
+    assert rate * n == pytest.approx(round(rate * n), abs=1e-9), (rate, n)
+
+
 def nearest_centroid_accuracy(rep: Path, features: np.ndarray, labels: np.ndarray) -> float:
     """A saved Dif-VAR's sound accuracy, computed here: the highest cosine to its centroids."""
     from difvar.representation import load_representation

@@ -40,11 +40,9 @@ def test_grasp_predictor_matches_the_contact_checked_grasp(env: R.RowRealEnv) ->
         env.reset(seed=50 + i)
         k = int(rng.integers(4))
         xy = env.object_positions()[k] + rng.uniform(-0.03, 0.03, 2)
-        env._yaw_index = int(rng.integers(2))
-        env._move_tip(xy)
+        env.teleport(xy, R.YAWS[int(rng.integers(2))])
         predicted = env.grasp_would_lift()
-        env._grasp()
-        agree += predicted == env.lifted_object
+        agree += predicted == env.grasp() == env.lifted_object
         lifted += env.lifted_object is not None
     assert agree == trials and 0 < lifted < trials
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from checks import assert_whole_fraction
 from typer.testing import CliRunner
 
 from difvar.config import Table1Config
@@ -26,7 +27,7 @@ def test_table1_tiny(wordset: Path, tmp_path: Path) -> None:
     res = run_table1(cfg, out, progress=False)
     rows = {r["method"]: r for r in res["rows"]}
     assert rows["oracle"]["paper_sr"] == 98.0 and rows["difvar-flat"]["paper_sr"] == 98.0
-    assert 0.0 <= rows["oracle"]["sr_mean"] <= 100.0
+    assert_whole_fraction(rows["oracle"]["sr_mean"] / 100, 4)  # 1 seed, 1 episode per intent
     assert rows["clip"]["sr_mean"] is None and "offline" in rows["clip"]["note"]
     md = (out / "table1.md").read_text()
     assert "| Ours (F) | 98.0 |" in md and "64 PPO env steps" in md

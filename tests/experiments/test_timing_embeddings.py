@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+from checks import assert_whole_fraction
 from typer.testing import CliRunner
 
 from difvar.config import FinetuneConfig
@@ -32,9 +33,10 @@ def test_embeddings_panels(tiny_rep: Path, row_pairs, tmp_path: Path) -> None:
     )
     assert set(res["panels"]) == {"Dif-VAR", "again"} and not res["failed"]
     acc = res["panels"]["Dif-VAR"]["sound_to_image_centroid_acc"]
-    assert 0.0 <= acc <= 1.0 and acc == res["panels"]["again"]["sound_to_image_centroid_acc"]
+    assert acc == res["panels"]["again"]["sound_to_image_centroid_acc"]
     cell = json.loads((tmp_path / "fig" / "cells" / "fig15" / "Dif-VAR.json").read_text())
     pts = cell["result"]
+    assert_whole_fraction(acc, len(pts["sound_xy"]))  # a share of the panel's sounds
     assert len(pts["image_xy"]) == 120 and len(pts["image_intent"]) == 120
     n_sounds = int((np.abs(row_pairs.sounds.reshape(len(row_pairs), -1)).max(1) > 0).sum())
     assert 0 < len(pts["sound_xy"]) <= n_sounds and len(pts["sound_xy"][0]) == 2
@@ -100,7 +102,8 @@ def test_table3_and_labels(tiny_run: Path, wordset: Path, tmp_path: Path) -> Non
     )
     pts = {(p["labels"], p["rl_steps"]): p for p in lab["points"]}
     assert set(pts) == {(0, 0), (6, 32), (6, 64)}
-    assert all(p["sr_mean"] is not None and 0 <= p["sr_mean"] <= 100 for p in pts.values())
+    for p in pts.values():  # 1 seed, 1 episode for each of Row's 4 intents
+        assert_whole_fraction(p["sr_mean"] / 100, 4)
     assert pts[(6, 64)]["label_usage"] == [6]
     md = (tmp_path / "lab" / "labels.md").read_text()
     assert "N = 32" in md and "N = 64" in md and "| 6 (6) |" in md

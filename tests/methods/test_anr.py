@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -63,8 +64,12 @@ def test_train_evaluate_finetune(wordset: Path, tmp_path: Path) -> None:
     run = tmp_path / "run"
     info = method.train(TINY, run, progress=False)
     acc = info["asr_nlu_accuracy_unseen"]
-    assert 0.0 <= acc <= 1.0 and info["label_usage"]["nlu_labels"] > 0
+    assert info["label_usage"]["nlu_labels"] > 0
     assert (run / "nlu.pkl").is_file() and (run / "anr.json").is_file()
+    report = json.loads((run / "anr.json").read_text())
+    confusion = np.array(report["confusion_unseen"])  # rows: true intent, columns: predicted
+    assert confusion.sum() == report["unseen_clips"] > 0
+    assert acc == pytest.approx(np.trace(confusion) / confusion.sum())
     res = method.evaluate(run, EvalConfig(domain="unseen", episodes_per_intent=1, seeds=1), False)
     assert res["method"] == "anr" and res["asr_nlu_accuracy_unseen"] == acc
     rng = np.random.default_rng(0)

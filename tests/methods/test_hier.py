@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from checks import assert_whole_fraction
 from rl_budgets import tiny_rl
 
 from difvar.config import EvalConfig, FinetuneConfig, HierConfig
@@ -34,7 +35,9 @@ def test_train_evaluate_finetune(tiny_rep: Path, row_pairs, tmp_path: Path) -> N
         assert (run / "policies" / f"pi{j}" / "policy.zip").is_file()
     res = method.evaluate(run, EvalConfig(domain="unseen", episodes_per_intent=1, seeds=1), False)
     assert res["episodes"] == 4 and res["method"] == "difvar-hier"
-    assert 0.0 <= res["policy_choice_accuracy"] <= 1.0
+    routed = 4 * 20  # one episode of Row's 20 steps per intent env: 80 selector decisions
+    assert_whole_fraction(res["policy_choice_accuracy"], routed)
+    assert_whole_fraction(res["goal_intent_accuracy"], routed)
     assert res["policy_choice_accuracy"] >= res["goal_intent_accuracy"]
     sel = np.flatnonzero(~row_pairs.empty)[:12]
     pairs = UserPairs(row_pairs.images[sel], row_pairs.sounds[sel], [f"u{i}" for i in sel])

@@ -310,6 +310,20 @@ class RowRealEnv(RowEnv):
         """The object (index into :data:`OBJECTS`) the gripper holds up, or None."""
         return self._lifted
 
+    def teleport(self, xy: np.ndarray, yaw: float | None = None) -> None:
+        """Put the tool tip over ``xy`` ``(2,)`` m (clipped to the workspace) at the travel
+        height, with gripper ``yaw`` (one of :data:`YAWS`; default: keep it)."""
+        if yaw is not None:
+            if yaw not in YAWS:
+                raise ValueError(f"yaw must be one of {YAWS}, got {yaw}")
+            self._yaw_index = YAWS.index(yaw)
+        self._move_tip(np.asarray(xy, dtype=np.float64))
+
+    def grasp(self) -> int | None:
+        """Do the end-of-episode grasp now (lower, close, lift); returns the lifted object."""
+        self._grasp()
+        return self._lifted
+
     def _move_tip(self, xy: np.ndarray, height: float = TIP_HEIGHT) -> None:
         """Put the tool tip at ``xy`` (clipped to the workspace) and ``height``, by IK."""
         target = np.clip(xy, WORKSPACE_LO, WORKSPACE_HI)
