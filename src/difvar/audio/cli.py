@@ -16,7 +16,7 @@ from rich.table import Table
 from difvar.audio.convert import FIT_POLICIES
 from difvar.audio.corpora import CORPORA, SoundSetName
 from difvar.audio.readers import DATASETS
-from difvar.options import OneLineErrors, fail, one_of
+from difvar.options import OneLineErrors, fail, guard_commands, one_of
 
 app = typer.Typer(
     cls=OneLineErrors, no_args_is_help=True, help="Sound corpora: build, import, check, show."
@@ -252,3 +252,6 @@ def sounds_show(
         fail(f"{root}: no manifest.csv; build it first (`difvar sounds build {name}`)")
     png = show_set(root, out, per_cell=per_cell, seed=seed)
     console.print(f"[green]wrote[/] {png}")
+
+
+guard_commands(app)  # one-line errors also when this group is used without `difvar`

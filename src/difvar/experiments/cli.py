@@ -18,7 +18,7 @@ from difvar.audio.corpora import SoundSetName
 from difvar.config import EvalConfig, FinetuneConfig, RewardKind, RLConfig, Table1Config
 from difvar.envs import ENVS
 from difvar.experiments.grid import GridOptions
-from difvar.options import OneLineErrors, config_option, fail, one_of
+from difvar.options import OneLineErrors, config_option, fail, guard_commands, one_of
 
 app = typer.Typer(
     cls=OneLineErrors,
@@ -365,3 +365,6 @@ def embeddings_cmd(
     for name, err in res["failed"].items():
         console.print(f"[red]{name}: FAILED: {err}")
     console.print(f"wrote {out / 'fig15.png'} (+ one PNG per panel) and {out / 'fig15.json'}")
+
+
+guard_commands(app)  # one-line errors also when this group is used without `difvar`
