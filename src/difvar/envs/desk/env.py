@@ -63,7 +63,6 @@ def act_on(m: DeskMechanics, action: int, step: float) -> None:
         m.close_fingers()
     elif action != ACT_STAY:
         m.move(MOVES[action] * step)
-    m.carry_case()
 
 
 class DeskEnv(CommandEnv):
@@ -279,7 +278,7 @@ class DeskEnv(CommandEnv):
         for name, s in m.sliders.items():
             c.resetJointState(self.desk, self._slider_joints[name], s.q)
         c.resetJointState(self.desk, self._button_joint, m.button_q)
-        m.carry_case()
+        m.carry_case()  # after a teleport; a move already carried it
         c.resetBasePositionAndOrientation(self.case, m.case_xyz.tolist(), [0, 0, 0, 1])
         if full or self._bulb_shown != m.bulb_on:
             self._bulb_shown = m.bulb_on

@@ -331,6 +331,7 @@ class DeskMechanics:
             if blockers and not self._push(blockers, axis, float(np.sign(d[axis])), target):
                 return
         self.tip = target
+        self.carry_case()
         self._update_button()
 
     def lowest_z(self, tip: np.ndarray) -> float:
