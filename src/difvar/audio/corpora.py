@@ -374,6 +374,26 @@ def render_speech_set(
     return clips, info
 
 
+def render_voice(
+    spec: SpeechCorpusSpec,
+    voice: Voice,
+    out: PathLike,
+    *,
+    takes: int,
+    seed: int = 0,
+    cfg: MFCCConfig = DEFAULT_MFCC,
+) -> list[Clip]:
+    """``takes`` utterances of every intent of ``spec`` by one ``voice``, into the folder ``out``.
+
+    Spoken as a set's build speaks them (rate and pitch drawn per take, take 0 clean, the others
+    augmented when the set is), e.g. to simulate one person's recordings; clip paths are
+    relative to ``out``.
+    """
+    if takes < 1:
+        raise ValueError(f"takes must be >= 1, got {takes}")
+    return _build_voice((replace(spec, takes=takes), voice, str(out), seed, cfg))
+
+
 # --- features -----------------------------------------------------------------------------------
 
 

@@ -81,11 +81,18 @@ def intrinsic_eval_env(
     cfg: EvalConfig,
     seed: int,
     device: str,
+    overrides: dict[str, Any] | None = None,
 ) -> IntrinsicRewardVecEnv:
     """One env per intent in ``cfg.domain`` with ``cfg.voices``, seeded ``seed``, with the
-    run's intrinsic reward: what Dif-VAR's policies (and VAR's) see at test time."""
+    run's intrinsic reward: what Dif-VAR's policies (and VAR's) see at test time.
+
+    ``overrides``: further env kwargs, e.g. ``goal_sounds`` (one person's recordings as the
+    goal commands)."""
     venv = goal_vec_env(
-        rl.env, list(range(n_intents)), seed, run_env_kwargs(rl, cfg.domain, {"voices": cfg.voices})
+        rl.env,
+        list(range(n_intents)),
+        seed,
+        run_env_kwargs(rl, cfg.domain, {"voices": cfg.voices, **(overrides or {})}),
     )
     return IntrinsicRewardVecEnv(
         venv, rep, rl.reward, device, uses_image_features(rl.ppo.extractor)

@@ -1,0 +1,215 @@
+"""Adapting to one person (issue "Hear real people", item 4): a voice held out from everything.
+
+    python benchmarks/person_adaptation.py [--sounds wordset] [--without-engine flite]
+        [--person flite:awb] [--sessions 10,20,40] [--test-per-intent 10]
+        [--pairs 12000 --rep-epochs 10 --rl-steps 105000] [--ft-rl-steps 20000]
+        [--episodes-per-intent 50] [--work runs/person-row]
+
+1. The sound set without one whole TTS engine (``difvar.audio.subset``): the robot's Dif-VAR
+   and policy never hear that engine (Row, the demo's budget by default).
+2. The person: one voice of the left-out engine says every command ``max(sessions)/n_intents``
+   times to teach with and ``--test-per-intent`` more times to be tested on (rate, pitch and
+   the set's augmentation vary per take).
+3. Before: Dif-VAR's nearest-centroid accuracy on the person's test recordings, and Row success
+   with them as the goal commands (original place, greedy); also success with the set's own
+   unseen speakers (to see that adapting to one person costs the others nothing).
+4. For each session size K: the person teaches K recordings (round-robin over the commands)
+   plus ceil(K/4) silent "nothing here" views while the robot looks at the objects
+   (``collect_person_pairs``), Alg. 1 (``difvar finetune``'s code: SSC + BCE on D_old + D, then
+   ``--ft-rl-steps`` of self-supervised PPO in the original place with the person's own
+   recordings as goals), and the same three numbers after.
+
+Each stage is kept in ``--work`` and skipped when run again; writes
+``benchmarks/results/person_adaptation.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+from difvar.audio.corpora import corpus_dir  # noqa: E402
+from difvar.audio.subset import make_subset  # noqa: E402
+from difvar.config import (  # noqa: E402
+    CollectConfig,
+    EvalConfig,
+    FinetuneConfig,
+    PPOConfig,
+    RepTrainConfig,
+    RLConfig,
+)
+from difvar.experiments.person import (  # noqa: E402
+    PersonRecordings,
+    find_voice,
+    person_accuracy,
+    record_person,
+    recordings_mfcc,
+    success_with_person_goals,
+)
+from difvar.experiments.user import collect_person_pairs, goal_sounds_from_key  # noqa: E402
+from difvar.methods import get_method  # noqa: E402
+from difvar.pipeline import collect, train_rep  # noqa: E402
+from difvar.representation.train import REP_FILE  # noqa: E402
+from difvar.representation.user_pairs import load_user_pairs  # noqa: E402
+from difvar.utils import read_json, write_json  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
+METHOD = "difvar-flat"
+EMPTY_PER_RECORDINGS = 4  # one silent "nothing here" view per this many recordings
+
+
+def measure(
+    run: Path, rep: Path, person: PersonRecordings, intents: tuple[str, ...], episodes: int
+) -> dict[str, Any]:
+    """The person's accuracy and success with their goals, and success with the set's voices."""
+    mfcc, labels = recordings_mfcc(person.test)
+    acc = person_accuracy(rep, mfcc, labels, intents)
+    person_goals = success_with_person_goals(
+        run, (mfcc, labels), domain="original", episodes_per_intent=episodes
+    )
+    others = get_method(METHOD).evaluate_run(
+        run,
+        EvalConfig(domain="original", voices="unseen", episodes_per_intent=episodes),
+        progress=False,
+    )
+    return {
+        "person_accuracy": acc["accuracy"],
+        "person_accuracy_per_intent": acc["per_intent"],
+        "person_clips": acc["clips"],
+        "success_person_goals": person_goals["success_rate"],
+        "success_person_goals_per_intent": person_goals["per_intent"],
+        "success_unseen_voices": others["success_rate"],
+        "episodes_per_intent": episodes,
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--env", default="row")
+    ap.add_argument("--sounds", default="wordset", help="a built-in spoken set")
+    ap.add_argument("--without-engine", default="flite", help="the TTS engine left out of training")
+    ap.add_argument("--person", default="flite:awb", help="engine:voice, of the left-out engine")
+    ap.add_argument("--sessions", default="10,20,40", help="recordings the person teaches with")
+    ap.add_argument("--test-per-intent", type=int, default=10)
+    ap.add_argument("--pairs", type=int, default=12_000)
+    ap.add_argument("--rep-epochs", type=int, default=10)
+    ap.add_argument("--rep-threads", type=int, default=1)
+    ap.add_argument("--rl-steps", type=int, default=105_000)
+    ap.add_argument("--ft-rl-steps", type=int, default=20_000)
+    ap.add_argument("--episodes-per-intent", type=int, default=50)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--work", type=Path, default=ROOT / "runs" / "person-row")
+    ap.add_argument("--out", type=Path, default=RESULTS / "person_adaptation.json")
+    args = ap.parse_args()
+    sessions = sorted({int(x) for x in args.sessions.split(",") if x.strip()})
+    voice = find_voice(args.person)
+    if voice.engine != args.without_engine:
+        raise SystemExit(
+            f"--person {args.person} is not a voice of the left-out engine {args.without_engine}"
+        )
+    work = args.work
+    work.mkdir(parents=True, exist_ok=True)
+    t0 = time.time()
+
+    sounds = make_subset(args.sounds, [args.without_engine]).name
+    print(f"sound set {sounds}: {args.sounds} without {args.without_engine}", flush=True)
+    pairs, rep, run = work / "pairs.h5", work / "rep", work / "policy"
+    if not pairs.is_file():
+        print(f"collecting {args.pairs} pairs in {args.env}", flush=True)
+        collect(CollectConfig(env=args.env, sounds=sounds, n=args.pairs), pairs)
+    if not (rep / REP_FILE).is_file():
+        print(f"training Dif-VAR ({args.rep_epochs} epochs)", flush=True)
+        train_rep(
+            pairs, rep, RepTrainConfig(epochs=args.rep_epochs, num_threads=args.rep_threads), sounds
+        )
+    cfg = RLConfig(
+        env=args.env,
+        sounds=sounds,
+        method=METHOD,
+        steps=args.rl_steps,
+        ppo=PPOConfig(extractor="features"),
+    )  # type: ignore[arg-type]
+    print(f"PPO {args.rl_steps} steps (resumes)", flush=True)
+    get_method(METHOD).train(cfg, run, rep=rep)
+
+    intents = tuple(read_json(corpus_dir(sounds) / "corpus.json")["intents"])
+    n_intents = len(intents)
+    per_intent = math.ceil(max(sessions) / n_intents)
+    person = record_person(
+        args.sounds,
+        voice,
+        work / f"person-{voice.engine}-{voice.name}",
+        enrol_per_intent=per_intent,
+        test_per_intent=args.test_per_intent,
+        seed=args.seed,
+    )
+    result: dict[str, Any] = {
+        "command": "python benchmarks/person_adaptation.py "
+        + " ".join(
+            f"--{k.replace('_', '-')} {v}"
+            for k, v in vars(args).items()
+            if k not in ("work", "out")
+        ),
+        "env": args.env,
+        "sounds": sounds,
+        "left_out_engine": args.without_engine,
+        "person": voice.id,
+        "recordings": {"enrol_per_intent": per_intent, "test_per_intent": args.test_per_intent},
+        "base": {"pairs": args.pairs, "rep_epochs": args.rep_epochs, "rl_steps": args.rl_steps},
+        "finetune_rl_steps": args.ft_rl_steps,
+        "machine": "2-core CPU (developer machine)",
+    }
+    before_path = work / "before.json"
+    if not before_path.is_file():
+        write_json(
+            before_path, measure(run, run / REP_FILE, person, intents, args.episodes_per_intent)
+        )
+    result["before"] = read_json(before_path)
+    print("before", json.dumps(result["before"]), flush=True)
+
+    result["after"] = {}
+    for k in sessions:
+        cell = work / f"after-{k}.json"
+        if not cell.is_file():
+            t = time.time()
+            folder = work / f"session-{k}"
+            collect_person_pairs(
+                args.env,
+                folder,
+                person.session(k),
+                math.ceil(k / EMPTY_PER_RECORDINGS),
+                domain="original",
+                sounds=sounds,
+                seed=args.seed + k,
+            )
+            user = load_user_pairs(folder)
+            goals = goal_sounds_from_key(folder, user.names, user.sounds)
+            out = work / f"finetuned-{k}"
+            ft = FinetuneConfig(domain="original", rl_steps=args.ft_rl_steps, seed=args.seed)
+            get_method(METHOD).finetune(run, user, out, ft, goal_sounds=goals, progress=False)
+            m = measure(out, out / REP_FILE, person, intents, args.episodes_per_intent)
+            m.update(
+                {
+                    "user_pairs": len(user),
+                    "user_empty": int(user.empty.sum()),
+                    "wall_seconds": round(time.time() - t, 1),
+                }
+            )
+            write_json(cell, m)
+        result["after"][str(k)] = read_json(cell)
+        print(f"after {k}", json.dumps(result["after"][str(k)]), flush=True)
+    result["wall_seconds_this_call"] = round(time.time() - t0, 1)
+    write_json(args.out, result)
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()

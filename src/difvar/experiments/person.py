@@ -1,0 +1,162 @@
+"""One person: a voice the robot never heard, and Alg. 1 with that person's own recordings.
+
+The paper's answer to new voices is fine-tuning (Alg. 1). Here a *person* is one TTS voice of an
+engine that the robot's whole training left out (:mod:`difvar.audio.subset`): they record each
+command some number of times (:func:`record_person`), teach the robot with part of those
+recordings while it looks at the objects, plus a few silent "nothing here" views
+(:func:`difvar.experiments.user.collect_person_pairs`), and are tested on recordings they did
+not teach with. Two numbers measure how well the robot hears them:
+
+* :func:`person_accuracy`: Dif-VAR's nearest-centroid intent accuracy on the test recordings;
+* :func:`success_with_person_goals`: the robot's success when the person's test recordings are
+  the goal commands (greedy actions, one env per intent, the original place by default).
+
+Used by ``benchmarks/person_adaptation.py``; a real person follows the same steps with
+``difvar serve`` (or a folder of pairs) and ``difvar finetune`` (README, "Teach it your voice").
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3 import PPO
+
+from difvar.audio.corpora import CORPORA, SpeechCorpusSpec, render_voice
+from difvar.audio.features import DEFAULT_MFCC, load_audio
+from difvar.audio.vad import recording_mfcc
+from difvar.audio.voices import Voice, available_voices
+from difvar.config import EvalConfig, MFCCConfig
+from difvar.envs import env_class
+from difvar.methods.base import run_config
+from difvar.representation import load_representation
+from difvar.representation.generalisation import accuracy_report, embed_sounds
+from difvar.representation.train import REP_FILE, nearest_centroid
+from difvar.rl.compat import load_ppo
+from difvar.rl.evaluate import evaluate_per_intent, intrinsic_eval_env, summarize
+from difvar.rl.ppo import POLICY_FILE, RUN_FILE
+from difvar.utils import read_json, resolve_device
+
+Recording = tuple[int, Path]  # (intent id, WAV file)
+
+
+@dataclass(frozen=True)
+class PersonRecordings:
+    """What one person recorded: ``enrol`` to teach with, ``test`` to be judged on.
+
+    Both are lists of ``(intent id, WAV path)``; ``enrol`` is ordered round-robin over the
+    intents (its first K items are the K recordings of a session with K of them).
+    """
+
+    voice: Voice
+    intents: tuple[str, ...]
+    enrol: list[Recording]
+    test: list[Recording]
+
+    def session(self, k: int) -> list[Recording]:
+        """The first ``k`` enrolment recordings (every intent within one of the others)."""
+        if not 1 <= k <= len(self.enrol):
+            raise ValueError(f"a session has 1..{len(self.enrol)} recordings, got {k}")
+        return self.enrol[:k]
+
+
+def find_voice(voice_id: str) -> Voice:
+    """The installed voice ``engine:name`` (e.g. ``flite:awb``); ``ValueError`` lists them."""
+    voices = {v.id: v for v in available_voices()}
+    if voice_id not in voices:
+        flite_fest = sorted(k for k in voices if not k.startswith("espeak-ng"))
+        raise ValueError(
+            f"voice {voice_id!r} is not installed; flite/festival voices here: {flite_fest} "
+            "(espeak-ng voices are espeak-ng:<accent>+<variant>)"
+        )
+    return voices[voice_id]
+
+
+def record_person(
+    sounds: str,
+    voice: Voice,
+    out: Path,
+    *,
+    enrol_per_intent: int,
+    test_per_intent: int,
+    seed: int = 0,
+    cfg: MFCCConfig = DEFAULT_MFCC,
+) -> PersonRecordings:
+    """``voice`` says every command of the spoken set ``sounds`` ``enrol + test`` times.
+
+    The takes vary in rate and pitch and, but for the first, are augmented (noise, level,
+    stretch, pitch, shift) as the set's own clips are. Takes ``0 .. enrol-1`` are for teaching,
+    the rest for testing; the WAVs go to ``out``.
+    """
+    spec = CORPORA.get(sounds)
+    if not isinstance(spec, SpeechCorpusSpec):
+        raise ValueError(f"{sounds!r} is not a built-in spoken set; a person speaks one of those")
+    if enrol_per_intent < 1 or test_per_intent < 1:
+        raise ValueError("a person needs at least one enrolment and one test take per command")
+    takes = enrol_per_intent + test_per_intent
+    clips = render_voice(spec, voice, out, takes=takes, seed=seed, cfg=cfg)
+    intents = tuple(spec.intents)
+    by: dict[tuple[int, int], Path] = {
+        (intents.index(c.intent), int(c.extra["take"])): out / c.path for c in clips
+    }
+    enrol = [(i, by[(i, t)]) for t in range(enrol_per_intent) for i in range(len(intents))]
+    test = [(i, by[(i, t)]) for i in range(len(intents)) for t in range(enrol_per_intent, takes)]
+    return PersonRecordings(voice, intents, enrol, test)
+
+
+def recordings_mfcc(
+    recordings: list[Recording], cfg: MFCCConfig = DEFAULT_MFCC
+) -> tuple[np.ndarray, np.ndarray]:
+    """MFCC ``(K, l, m)`` float32 (read as a user's recording is: VAD, level) and intents ``(K,)``."""
+    feats = np.stack([recording_mfcc(load_audio(p, cfg.sample_rate), cfg) for _, p in recordings])
+    return feats.astype(np.float32), np.array([i for i, _ in recordings], dtype=np.int64)
+
+
+def person_accuracy(
+    rep_path: Path, mfcc: np.ndarray, labels: np.ndarray, intents: tuple[str, ...]
+) -> dict[str, Any]:
+    """Nearest-centroid intent accuracy of Dif-VAR ``rep_path`` on the person's sounds:
+    ``{"accuracy", "clips", "per_intent"}``."""
+    model = load_representation(rep_path, "cpu")
+    pred = nearest_centroid(embed_sounds(model, mfcc), model.centroids.numpy())
+    return accuracy_report(pred, labels, list(intents))
+
+
+def success_with_person_goals(
+    run_dir: Path,
+    goals: tuple[np.ndarray, np.ndarray],
+    *,
+    domain: str = "original",
+    episodes_per_intent: int = 50,
+    seeds: int = 1,
+) -> dict[str, Any]:
+    """Success of a flat Dif-VAR run (``difvar-flat``) with ``goals`` = ``(mfcc, intents)`` as
+    the goal commands: each episode draws one of the person's recordings of its intent."""
+    rl = run_config(run_dir)
+    if rl.method != "difvar-flat":
+        raise ValueError(f"{run_dir}: a {rl.method} run; this measure runs difvar-flat policies")
+    device = resolve_device("auto")
+    rep = load_representation(run_dir / REP_FILE, device)
+    policy = load_ppo(PPO, run_dir / POLICY_FILE, device=device)
+    n_intents = len(env_class(rl.env).intent_names)
+    cfg = EvalConfig(
+        domain=domain, voices="unseen", episodes_per_intent=episodes_per_intent, seeds=seeds
+    )  # type: ignore[arg-type]
+    per_intent = evaluate_per_intent(
+        cfg,
+        lambda seed: intrinsic_eval_env(
+            rl, rep, n_intents, cfg, seed, device, {"goal_sounds": goals}
+        ),
+        lambda o: policy.predict(o, deterministic=True)[0],
+        progress=False,
+    )
+    steps = int(read_json(run_dir / RUN_FILE).get("steps", 0))
+    return summarize(
+        per_intent,
+        cfg,
+        rl.env,
+        rl.method,
+        {"goals": "the person's test recordings", "steps": steps},
+    )
