@@ -47,6 +47,7 @@ from difvar.config import (  # noqa: E402
 )
 from difvar.experiments.person import (  # noqa: E402
     PersonRecordings,
+    check_unheard,
     find_voice,
     person_accuracy,
     record_person,
@@ -55,6 +56,7 @@ from difvar.experiments.person import (  # noqa: E402
 )
 from difvar.experiments.user import collect_person_pairs, goal_sounds_from_key  # noqa: E402
 from difvar.methods import get_method  # noqa: E402
+from difvar.methods.base import run_config  # noqa: E402
 from difvar.pipeline import collect, train_rep  # noqa: E402
 from difvar.representation.train import REP_FILE  # noqa: E402
 from difvar.representation.user_pairs import load_user_pairs  # noqa: E402
@@ -106,47 +108,73 @@ def main() -> None:
     ap.add_argument("--ft-rl-steps", type=int, default=20_000)
     ap.add_argument("--episodes-per-intent", type=int, default=50)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--base-run",
+        type=Path,
+        default=None,
+        help="adapt this trained run instead of training one without --without-engine",
+    )
+    ap.add_argument(
+        "--wording",
+        default="any",
+        choices=("any", "held-out"),
+        help="held-out: the person says only the set's held-out phrasings (their own words)",
+    )
     ap.add_argument("--work", type=Path, default=ROOT / "runs" / "person-row")
     ap.add_argument("--out", type=Path, default=RESULTS / "person_adaptation.json")
     args = ap.parse_args()
     sessions = sorted({int(x) for x in args.sessions.split(",") if x.strip()})
     voice = find_voice(args.person)
-    if voice.engine != args.without_engine:
-        raise SystemExit(
-            f"--person {args.person} is not a voice of the left-out engine {args.without_engine}"
-        )
     work = args.work
     work.mkdir(parents=True, exist_ok=True)
     t0 = time.time()
 
-    sounds = make_subset(args.sounds, [args.without_engine]).name
-    print(f"sound set {sounds}: {args.sounds} without {args.without_engine}", flush=True)
-    pairs, rep, run = work / "pairs.h5", work / "rep", work / "policy"
-    if not pairs.is_file():
-        print(f"collecting {args.pairs} pairs in {args.env}", flush=True)
-        collect(CollectConfig(env=args.env, sounds=sounds, n=args.pairs), pairs)
-    if not (rep / REP_FILE).is_file():
-        print(f"training Dif-VAR ({args.rep_epochs} epochs)", flush=True)
-        train_rep(
-            pairs, rep, RepTrainConfig(epochs=args.rep_epochs, num_threads=args.rep_threads), sounds
-        )
-    cfg = RLConfig(
-        env=args.env,
-        sounds=sounds,
-        method=METHOD,
-        steps=args.rl_steps,
-        ppo=PPOConfig(extractor="features"),
-    )  # type: ignore[arg-type]
-    print(f"PPO {args.rl_steps} steps (resumes)", flush=True)
-    get_method(METHOD).train(cfg, run, rep=rep)
+    if args.base_run is not None:  # an existing robot; the person must be new to it
+        run = args.base_run
+        rl = run_config(run)
+        sounds, env_name, source = rl.sounds, rl.env, rl.sounds
+        base = {"run": str(run), "rl_steps": int(read_json(run / "run.json")["steps"])}
+    else:  # a robot trained without the person's whole engine
+        if voice.engine != args.without_engine:
+            raise SystemExit(
+                f"--person {args.person} is not a voice of the left-out engine "
+                f"{args.without_engine}"
+            )
+        env_name, source = args.env, args.sounds
+        sounds = make_subset(args.sounds, [args.without_engine]).name
+        print(f"sound set {sounds}: {args.sounds} without {args.without_engine}", flush=True)
+        pairs, rep, run = work / "pairs.h5", work / "rep", work / "policy"
+        if not pairs.is_file():
+            print(f"collecting {args.pairs} pairs in {env_name}", flush=True)
+            collect(CollectConfig(env=env_name, sounds=sounds, n=args.pairs), pairs)
+        if not (rep / REP_FILE).is_file():
+            print(f"training Dif-VAR ({args.rep_epochs} epochs)", flush=True)
+            train_rep(
+                pairs,
+                rep,
+                RepTrainConfig(epochs=args.rep_epochs, num_threads=args.rep_threads),
+                sounds,
+            )
+        cfg = RLConfig(
+            env=env_name,
+            sounds=sounds,
+            method=METHOD,
+            steps=args.rl_steps,
+            ppo=PPOConfig(extractor="features"),
+        )  # type: ignore[arg-type]
+        print(f"PPO {args.rl_steps} steps (resumes)", flush=True)
+        get_method(METHOD).train(cfg, run, rep=rep)
+        base = {"pairs": args.pairs, "rep_epochs": args.rep_epochs, "rl_steps": args.rl_steps}
+    check_unheard(sounds, voice)
 
     intents = tuple(read_json(corpus_dir(sounds) / "corpus.json")["intents"])
     n_intents = len(intents)
     per_intent = math.ceil(max(sessions) / n_intents)
     person = record_person(
-        args.sounds,
+        source,
         voice,
         work / f"person-{voice.engine}-{voice.name}",
+        wording=args.wording,
         enrol_per_intent=per_intent,
         test_per_intent=args.test_per_intent,
         seed=args.seed,
@@ -158,12 +186,13 @@ def main() -> None:
             for k, v in vars(args).items()
             if k not in ("work", "out")
         ),
-        "env": args.env,
+        "env": env_name,
         "sounds": sounds,
-        "left_out_engine": args.without_engine,
+        "left_out_engine": None if args.base_run else args.without_engine,
         "person": voice.id,
+        "wording": args.wording,
         "recordings": {"enrol_per_intent": per_intent, "test_per_intent": args.test_per_intent},
-        "base": {"pairs": args.pairs, "rep_epochs": args.rep_epochs, "rl_steps": args.rl_steps},
+        "base": base,
         "finetune_rl_steps": args.ft_rl_steps,
         "machine": "2-core CPU (developer machine)",
     }
@@ -182,7 +211,7 @@ def main() -> None:
             t = time.time()
             folder = work / f"session-{k}"
             collect_person_pairs(
-                args.env,
+                env_name,
                 folder,
                 person.session(k),
                 math.ceil(k / EMPTY_PER_RECORDINGS),

@@ -70,3 +70,33 @@ def test_the_persons_accuracy_and_success(person, tiny_run: Path) -> None:
     with pytest.raises(ValueError, match="at least one recording"):
         collect_person_pairs("row", tiny_run.parent / "x", [], 1, sounds="wordset")
     assert np.isfinite(mfcc).all()
+
+
+def test_a_person_in_their_own_words(wordset: Path, tmp_path: Path) -> None:
+    from difvar.audio.corpora import CORPORA
+    from difvar.audio.subset import make_subset
+    from difvar.experiments.person import check_unheard
+
+    spec = CORPORA["fsc"]
+    rec = record_person(
+        "fsc",
+        find_voice("flite:rms"),
+        tmp_path,
+        wording="held-out",
+        enrol_per_intent=1,
+        test_per_intent=1,
+    )
+    assert len(rec.enrol) == 5 and len(rec.test) == 5
+    for c in rec.clips:  # only phrasings that training never says
+        assert c.extra["text"] in spec.unseen_phrases[c.intent]
+        assert c.extra["text"] not in spec.phrases[c.intent]
+    with pytest.raises(ValueError, match="no held-out phrasings"):
+        record_person("wordset", find_voice("flite:awb"), tmp_path, wording="held-out",
+                      enrol_per_intent=1, test_per_intent=1)  # fmt: skip
+    # a person must be new to the robot: kal is a training voice (flite and festival)
+    with pytest.raises(ValueError, match="heard in training"):
+        check_unheard("wordset", find_voice("flite:kal"))
+    subset = make_subset("wordset", ["flite"], name="ws-person").name
+    check_unheard(subset, find_voice("flite:awb"))
+    with pytest.raises(ValueError, match="heard in training"):  # festival still says kal
+        check_unheard(subset, find_voice("flite:kal"))

@@ -17,15 +17,17 @@ Used by ``benchmarks/person_adaptation.py``; a real person follows the same step
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from stable_baselines3 import PPO
 
-from difvar.audio.corpora import CORPORA, SpeechCorpusSpec, render_voice
+from difvar.audio.convert import slug
+from difvar.audio.corpora import CORPORA, SpeechCorpusSpec, corpus_dir, render_voice
 from difvar.audio.features import DEFAULT_MFCC, load_audio
+from difvar.audio.manifest import Clip, read_manifest
 from difvar.audio.vad import recording_mfcc
 from difvar.audio.voices import Voice, available_voices
 from difvar.config import EvalConfig, MFCCConfig
@@ -40,6 +42,7 @@ from difvar.rl.ppo import POLICY_FILE, RUN_FILE
 from difvar.utils import read_json, resolve_device
 
 Recording = tuple[int, Path]  # (intent id, WAV file)
+Wording = Literal["any", "held-out"]
 
 
 @dataclass(frozen=True)
@@ -54,6 +57,7 @@ class PersonRecordings:
     intents: tuple[str, ...]
     enrol: list[Recording]
     test: list[Recording]
+    clips: list[Clip]  # every take with what was said (``extra["text"]``), prosody and take
 
     def session(self, k: int) -> list[Recording]:
         """The first ``k`` enrolment recordings (every intent within one of the others)."""
@@ -74,6 +78,24 @@ def find_voice(voice_id: str) -> Voice:
     return voices[voice_id]
 
 
+def check_unheard(sounds: str, voice: Voice) -> None:
+    """``ValueError`` unless ``voice`` (its speaker and its recorded person) is absent from the
+    training split of the built set ``sounds``: a person must be new to the robot."""
+    train = [c for c in read_manifest(corpus_dir(sounds) / "manifest.csv") if c.split == "train"]
+    speaker = slug(voice.id)
+    heard = [
+        c.path
+        for c in train
+        if c.speaker == speaker
+        or (c.engine != "espeak-ng" and c.extra.get("person") == voice.person)
+    ]
+    if heard:
+        raise ValueError(
+            f"{voice.id} is heard in training of {sounds} ({len(heard)} clips, e.g. {heard[0]}); "
+            "pick an unseen voice or a set without its engine"
+        )
+
+
 def record_person(
     sounds: str,
     voice: Voice,
@@ -81,18 +103,30 @@ def record_person(
     *,
     enrol_per_intent: int,
     test_per_intent: int,
+    wording: Wording = "any",
     seed: int = 0,
     cfg: MFCCConfig = DEFAULT_MFCC,
 ) -> PersonRecordings:
     """``voice`` says every command of the spoken set ``sounds`` ``enrol + test`` times.
 
     The takes vary in rate and pitch and, but for the first, are augmented (noise, level,
-    stretch, pitch, shift) as the set's own clips are. Takes ``0 .. enrol-1`` are for teaching,
+    stretch, pitch, shift) as the set's own clips are. ``wording="held-out"``: the person
+    says only the set's held-out phrasings (``unseen_phrases``, never said in training: their
+    own words), ``"any"``: the set's taught phrasings. Takes ``0 .. enrol-1`` are for teaching,
     the rest for testing; the WAVs go to ``out``.
     """
     spec = CORPORA.get(sounds)
     if not isinstance(spec, SpeechCorpusSpec):
         raise ValueError(f"{sounds!r} is not a built-in spoken set; a person speaks one of those")
+    if wording == "held-out":
+        lacking = [i for i in spec.intents if not spec.unseen_phrases.get(i)]
+        if lacking:
+            raise ValueError(f"{sounds}: no held-out phrasings for {lacking}")
+        spec = replace(spec, phrases=dict(spec.unseen_phrases), unseen_phrases={})
+    elif wording == "any":
+        spec = replace(spec, unseen_phrases={})
+    else:
+        raise ValueError(f"wording must be 'any' or 'held-out', got {wording!r}")
     if enrol_per_intent < 1 or test_per_intent < 1:
         raise ValueError("a person needs at least one enrolment and one test take per command")
     takes = enrol_per_intent + test_per_intent
@@ -103,7 +137,7 @@ def record_person(
     }
     enrol = [(i, by[(i, t)]) for t in range(enrol_per_intent) for i in range(len(intents))]
     test = [(i, by[(i, t)]) for i in range(len(intents)) for t in range(enrol_per_intent, takes)]
-    return PersonRecordings(voice, intents, enrol, test)
+    return PersonRecordings(voice, intents, enrol, test, clips)
 
 
 def recordings_mfcc(
