@@ -1,4 +1,4 @@
-"""Adapting to one person (issue "Hear real people", item 4): a voice held out from everything.
+"""Adapting to one person: a voice held out from everything, before and after Alg. 1.
 
     python benchmarks/person_adaptation.py [--sounds wordset] [--without-engine flite]
         [--person flite:awb] [--sessions 10,20,40] [--test-per-intent 10]
@@ -36,7 +36,7 @@ from typing import Any
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from difvar.audio.corpora import corpus_dir  # noqa: E402
-from difvar.audio.subset import make_subset  # noqa: E402
+from difvar.audio.subset import make_subset, source_of  # noqa: E402
 from difvar.config import (  # noqa: E402
     CollectConfig,
     EvalConfig,
@@ -57,6 +57,7 @@ from difvar.experiments.person import (  # noqa: E402
 from difvar.experiments.user import collect_person_pairs, goal_sounds_from_key  # noqa: E402
 from difvar.methods import get_method  # noqa: E402
 from difvar.methods.base import run_config  # noqa: E402
+from difvar.methods.finetune import finetune_representation  # noqa: E402
 from difvar.pipeline import collect, train_rep  # noqa: E402
 from difvar.representation.train import REP_FILE  # noqa: E402
 from difvar.representation.user_pairs import load_user_pairs  # noqa: E402
@@ -69,11 +70,24 @@ EMPTY_PER_RECORDINGS = 4  # one silent "nothing here" view per this many recordi
 
 
 def measure(
-    run: Path, rep: Path, person: PersonRecordings, intents: tuple[str, ...], episodes: int
+    run: Path,
+    rep: Path,
+    person: PersonRecordings,
+    intents: tuple[str, ...],
+    episodes: int,
+    success: bool = True,
 ) -> dict[str, Any]:
-    """The person's accuracy and success with their goals, and success with the set's voices."""
+    """The person's accuracy; with ``success``, also success with their recordings as goals
+    and with the set's own unseen voices (original place, greedy)."""
     mfcc, labels = recordings_mfcc(person.test)
     acc = person_accuracy(rep, mfcc, labels, intents)
+    out: dict[str, Any] = {
+        "person_accuracy": acc["accuracy"],
+        "person_accuracy_per_intent": acc["per_intent"],
+        "person_clips": acc["clips"],
+    }
+    if not success:
+        return out
     person_goals = success_with_person_goals(
         run, (mfcc, labels), domain="original", episodes_per_intent=episodes
     )
@@ -82,10 +96,7 @@ def measure(
         EvalConfig(domain="original", voices="unseen", episodes_per_intent=episodes),
         progress=False,
     )
-    return {
-        "person_accuracy": acc["accuracy"],
-        "person_accuracy_per_intent": acc["per_intent"],
-        "person_clips": acc["clips"],
+    return out | {
         "success_person_goals": person_goals["success_rate"],
         "success_person_goals_per_intent": person_goals["per_intent"],
         "success_unseen_voices": others["success_rate"],
@@ -106,6 +117,14 @@ def main() -> None:
     ap.add_argument("--rep-threads", type=int, default=1)
     ap.add_argument("--rl-steps", type=int, default=105_000)
     ap.add_argument("--ft-rl-steps", type=int, default=20_000)
+    ap.add_argument("--ft-old-pairs", type=int, default=FinetuneConfig().old_pairs)
+    ap.add_argument("--ft-rep-epochs", type=int, default=FinetuneConfig().rep_epochs)
+    ap.add_argument("--ft-sound-augment", type=float, default=FinetuneConfig().sound_augment)
+    ap.add_argument(
+        "--rep-only",
+        action="store_true",
+        help="fine-tune Dif-VAR only and measure the person's accuracy (no RL, no success)",
+    )
     ap.add_argument("--episodes-per-intent", type=int, default=50)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument(
@@ -132,7 +151,7 @@ def main() -> None:
     if args.base_run is not None:  # an existing robot; the person must be new to it
         run = args.base_run
         rl = run_config(run)
-        sounds, env_name, source = rl.sounds, rl.env, rl.sounds
+        sounds, env_name, source = rl.sounds, rl.env, source_of(rl.sounds)
         base = {"run": str(run), "rl_steps": int(read_json(run / "run.json")["steps"])}
     else:  # a robot trained without the person's whole engine
         if voice.engine != args.without_engine:
@@ -188,19 +207,27 @@ def main() -> None:
         ),
         "env": env_name,
         "sounds": sounds,
-        "left_out_engine": None if args.base_run else args.without_engine,
+        "left_out_of_training": (
+            read_json(corpus_dir(sounds) / "corpus.json").get("subset_of") or {}
+        ).get("without_engines", []),
         "person": voice.id,
         "wording": args.wording,
         "recordings": {"enrol_per_intent": per_intent, "test_per_intent": args.test_per_intent},
         "base": base,
-        "finetune_rl_steps": args.ft_rl_steps,
+        "finetune": {
+            "rl_steps": None if args.rep_only else args.ft_rl_steps,
+            "old_pairs": args.ft_old_pairs,
+            "rep_epochs": args.ft_rep_epochs,
+            "sound_augment": args.ft_sound_augment,
+        },
         "machine": "2-core CPU (developer machine)",
     }
     before_path = work / "before.json"
     if not before_path.is_file():
-        write_json(
-            before_path, measure(run, run / REP_FILE, person, intents, args.episodes_per_intent)
+        m = measure(
+            run, run / REP_FILE, person, intents, args.episodes_per_intent, not args.rep_only
         )
+        write_json(before_path, m)
     result["before"] = read_json(before_path)
     print("before", json.dumps(result["before"]), flush=True)
 
@@ -222,9 +249,20 @@ def main() -> None:
             user = load_user_pairs(folder)
             goals = goal_sounds_from_key(folder, user.names, user.sounds)
             out = work / f"finetuned-{k}"
-            ft = FinetuneConfig(domain="original", rl_steps=args.ft_rl_steps, seed=args.seed)
-            get_method(METHOD).finetune(run, user, out, ft, goal_sounds=goals, progress=False)
-            m = measure(out, out / REP_FILE, person, intents, args.episodes_per_intent)
+            ft = FinetuneConfig(
+                domain="original",
+                rl_steps=args.ft_rl_steps,
+                old_pairs=args.ft_old_pairs,
+                rep_epochs=args.ft_rep_epochs,
+                sound_augment=args.ft_sound_augment,
+                seed=args.seed,
+            )
+            if args.rep_only:
+                rep_path, _ = finetune_representation(run, user, out, ft, progress=False)
+                m = measure(out, rep_path, person, intents, 0, success=False)
+            else:
+                get_method(METHOD).finetune(run, user, out, ft, goal_sounds=goals, progress=False)
+                m = measure(out, out / REP_FILE, person, intents, args.episodes_per_intent)
             m.update(
                 {
                     "user_pairs": len(user),

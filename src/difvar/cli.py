@@ -330,6 +330,7 @@ def finetune(
     domain: Domain = config_option(FinetuneConfig, "domain"),
     reward: RewardKind | None = config_option(FinetuneConfig, "reward"),
     rl_lr: float = config_option(FinetuneConfig, "rl_learning_rate", "--rl-lr"),
+    sound_augment: float = config_option(FinetuneConfig, "sound_augment"),
     rl_target_kl: float | None = config_option(FinetuneConfig, "rl_target_kl"),
     skip_bad: Annotated[
         bool, typer.Option(help="leave out unusable files (listed) instead of stopping")
@@ -348,6 +349,7 @@ def finetune(
         old_pairs=old_pairs,
         rl_steps=rl_steps,
         rep_epochs=rep_epochs,
+        sound_augment=sound_augment,
         domain=domain,
         reward=reward,
         rl_learning_rate=rl_lr,

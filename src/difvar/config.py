@@ -281,6 +281,14 @@ class FinetuneConfig(StrictModel):
     )
     rep_epochs: int = Field(15, ge=1, description="epochs over D_new = D_old + D")
     rep_lr: float = Field(3e-4, gt=0)
+    sound_augment: float = Field(
+        0.0,
+        ge=0,
+        le=1,
+        description="share of spoken sounds Dif-VAR hears as a random augmented view while "
+        "fine-tuning (as train-rep --sound-augment; 0 = the paper: a few recordings of one "
+        "person are then seen exactly as recorded)",
+    )
     batch_size: int = Field(128, ge=2)
     temperature: float = Field(0.25, gt=0, description="tau of the SSC loss (Eq. 6)")
     alpha_contrastive: float = Field(1.0, ge=0)

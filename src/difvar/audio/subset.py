@@ -120,3 +120,11 @@ def make_subset(
         dst.rmdir()
     staging.rename(dst)
     return dst
+
+
+def source_of(name: str) -> str:
+    """The set a built set was made from (``wordset`` for ``wordset-without-flite``); a set
+    that is no subset is its own source."""
+    info = corpus_dir(name) / "corpus.json"
+    made = read_json(info).get("subset_of") if info.is_file() else None
+    return str(made["source"]) if made else name

@@ -12,7 +12,7 @@ not teach with. Two numbers measure how well the robot hears them:
   the goal commands (greedy actions, one env per intent, the original place by default).
 
 Used by ``benchmarks/person_adaptation.py``; a real person follows the same steps with
-``difvar serve`` (or a folder of pairs) and ``difvar finetune`` (README, "Teach it your voice").
+``difvar serve`` (or a folder of pairs) and ``difvar finetune``.
 """
 
 from __future__ import annotations

@@ -156,6 +156,7 @@ def finetune_representation(
         epochs=cfg.rep_epochs,
         batch_size=cfg.batch_size,
         lr=cfg.rep_lr,
+        sound_augment=cfg.sound_augment,
         temperature=cfg.temperature,
         alpha_contrastive=cfg.alpha_contrastive,
         alpha_bce=cfg.alpha_bce,
