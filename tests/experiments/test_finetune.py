@@ -127,3 +127,25 @@ def test_finetune_experiment_table(tiny_run: Path, wordset: Path, tmp_path: Path
     table = (tmp_path / "exp" / "table.md").read_text()
     assert "| 0 |" in table and "| 8 |" in table
     assert (tmp_path / "exp" / "success_vs_labels.png").is_file()
+
+
+def test_finetuning_can_hear_augmented_sounds(
+    tiny_run: Path, wordset: Path, tmp_path: Path
+) -> None:
+    import torch
+    import yaml
+
+    from difvar.methods.finetune import FINETUNE_REP_DIR, finetune_representation
+    from difvar.representation import load_representation
+
+    pairs = load_user_pairs(collect_user_pairs("row", tmp_path / "user", 8, seed=2))
+    weights = {}
+    for share in (0.0, 0.5):
+        cfg = FinetuneConfig(old_pairs=64, rep_epochs=1, batch_size=32, sound_augment=share)
+        rep, _ = finetune_representation(tiny_run, pairs, tmp_path / f"ft-{share}", cfg, False)
+        saved = yaml.safe_load((rep.parent / "config.yaml").read_text())
+        assert saved["sound_augment"] == share and rep.parent.name == FINETUNE_REP_DIR
+        weights[share] = load_representation(rep).state_dict()
+    # the same seed and data: only the augmented views make the sound encoders differ
+    differ = [k for k in weights[0.0] if not torch.equal(weights[0.0][k], weights[0.5][k])]
+    assert any(k.startswith("f_sound") for k in differ)
