@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, TypeVar, get_args
+from typing import Any, ClassVar, Literal, TypeVar, get_args
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field
@@ -320,6 +320,19 @@ class FinetuneConfig(StrictModel):
     n_envs: int = Field(8, ge=1, le=MAX_ENVS)
     seed: int = Field(0, ge=0)
     device: str = "auto"
+
+    # fields added after fine-tuning grids were committed: left out of a cell's arguments while
+    # at their default, so finished cells keep their spec (experiments.grid) and are reused
+    LATER_FIELDS: ClassVar[tuple[str, ...]] = ("sound_augment",)
+
+    def cell_kwargs(self) -> dict[str, Any]:
+        """What a fine-tuning grid cell's result depends on: every field but the per-cell
+        ``rl_steps`` and ``seed`` and the ``device`` (``FinetuneConfig(**kw)`` rebuilds it)."""
+        kw = self.model_dump(exclude={"rl_steps", "seed", "device"})
+        for name in self.LATER_FIELDS:
+            if kw[name] == type(self).model_fields[name].default:
+                del kw[name]
+        return kw
 
 
 class EvalConfig(StrictModel):

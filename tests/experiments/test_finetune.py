@@ -149,3 +149,11 @@ def test_finetuning_can_hear_augmented_sounds(
     # the same seed and data: only the augmented views make the sound encoders differ
     differ = [k for k in weights[0.0] if not torch.equal(weights[0.0][k], weights[0.5][k])]
     assert any(k.startswith("f_sound") for k in differ)
+
+
+def test_a_later_setting_at_its_default_keeps_finished_cells() -> None:
+    kw = FinetuneConfig().cell_kwargs()
+    assert "sound_augment" not in kw and "rl_steps" not in kw and "seed" not in kw
+    assert FinetuneConfig(**kw) == FinetuneConfig()  # a cell rebuilds the same settings
+    changed = FinetuneConfig(sound_augment=0.5).cell_kwargs()
+    assert changed["sound_augment"] == 0.5 and FinetuneConfig(**changed).sound_augment == 0.5

@@ -142,7 +142,7 @@ def finetune_experiment(
     res_path = out / "results.json"
     old = read_json_if_present(res_path)
     legacy = old.get("cells", {}) if old.get("rl_steps") == rl_steps else {}
-    ft_kw = ft.model_dump(exclude={"rl_steps", "seed", "device"})
+    ft_kw = ft.cell_kwargs()
     cells = [
         Cell(
             f"finetuned-{k}-seed{seed}",

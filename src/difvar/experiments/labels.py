@@ -30,7 +30,7 @@ def labels_cells(
     finetune: FinetuneConfig,
 ) -> list[Cell]:
     """One cell per (K > 0, N, seed), plus one K = 0 cell per seed."""
-    ft_kw = finetune.model_dump(exclude={"rl_steps", "seed", "device"})
+    ft_kw = finetune.cell_kwargs()
     cells = []
     for seed in range(seeds):
         for k in labels:

@@ -83,7 +83,7 @@ def table3_cells(
     finetune: FinetuneConfig,
 ) -> list[Cell]:
     """One cell per (method, trained seed, K)."""
-    ft_kw = finetune.model_dump(exclude={"rl_steps", "seed", "device"})
+    ft_kw = finetune.cell_kwargs()
     cells = []
     for name, seeds in runs.items():
         for run in seeds:
