@@ -1,7 +1,7 @@
 env: row
 sounds: wordset
 method: difvar-flat
-steps: 200000
+steps: 300000
 n_envs: 8
 vec_env: sharded
 reward: ic+
