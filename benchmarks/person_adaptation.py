@@ -104,6 +104,17 @@ def measure(
     }
 
 
+def command_line(args: argparse.Namespace) -> str:
+    """The command that reproduces this result (flags at their values, unset ones left out)."""
+    parts = ["python benchmarks/person_adaptation.py"]
+    for k, v in vars(args).items():
+        flag = "--" + k.replace("_", "-")
+        if k in ("work", "out") or v is None or v is False:
+            continue
+        parts.append(flag if v is True else f"{flag} {v}")
+    return " ".join(parts)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--env", default="row")
@@ -199,12 +210,7 @@ def main() -> None:
         seed=args.seed,
     )
     result: dict[str, Any] = {
-        "command": "python benchmarks/person_adaptation.py "
-        + " ".join(
-            f"--{k.replace('_', '-')} {v}"
-            for k, v in vars(args).items()
-            if k not in ("work", "out")
-        ),
+        "command": command_line(args),
         "env": env_name,
         "sounds": sounds,
         "left_out_of_training": (
