@@ -1,7 +1,7 @@
 env: home
 sounds: fsc
 method: difvar-flat
-steps: 700000
+steps: 800000
 n_envs: 8
 vec_env: sharded
 reward: ic+
