@@ -21,6 +21,7 @@ from difvar.representation.generalisation import (
 SR = 16000
 ROOM_SNR_DB = 25.0  # room noise this far below the speech's RMS
 MAX_LAG_FRAMES = 5  # MFCC compared up to a few frames of shift (training shifts by up to 8)
+DECISIVE_MARGIN = 0.1  # cosine gap between a clip's best and second-best intent centroid
 
 
 def room_noise(n: int, level: float, rng: np.random.Generator) -> np.ndarray:
@@ -72,10 +73,14 @@ def test_padded_clip_is_heard_as_the_clip(wordset: Path) -> None:
     messy = [padded(y, 2.0, 2.0, rng) for y, _ in unseen]
     prepared = np.stack([mfcc(prepare_recording(m)) for m in messy])
     raw = np.stack([mfcc(m) for m in messy])
-    same = nearest(embed_sounds(model, prepared), cents) == nearest(
-        embed_sounds(model, clean), cents
-    )
-    assert same.mean() >= 0.9, f"padded clips heard differently: {same.mean():.2f}"
+    z_clean = embed_sounds(model, clean)
+    same = nearest(embed_sounds(model, prepared), cents) == nearest(z_clean, cents)
+    # a clip the classifier hears decisively must be heard the same once padded and trimmed;
+    # where its two best intents are nearly tied, any change of the MFCC may flip it
+    cos = np.sort(z_clean @ (cents / np.linalg.norm(cents, axis=1, keepdims=True)).T, axis=1)
+    decisive = cos[:, -1] - cos[:, -2] >= DECISIVE_MARGIN
+    assert decisive.mean() >= 0.5, "the classifier is undecided on most clips: train it longer"
+    assert same[decisive].all(), f"padded clips heard differently: {np.flatnonzero(~same)}"
     d_prep = np.array([shift_distance(c, p) for c, p in zip(clean, prepared, strict=True)])
     d_raw = np.array([shift_distance(c, r) for c, r in zip(clean, raw, strict=True)])
     d_other = np.median(
