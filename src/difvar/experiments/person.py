@@ -22,7 +22,6 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from stable_baselines3 import PPO
 
 from difvar.audio.convert import slug
 from difvar.audio.corpora import CORPORA, SpeechCorpusSpec, corpus_dir, render_voice
@@ -31,15 +30,11 @@ from difvar.audio.manifest import Clip, read_manifest
 from difvar.audio.vad import recording_mfcc
 from difvar.audio.voices import Voice, available_voices
 from difvar.config import EvalConfig, MFCCConfig
-from difvar.envs import env_class
+from difvar.methods import get_method
 from difvar.methods.base import run_config
 from difvar.representation import load_representation
 from difvar.representation.generalisation import accuracy_report, embed_sounds
-from difvar.representation.train import REP_FILE, nearest_centroid
-from difvar.rl.compat import load_ppo
-from difvar.rl.evaluate import evaluate_per_intent, intrinsic_eval_env, summarize
-from difvar.rl.ppo import POLICY_FILE, RUN_FILE
-from difvar.utils import read_json, resolve_device
+from difvar.representation.train import nearest_centroid
 
 Recording = tuple[int, Path]  # (intent id, WAV file)
 Wording = Literal["any", "held-out"]
@@ -171,26 +166,10 @@ def success_with_person_goals(
     rl = run_config(run_dir)
     if rl.method != "difvar-flat":
         raise ValueError(f"{run_dir}: a {rl.method} run; this measure runs difvar-flat policies")
-    device = resolve_device("auto")
-    rep = load_representation(run_dir / REP_FILE, device)
-    policy = load_ppo(PPO, run_dir / POLICY_FILE, device=device)
-    n_intents = len(env_class(rl.env).intent_names)
     cfg = EvalConfig(
         domain=domain, voices="unseen", episodes_per_intent=episodes_per_intent, seeds=seeds
     )  # type: ignore[arg-type]
-    per_intent = evaluate_per_intent(
-        cfg,
-        lambda seed: intrinsic_eval_env(
-            rl, rep, n_intents, cfg, seed, device, {"goal_sounds": goals}
-        ),
-        lambda o: policy.predict(o, deterministic=True)[0],
-        progress=False,
+    res = get_method(rl.method).evaluate_run(
+        run_dir, cfg, progress=False, env_overrides={"goal_sounds": goals}
     )
-    steps = int(read_json(run_dir / RUN_FILE).get("steps", 0))
-    return summarize(
-        per_intent,
-        cfg,
-        rl.env,
-        rl.method,
-        {"goals": "the person's test recordings", "steps": steps},
-    )
+    return res | {"goals": "the person's test recordings"}

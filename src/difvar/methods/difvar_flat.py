@@ -49,7 +49,15 @@ class DifVarFlat(Method):
         """Alg. 1: SSC + BCE on D_old + D, then self-supervised PPO (see methods.finetune)."""
         return finetune_difvar(job)
 
-    def evaluate_run(self, run_dir: Path, cfg: EvalConfig, progress: bool = True) -> dict[str, Any]:
+    def evaluate_run(
+        self,
+        run_dir: Path,
+        cfg: EvalConfig,
+        progress: bool = True,
+        env_overrides: dict[str, Any] | None = None,
+    ) -> dict[str, Any]:
+        """``env_overrides``: further env kwargs, e.g. ``goal_sounds`` (one person's recordings
+        as the goal commands)."""
         rl = run_config(run_dir)
         device = resolve_device("auto")
         rep = load_representation(run_dir / REP_FILE, device)
@@ -57,7 +65,7 @@ class DifVarFlat(Method):
         n_intents = len(env_class(rl.env).intent_names)
         per_intent = evaluate_per_intent(
             cfg,
-            lambda seed: intrinsic_eval_env(rl, rep, n_intents, cfg, seed, device),
+            lambda seed: intrinsic_eval_env(rl, rep, n_intents, cfg, seed, device, env_overrides),
             lambda o: policy.predict(o, deterministic=cfg.deterministic)[0],
             progress=progress,
             what=f"evaluating {self.name} ({cfg.domain})",
