@@ -13,6 +13,7 @@ from typer.testing import CliRunner
 from difvar.config import FinetuneConfig
 from difvar.experiments.cli import app
 from difvar.experiments.grid import GridOptions
+from difvar.utils import read_json
 
 GRID = GridOptions(max_retries=0)
 TINY_FT = FinetuneConfig(old_pairs=32, rep_epochs=1, batch_size=16, n_envs=2)
@@ -102,6 +103,11 @@ def test_table3_and_labels(tiny_run: Path, wordset: Path, tmp_path: Path) -> Non
     )
     pts = {(p["labels"], p["rl_steps"]): p for p in lab["points"]}
     assert set(pts) == {(0, 0), (6, 32), (6, 64)}
+    # Dif-VAR's fine-tuning continues: one run to N = 64, tested at 32 on its way
+    cells = sorted(f.name for f in (tmp_path / "lab" / "cells").glob("*-seed0.json"))
+    assert cells == ["k0-rl0-seed0.json", "k6-rl64-seed0.json"]
+    runs = read_json(tmp_path / "lab" / "cells" / "k6-rl64-seed0.json")["result"]["curve"]
+    assert [p["rl_steps"] for p in runs] == [32, 64]
     for p in pts.values():  # 1 seed, 1 episode for each of Row's 4 intents
         assert_whole_fraction(p["sr_mean"] / 100, 4)
     assert pts[(6, 64)]["label_usage"] == [6]

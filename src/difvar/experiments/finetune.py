@@ -51,11 +51,15 @@ def finetune_cell(
     episodes_per_intent: int,
     finetune: dict[str, Any],
     user_dir: str | None = None,
+    eval_at: list[int] | None = None,
 ) -> dict[str, Any]:
     """Grid cell: ``labels`` = K user pairs from the unseen domain, Alg. 1, test there.
 
     K = 0 tests the trained run ``base`` as it is. The fine-tuned run is ``work`` and the
     user's pairs ``user_dir`` (default ``work/user``). LU is counted by the method's code.
+    ``eval_at``: smaller RL budgets at which the same fine-tuning is also tested on its way
+    to ``rl_steps`` (methods whose fine-tuning continues, ``Method.finetune_continues``); the
+    result's ``curve`` holds one point per budget, the last being ``rl_steps``.
     """
     base_run = Path(base)
     rl = run_config(base_run)
@@ -66,6 +70,7 @@ def finetune_cell(
     ev_cfg = EvalConfig(domain="unseen", episodes_per_intent=episodes_per_intent, seeds=1)
     ev_cfg = ev_cfg.model_copy(update={"seed": ev_cfg.seed + seed})
     t0 = time.time()
+    curve: list[dict[str, Any]] = []
     if labels == 0:
         ev = method.evaluate(base_run, ev_cfg, progress=False)
         lu = 0
@@ -82,8 +87,16 @@ def finetune_cell(
         )
         pairs = load_user_pairs(folder, rl.image_size)
         goals = goal_sounds_from_key(folder, pairs.names, pairs.sounds)
-        method.finetune(base_run, pairs, work, ft, goal_sounds=goals, progress=False)
-        ev = method.evaluate(work, ev_cfg, progress=False)
+        budgets = sorted({n for n in eval_at or [] if 0 < n < rl_steps} | {rl_steps})
+        if len(budgets) > 1 and not method.finetune_continues:
+            raise ValueError(f"{rl.method}: its fine-tuning does not continue; test one budget")
+        for n in budgets:
+            step = ft.model_copy(update={"rl_steps": n})
+            method.finetune(base_run, pairs, work, step, goal_sounds=goals, progress=False)
+            ev = method.evaluate(work, ev_cfg, progress=False)
+            curve.append(
+                {"rl_steps": n, "success_rate": ev["success_rate"], "per_intent": ev["per_intent"]}
+            )
         lu = ev.get("label_usage", {}).get("total", labels)
     return {
         "method": rl.method,
@@ -94,6 +107,7 @@ def finetune_cell(
         "per_intent": ev["per_intent"],
         "episodes": ev["episodes"],
         "label_usage": lu,
+        **({"curve": curve} if len(curve) > 1 else {}),
         "wall_seconds": round(time.time() - t0, 1),
     }
 

@@ -2,8 +2,10 @@
 
 For one trained run, every label budget K is crossed with every RL fine-tuning budget N: a
 Ray grid cell (:func:`difvar.experiments.finetune.finetune_cell`) gives the simulated user's
-K pairs from the unseen domain, fine-tunes (Alg. 1) with N PPO steps and tests there; K = 0 is
-the trained run itself (one cell per seed). Writes ``cells/``, ``labels.json``, ``labels.md``
+K pairs from the unseen domain, fine-tunes (Alg. 1) and tests there; K = 0 is the trained run
+itself (one cell per seed). For Dif-VAR (whose fine-tuning continues its RL) one cell per K
+fine-tunes to the largest N and is tested at every smaller N on the way; for the other methods
+each N is a cell of its own. Writes ``cells/``, ``labels.json``, ``labels.md``
 and ``labels.png`` (left: success vs K, one line per N; right: success vs N, one line per K).
 """
 
@@ -28,26 +30,36 @@ def labels_cells(
     seeds: int,
     episodes_per_intent: int,
     finetune: FinetuneConfig,
+    continues: bool = False,
 ) -> list[Cell]:
-    """One cell per (K > 0, N, seed), plus one K = 0 cell per seed."""
+    """One cell per (K > 0, N, seed), plus one K = 0 cell per seed.
+
+    ``continues`` (the method's fine-tuning continues its RL, ``Method.finetune_continues``):
+    one cell per (K > 0, seed) instead, fine-tuning to the largest N and tested at every N on
+    the way, so the RL budgets cost one run, not their sum.
+    """
     ft_kw = finetune.cell_kwargs()
     cells = []
     for seed in range(seeds):
         for k in labels:
-            for n in [0] if k == 0 else rl_steps:
+            if k == 0:
+                runs: list[tuple[int, list[int]]] = [(0, [])]
+            elif continues:
+                runs = [(max(rl_steps), sorted(rl_steps)[:-1])]
+            else:
+                runs = [(n, []) for n in rl_steps]
+            for n, eval_at in runs:
+                kwargs = {
+                    "base": str(base),
+                    "labels": k,
+                    "seed": seed,
+                    "rl_steps": n,
+                    "episodes_per_intent": episodes_per_intent,
+                    "finetune": ft_kw,
+                    **({"eval_at": eval_at} if eval_at else {}),
+                }
                 cells.append(
-                    Cell(
-                        f"k{k}-rl{n}-seed{seed}",
-                        "difvar.experiments.finetune:finetune_cell",
-                        {
-                            "base": str(base),
-                            "labels": k,
-                            "seed": seed,
-                            "rl_steps": n,
-                            "episodes_per_intent": episodes_per_intent,
-                            "finetune": ft_kw,
-                        },
-                    )
+                    Cell(f"k{k}-rl{n}-seed{seed}", "difvar.experiments.finetune:finetune_cell", kwargs)
                 )
     return cells
 
@@ -65,13 +77,15 @@ def run_labels(
     progress: bool = True,
 ) -> dict[str, Any]:
     """Run the K x N grid for ``base_run``; returns (and writes) the curve's points."""
+    from difvar.methods import get_method
     from difvar.methods.base import run_config
 
     base, folder = Path(base_run).resolve(), Path(out).resolve()
     rl = run_config(base)
     folder.mkdir(parents=True, exist_ok=True)
     ft = finetune or FinetuneConfig()
-    cells = labels_cells(base, labels, rl_steps, seeds, episodes_per_intent, ft)
+    continues = get_method(rl.method).finetune_continues
+    cells = labels_cells(base, labels, rl_steps, seeds, episodes_per_intent, ft, continues)
     meta = {
         "base_run": str(base),
         "env": rl.env,
@@ -103,14 +117,18 @@ def _points(folder: Path, cells: list[Cell]) -> list[dict[str, Any]]:
     by: dict[tuple[int, int], list[dict[str, Any]]] = {}
     for c in cells:
         rec = read_cell(folder, c.key)
-        kn = (int(c.kwargs["labels"]), int(c.kwargs["rl_steps"]))
+        k = int(c.kwargs["labels"])
+        budgets = [*c.kwargs.get("eval_at", []), int(c.kwargs["rl_steps"])]
         if rec is None or rec.get("spec") != c.spec:
-            entry: dict[str, Any] = {"missing": c.kwargs["seed"]}
+            entries: list[dict[str, Any]] = [{"missing": c.kwargs["seed"]}] * len(budgets)
         elif rec["status"] == "failed":
-            entry = {"failed": f"seed {c.kwargs['seed']}: {rec['error']}"}
-        else:
-            entry = rec["result"]
-        by.setdefault(kn, []).append(entry)
+            entries = [{"failed": f"seed {c.kwargs['seed']}: {rec['error']}"}] * len(budgets)
+        else:  # a cell tested on its way holds one curve point per budget
+            res = rec["result"]
+            points = {p["rl_steps"]: p for p in res.get("curve", [])}
+            entries = [{**res, **points.get(n, {})} for n in budgets]
+        for n, entry in zip(budgets, entries, strict=True):
+            by.setdefault((k, n), []).append(entry)
     points = []
     for (k, n), entries in sorted(by.items()):
         ok = [e for e in entries if "success_rate" in e]

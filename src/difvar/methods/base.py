@@ -60,6 +60,10 @@ class Method(abc.ABC):
     #: whether training draws each episode's goal (so ``RLConfig.goal_sampling="by_failure"``
     #: can weight it); False for a method whose envs each pose one fixed goal.
     draws_goals: bool = True
+    #: whether a fine-tuning called again into the same folder with a larger
+    #: ``FinetuneConfig.rl_steps`` continues its RL from there (its representation step is kept);
+    #: then one fine-tuning gives success at several RL budgets (``experiment labels``).
+    finetune_continues: bool = False
 
     def check_config(self, cfg: RLConfig) -> None:
         """Raise ``ValueError`` (one line) for settings this method cannot honour."""

@@ -24,6 +24,7 @@ class DifVarFlat(Method):
     """Dif-VAR with one policy for all intents (the paper's "Ours (F)")."""
 
     name = "difvar-flat"
+    finetune_continues = True
 
     def train_run(
         self, cfg: RLConfig, run: Path, rep: Path | None, progress: bool

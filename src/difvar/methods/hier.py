@@ -162,6 +162,7 @@ class DifVarHier(Method):
 
     name = "difvar-hier"
     draws_goals = False  # each sub-policy's envs pose fixed goals of its group
+    finetune_continues = True
 
     def __init__(self, hier: HierConfig | None = None) -> None:
         self.hier = hier or HierConfig()
