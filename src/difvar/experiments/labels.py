@@ -59,7 +59,11 @@ def labels_cells(
                     **({"eval_at": eval_at} if eval_at else {}),
                 }
                 cells.append(
-                    Cell(f"k{k}-rl{n}-seed{seed}", "difvar.experiments.finetune:finetune_cell", kwargs)
+                    Cell(
+                        f"k{k}-rl{n}-seed{seed}",
+                        "difvar.experiments.finetune:finetune_cell",
+                        kwargs,
+                    )
                 )
     return cells
 
