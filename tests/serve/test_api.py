@@ -370,3 +370,33 @@ def test_serve_command_refuses_bad_options_in_one_line(tmp_path: Path) -> None:
         port = s.getsockname()[1]
         r = runner.invoke(app, ["serve", "--run", str(CHECKPOINT), "--port", str(port)])
     assert r.exit_code == 2 and "pick another --port" in " ".join(r.output.split())
+
+
+def test_a_features_policy_acts_as_sb3_predicts(wordset: Path) -> None:
+    """A run whose policy reads Dif-VAR's h^I (the shipped ``row-wordset-levers``) acts, traced,
+    exactly as SB3's predict on the observation its training env built."""
+    import torch
+
+    from difvar.audio.features import DEFAULT_MFCC, mfcc
+    from difvar.serve.robot import ActNet, Robot, World
+    from difvar.serve.settings import ServeConfig
+    from difvar.serve.uploads import decode_audio
+
+    robot = Robot(CHECKPOINT.parent / "row-wordset-levers" / "policy")
+    assert robot.cfg.ppo.extractor == "features" and not isinstance(robot.net, ActNet)
+    clip = corpus_clip(wordset, "one").read_bytes()
+    v, _, _ = robot.goal(mfcc(decode_audio(clip, DEFAULT_MFCC, ServeConfig())))
+    world = World(robot.cfg, "unseen", seed=5)
+    try:
+        for _ in range(6):
+            img, state = world.view(), world.obs["robot"]
+            act = robot.act(img, state, v)
+            with torch.inference_mode():
+                h, v_img = robot.rep.embed_images_with_features(torch.as_tensor(img[None]))
+            obs = {"h_image": h.numpy(), "robot": state[None], "v_image": v_img.numpy()}
+            obs["v_goal"] = v[None]
+            assert act.action == int(robot.ppo.predict(obs, deterministic=True)[0][0])
+            assert act.similarity == pytest.approx(float(v_img[0].numpy() @ v), abs=1e-4)
+            world.step(act.action)
+    finally:
+        world.close()

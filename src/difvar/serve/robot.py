@@ -27,6 +27,7 @@ from torch import nn
 
 from difvar.config import RLConfig
 from difvar.envs import CommandEnv, env_class, make_env
+from difvar.rl.policy import IMAGE_FEATURES_KEY
 
 ROW_ACTION_NAMES = (
     "stay",
@@ -68,14 +69,17 @@ class ActNet(nn.Module):
         super().__init__()
         self.rep = rep
         self.policy = policy
+        # the 'features' policy reads h^I from the same forward pass instead of the image
+        self.image_features = IMAGE_FEATURES_KEY in policy.observation_space.spaces
 
     def forward(
         self, image: torch.Tensor, robot: torch.Tensor, goal: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        _, z, e = self.rep.encode_image(image)
+        h, z, e = self.rep.encode_image(image)
         nonempty = (e >= 0.0).float().unsqueeze(1)  # sigmoid(b^I) >= 0.5 (Eq. 3)
         v_image = z * nonempty
-        obs = {"image": image, "robot": robot, "v_image": v_image, "v_goal": goal}
+        first = {IMAGE_FEATURES_KEY: h} if self.image_features else {"image": image}
+        obs = {**first, "robot": robot, "v_image": v_image, "v_goal": goal}
         feats = self.policy.extract_features(obs, self.policy.pi_features_extractor)
         logits = self.policy.action_net(self.policy.mlp_extractor.forward_actor(feats))
         return logits.argmax(1), (v_image * goal).sum(1), nonempty[:, 0]
