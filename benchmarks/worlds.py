@@ -126,6 +126,9 @@ def main() -> None:
         "--scale-embeddings", action="store_true", help="features policy: v^I, v^S_g x sqrt(d)"
     )
     ap.add_argument(
+        "--frame-stack", type=int, default=1, help="features policy: views it remembers"
+    )
+    ap.add_argument(
         "--variant",
         default="",
         help="write the results only to worlds_<env>_<variant>.json (a trial beside the "
@@ -166,7 +169,11 @@ def main() -> None:
         steps=args.steps,
         n_envs=args.n_envs,
         reward=args.reward,
-        ppo=PPOConfig(extractor=args.extractor, scale_embeddings=args.scale_embeddings),
+        ppo=PPOConfig(
+            extractor=args.extractor,
+            scale_embeddings=args.scale_embeddings,
+            frame_stack=args.frame_stack,
+        ),
         checkpoint_every=args.eval_every,
         goal_sampling=args.goal_sampling,
     )  # type: ignore[arg-type]
@@ -235,6 +242,7 @@ def main() -> None:
         "extractor": args.extractor,
         "scale_embeddings": args.scale_embeddings,
         "goal_sampling": args.goal_sampling,
+        "frame_stack": args.frame_stack,
         "sound_augment": (yaml.safe_load((rep / "config.yaml").read_text()) or {}).get(
             "sound_augment", 0.0
         ),

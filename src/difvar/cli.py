@@ -32,10 +32,12 @@ from difvar.config import (
     Domain,
     EnvName,
     EvalConfig,
+    Extractor,
     FinetuneConfig,
     GoalSamplingKind,
     MethodName,
     Norm,
+    PPOConfig,
     RepModelConfig,
     RepTrainConfig,
     RewardKind,
@@ -204,6 +206,9 @@ def train_rl(
     device: str = config_option(RLConfig, "device"),
     checkpoint_every: int | None = config_option(RLConfig, "checkpoint_every"),
     goal_sampling: GoalSamplingKind = config_option(RLConfig, "goal_sampling"),
+    extractor: Extractor = config_option(PPOConfig, "extractor"),
+    scale_embeddings: bool = config_option(PPOConfig, "scale_embeddings"),
+    frame_stack: int = config_option(PPOConfig, "frame_stack"),
     force: Force = False,
 ) -> None:
     """Train PPO with the intrinsic reward; resumes from OUT/checkpoints."""
@@ -215,6 +220,8 @@ def train_rl(
 
     if rep is None and method in NEEDS_REP:
         fail(f"--method {method} needs --rep: a folder from `difvar train-rep`")
+    if frame_stack > 1 and extractor != "features":
+        fail(f"--frame-stack {frame_stack} needs --extractor features (it stacks h^I)")
     sounds = sounds or default_sounds(env)
     cfg = RLConfig(
         env=env,
@@ -227,6 +234,9 @@ def train_rl(
         device=device,
         checkpoint_every=checkpoint_every,
         goal_sampling=goal_sampling,
+        ppo=PPOConfig(
+            extractor=extractor, scale_embeddings=scale_embeddings, frame_stack=frame_stack
+        ),
     )
     get_method(method).check_config(cfg)  # before any file is written
     inputs = {}

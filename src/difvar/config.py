@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any, ClassVar, Literal, TypeVar, get_args
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from difvar.utils import PathLike, write_text_atomic
 
@@ -23,6 +23,7 @@ MAX_IMAGE_SIZE = 512
 MAX_ENVS = 256  # parallel envs: more is a typo on any machine this runs on
 CHECKPOINTS_PER_RUN = 10  # RLConfig.checkpoint_every = None: about this many per budget
 MAX_CHECKPOINT_EVERY = 50_000
+MAX_FRAME_STACK = 16  # views a features policy may remember (PPOConfig.frame_stack)
 EVAL_SEED_STRIDE = 1000  # evaluation seed s runs its envs from EvalConfig.seed + 1000 s
 
 EnvName = Literal["row", "desk", "home", "row-real"]
@@ -226,6 +227,23 @@ class PPOConfig(StrictModel):
         description="features extractor: v^I and v^S_g times sqrt(d), on the scale of the "
         "layer-normalised h^I (as unit vectors the command is 1/d of an h^I dimension)",
     )
+    frame_stack: int = Field(
+        1,
+        ge=1,
+        le=MAX_FRAME_STACK,
+        description="features extractor: the policy sees h^I and v^I of its last k views "
+        "(zeros before the episode's first), a short memory for worlds the camera shows in "
+        "part (Home); 1 = the current view only",
+    )
+
+    @model_validator(mode="after")
+    def _stack_needs_features(self) -> PPOConfig:
+        if self.frame_stack > 1 and self.extractor != "features":
+            raise ValueError(
+                f"frame_stack {self.frame_stack} needs extractor 'features' (it stacks "
+                f"Dif-VAR's image features), not {self.extractor!r}"
+            )
+        return self
 
 
 class RLConfig(StrictModel):

@@ -113,3 +113,43 @@ def test_image_features_replace_the_image_and_match_the_encoder(tiny_rep: Path) 
             np.testing.assert_allclose(obs["v_image"], _embed(model, images=images), atol=1e-5)
         assert obs["h_image"].shape == (2, model.feature_dim)
     env.close()
+
+
+def test_a_view_history_remembers_the_episode_and_forgets_at_its_end(tiny_rep: Path) -> None:
+    """history = 3: h_image and v_image hold the episode's last 3 views, newest first, zeros
+    before its first; the terminal observation keeps the ended episode's views, the next
+    episode starts empty; rewards are those of the one-view env on the same seeds."""
+    model = load_representation(tiny_rep)
+    k, hid, d = 3, int(model.feature_dim), int(model.embed_dim)
+
+    def make(history: int) -> IntrinsicRewardVecEnv:
+        venv = make_vec_env("row", 2, seed=4, kind="dummy", env_kwargs={"episode_length": 4})
+        return IntrinsicRewardVecEnv(venv, model, "ic+", image_features=True, history=history)
+
+    env, one = make(k), make(1)
+    assert env.observation_space["h_image"].shape == (k * hid,)
+    assert env.observation_space["v_image"].shape == (k * d,)
+    obs, ref = env.reset(), one.reset()
+    views = [ref["h_image"]]  # the one-view env's h^I, the truth for each step
+    np.testing.assert_allclose(obs["h_image"][:, :hid], views[0], atol=1e-6)
+    assert not obs["h_image"][:, hid:].any() and not obs["v_image"][:, d:].any()
+    for _ in range(5):
+        obs, rew, dones, infos = env.step(np.array([1, 2]))
+        ref, ref_rew, _, ref_infos = one.step(np.array([1, 2]))
+        np.testing.assert_allclose(rew, ref_rew, atol=1e-6)
+        if dones.all():  # t = 4: the ended episode's last view, then its earlier two
+            term = infos[0]["terminal_observation"]["h_image"].reshape(k, hid)
+            np.testing.assert_allclose(term[0], ref_infos[0]["terminal_observation"]["h_image"])
+            np.testing.assert_allclose(term[1:], [views[-1][0], views[-2][0]], atol=1e-6)
+            views = [ref["h_image"]]
+            assert not obs["h_image"][:, hid:].any()  # the new episode remembers nothing
+        else:
+            views.append(ref["h_image"])
+            stacked = obs["h_image"].reshape(2, k, hid)
+            for j in range(min(k, len(views))):
+                np.testing.assert_allclose(stacked[:, j], views[-1 - j], atol=1e-6)
+        np.testing.assert_allclose(obs["v_image"][:, :d], ref["v_image"], atol=1e-6)
+    env.close()
+    one.close()
+    with pytest.raises(ValueError, match="features"):
+        IntrinsicRewardVecEnv(make_vec_env("row", 1, seed=0, kind="dummy"), model, "ic+", history=2)

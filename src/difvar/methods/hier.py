@@ -53,9 +53,9 @@ from difvar.representation import load_representation
 from difvar.representation.model import DifVAR
 from difvar.representation.train import REP_FILE, rep_metrics
 from difvar.rl.evaluate import evaluate_per_intent, intrinsic_eval_env, summarize
-from difvar.rl.policy import policy_kwargs, uses_image_features
+from difvar.rl.policy import policy_kwargs
 from difvar.rl.ppo import POLICY_FILE, RUN_FILE, continued_ppo_settings, count_parameters, run_ppo
-from difvar.rl.reward import IntrinsicRewardVecEnv
+from difvar.rl.reward import run_reward_env
 from difvar.rl.train import install_rep, make_ppo
 from difvar.rl.vec import goal_vec_env, run_env_kwargs
 from difvar.utils import read_json, read_json_if_present, resolve_device, write_json
@@ -190,9 +190,7 @@ class DifVarHier(Method):
             n_envs=rl.n_envs,
             kind=rl.vec_env,
         )
-        return IntrinsicRewardVecEnv(
-            venv, rep, rl.reward, device, uses_image_features(rl.ppo.extractor)
-        )
+        return run_reward_env(venv, rep, rl, device)
 
     def _train_policies(
         self,

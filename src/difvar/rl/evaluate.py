@@ -18,8 +18,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from difvar.config import EvalConfig, RLConfig
 from difvar.representation import RewardModel
-from difvar.rl.policy import uses_image_features
-from difvar.rl.reward import IntrinsicRewardVecEnv
+from difvar.rl.reward import IntrinsicRewardVecEnv, run_reward_env
 from difvar.rl.vec import goal_vec_env, run_env_kwargs
 
 Act = Callable[[dict[str, np.ndarray]], np.ndarray]
@@ -94,9 +93,7 @@ def intrinsic_eval_env(
         seed,
         run_env_kwargs(rl, cfg.domain, {"voices": cfg.voices, **(overrides or {})}),
     )
-    return IntrinsicRewardVecEnv(
-        venv, rep, rl.reward, device, uses_image_features(rl.ppo.extractor)
-    )
+    return run_reward_env(venv, rep, rl, device)
 
 
 def summarize(

@@ -27,6 +27,7 @@ from difvar.config import Extractor, PPOConfig
 EXTRACTORS = get_args(Extractor)
 IMAGE_FEATURES_KEY = "h_image"
 EMBEDDING_KEYS = ("v_image", "v_goal")  # Dif-VAR's unit embeddings v^I_t and v^S_g
+STACKED_EMBEDDING = "v_image"  # the embedding that holds the last k views (frame_stack = k)
 
 
 def uses_image_features(extractor: str) -> bool:
@@ -115,10 +116,16 @@ class ImageFeatureExtractor(BaseFeaturesExtractor):
         observation_space: Dict with ``h_image`` and any number of other flat Boxes.
         width: output size.
         scale_embeddings: multiply ``v_image`` and ``v_goal`` by ``sqrt(d)``.
+        frames: views in ``h_image`` and ``v_image`` (``PPOConfig.frame_stack``); each view's
+            h^I is layer-normalised on its own.
     """
 
     def __init__(
-        self, observation_space: gym.spaces.Dict, width: int = 256, scale_embeddings: bool = False
+        self,
+        observation_space: gym.spaces.Dict,
+        width: int = 256,
+        scale_embeddings: bool = False,
+        frames: int = 1,
     ) -> None:
         if IMAGE_FEATURES_KEY not in observation_space.spaces:
             raise ValueError(
@@ -128,18 +135,23 @@ class ImageFeatureExtractor(BaseFeaturesExtractor):
         super().__init__(observation_space, features_dim=width)
         self.vector_keys = [k for k in observation_space.spaces if k != IMAGE_FEATURES_KEY]
         h_dim = int(observation_space[IMAGE_FEATURES_KEY].shape[0])
+        if h_dim % frames:
+            raise ValueError(f"h_image of {h_dim} floats does not hold {frames} views")
         vec_dim = sum(int(observation_space[k].shape[0]) for k in self.vector_keys)
-        self.norm = nn.LayerNorm(h_dim)
+        self.frames = frames
+        self.norm = nn.LayerNorm(h_dim // frames)
         self.net = nn.Sequential(nn.Linear(h_dim + vec_dim, width), nn.ReLU())
+        per_view = {k: frames if k == STACKED_EMBEDDING else 1 for k in self.vector_keys}
         self.gains = {
-            k: float(observation_space[k].shape[0]) ** 0.5
+            k: (float(observation_space[k].shape[0]) / per_view[k]) ** 0.5
             if scale_embeddings and k in EMBEDDING_KEYS
             else 1.0
             for k in self.vector_keys
         }
 
     def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
-        parts = [self.norm(observations[IMAGE_FEATURES_KEY].float())]
+        h = observations[IMAGE_FEATURES_KEY].float()
+        parts = [self.norm(h.reshape(h.shape[0], self.frames, -1)).flatten(1)]
         parts += [observations[k].flatten(1).float() * self.gains[k] for k in self.vector_keys]
         return self.net(torch.cat(parts, dim=1))
 
@@ -154,7 +166,7 @@ def extractor_width(ppo: PPOConfig) -> int:
 
 
 def extractor_kwargs(
-    name: str, width: int, keypoints: int, scale_embeddings: bool = False
+    name: str, width: int, keypoints: int, scale_embeddings: bool = False, frames: int = 1
 ) -> dict[str, Any]:
     """SB3 ``policy_kwargs`` entries for extractor ``name`` (see :data:`EXTRACTORS`).
 
@@ -166,8 +178,14 @@ def extractor_kwargs(
         return {
             "features_extractor_class": ImageFeatureExtractor,
             "features_extractor_kwargs": {"width": width}
-            | ({"scale_embeddings": True} if scale_embeddings else {}),
+            | ({"scale_embeddings": True} if scale_embeddings else {})
+            | ({"frames": frames} if frames > 1 else {}),
         }
+    if frames > 1:
+        raise ValueError(
+            f"frame_stack {frames} needs the 'features' extractor (it stacks Dif-VAR's image "
+            f"features), not {name!r}"
+        )
     if name == "nature":
         return {
             "features_extractor_class": CombinedExtractor,
@@ -194,6 +212,8 @@ def policy_kwargs(
 
     width = extractor_width(ppo) if features_dim is None else features_dim
     return {
-        **extractor_kwargs(ppo.extractor, width, ppo.keypoints, ppo.scale_embeddings),
+        **extractor_kwargs(
+            ppo.extractor, width, ppo.keypoints, ppo.scale_embeddings, ppo.frame_stack
+        ),
         "net_arch": head_arch(ppo.head_width if hidden is None else hidden),
     }

@@ -34,8 +34,9 @@ import torch
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from difvar.audio.features import clip_key, is_silence
-from difvar.config import REWARD_KINDS, RewardKind
+from difvar.config import REWARD_KINDS, RewardKind, RLConfig
 from difvar.representation import RewardModel
+from difvar.rl.policy import uses_image_features
 from difvar.rl.vec import rewrite_terminal_observations
 
 POLICY_KEYS = ("image", "robot")
@@ -48,6 +49,9 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
     With ``image_features=True`` the policy's observation carries h^I_t (``h_image``, the
     frozen Dif-VAR image encoder's output from the same forward pass that gives v^I_t) instead
     of the raw image: ``{h_image, robot, v_image, v_goal}``, for the ``features`` policy.
+    With ``history = k > 1`` (features only) ``h_image`` and ``v_image`` hold the episode's
+    last k views, newest first, ``(k * hidden,)`` and ``(k * d,)``, zeros before its first
+    view (:class:`ViewHistory`); the reward is always the current view's.
 
     Args:
         venv: a VecEnv of :class:`difvar.envs.CommandEnv` (Dict observations with ``image``,
@@ -56,6 +60,7 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         reward: ``"i"`` (Eq. 4), ``"ic"`` (Eq. 5), or their rectified forms ``"i+"``, ``"ic+"``.
         device: torch device for the forward passes.
         image_features: replace ``image`` by ``h_image`` in the policy's observation.
+        history: views in ``h_image`` and ``v_image`` (``PPOConfig.frame_stack``).
     """
 
     def __init__(
@@ -65,7 +70,13 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         reward: RewardKind = "ic",
         device: str = "cpu",
         image_features: bool = False,
+        history: int = 1,
     ) -> None:
+        if history > 1 and not image_features:
+            raise ValueError(
+                f"a history of {history} views needs the 'features' policy extractor (it "
+                "stacks Dif-VAR's image features, not raw images)"
+            )
         if reward not in REWARD_KINDS:
             raise ValueError(
                 f"reward must be one of {tuple(REWARD_KINDS)} ('i' = Eq. 4, 'ic' = Eq. 5, "
@@ -84,8 +95,9 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
                 f"{type(model).__name__} gives no image features; use an image policy extractor"
             )
         self.image_features = image_features
+        hidden = int(model.feature_dim) if image_features else 0  # type: ignore[attr-defined]
         first = (
-            {"h_image": gym.spaces.Box(0.0, np.inf, (int(model.feature_dim),), np.float32)}  # type: ignore[attr-defined]
+            {"h_image": gym.spaces.Box(0.0, np.inf, (history * hidden,), np.float32)}
             if image_features
             else {"image": space["image"]}
         )
@@ -93,7 +105,7 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
             {
                 **first,
                 "robot": space["robot"],
-                "v_image": gym.spaces.Box(-1.0, 1.0, (d,), np.float32),
+                "v_image": gym.spaces.Box(-1.0, 1.0, (history * d,), np.float32),
                 "v_goal": gym.spaces.Box(-1.0, 1.0, (d,), np.float32),
             }
         )
@@ -106,6 +118,7 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         self._goal_v = np.zeros((self.num_envs, d), np.float32)
         self._sound_shape = space["goal_sound"].shape
         self._sound_cache: dict[bytes, np.ndarray] = {}
+        self._views = ViewHistory(self.num_envs, history, hidden, d)
 
     # ------------------------------------------------------------------ model calls
     def _embed_images(self, images: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
@@ -161,7 +174,8 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         v_image: np.ndarray,
         v_goal: np.ndarray,
     ) -> dict[str, np.ndarray]:
-        """The policy's observation: raw image or its features h^I, then M, v^I, v^S_g."""
+        """The policy's observation: raw image or its features h^I, then M, v^I, v^S_g
+        (``h_image`` and ``v_image`` as given: one view, or a history's flattened views)."""
         first = {"h_image": h_image} if self.image_features else {"image": image}
         return {**first, "robot": robot, "v_image": v_image, "v_goal": v_goal.copy()}
 
@@ -171,6 +185,10 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         assert isinstance(obs, dict)
         self._goal_v = self._embed_sounds(obs["goal_sound"])
         v_image, h_image = self._embed_images(obs["image"])
+        if self._views.k > 1:
+            assert h_image is not None
+            self._views.clear(np.arange(self.num_envs))
+            h_image, v_image = self._views.push(h_image, v_image)
         return self._policy_obs(obs["image"], h_image, obs["robot"], v_image, self._goal_v)
 
     def step_wait(
@@ -197,24 +215,80 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
             v_goal_new = v_sounds[self.num_envs :]
         else:
             v_goal_new = v_sounds
+        # the policy's view of the step: the current image's features, or the last k views
+        h_obs, v_obs = h_step, v_step
+        if self._views.k > 1:
+            assert h_step is not None
+            h_obs, v_obs = self._views.push(h_step, v_step)
         rewrite_terminal_observations(
             infos,
             done_idx,
             lambda i, term: self._policy_obs(
                 term["image"],
-                None if h_step is None else h_step[i].copy(),
+                None if h_obs is None else h_obs[i].copy(),
                 term["robot"],
-                v_step[i].copy(),
+                v_obs[i].copy(),
                 self._goal_v[i],
             ),
         )
+        if self._views.k > 1 and len(done_idx):  # new episodes remember nothing
+            assert h_images is not None
+            self._views.clear(done_idx)
+            h_new, v_first = self._views.push(h_images[self.num_envs :], v_new, only=done_idx)
+            h_obs[done_idx], v_obs[done_idx] = h_new, v_first  # type: ignore[index]
         for k, i in enumerate(done_idx):  # the new episodes' first views and goals
             self._goal_v[i] = v_goal_new[k]
-            v_step[i] = v_new[k]
-            if h_step is not None and h_images is not None:
-                h_step[i] = h_images[self.num_envs + k]
+            if self._views.k == 1:
+                v_obs[i] = v_new[k]
+                if h_obs is not None and h_images is not None:
+                    h_obs[i] = h_images[self.num_envs + k]
         for i, info in enumerate(infos):
             info["task_reward"] = float(task_reward[i])
             info["intrinsic_reward"] = float(reward[i])
-        policy_obs = self._policy_obs(obs["image"], h_step, obs["robot"], v_step, self._goal_v)
+        policy_obs = self._policy_obs(obs["image"], h_obs, obs["robot"], v_obs, self._goal_v)
         return policy_obs, reward.astype(np.float32), dones, infos
+
+
+def run_reward_env(
+    venv: VecEnv, model: RewardModel, rl: RLConfig, device: str = "cpu"
+) -> IntrinsicRewardVecEnv:
+    """``venv`` wrapped as run ``rl`` trains and tests its policy: the run's reward kind, h^I
+    for a ``features`` policy and the views it remembers (``rl.ppo.frame_stack``)."""
+    return IntrinsicRewardVecEnv(
+        venv,
+        model,
+        rl.reward,
+        device,
+        image_features=uses_image_features(rl.ppo.extractor),
+        history=rl.ppo.frame_stack,
+    )
+
+
+class ViewHistory:
+    """The last ``k`` views of each of ``n`` episodes as Dif-VAR features, newest first.
+
+    Holds h^I ``(n, k, hidden)`` and v^I ``(n, k, d)`` float32, zeros where an episode has
+    had fewer than k views. :meth:`push` adds a view and returns the flattened histories
+    ``(n, k * hidden)`` and ``(n, k * d)``: the ``features`` policy's ``h_image`` and
+    ``v_image`` with ``PPOConfig.frame_stack = k``. The serving robot keeps one per goal.
+    """
+
+    def __init__(self, n: int, k: int, hidden: int, d: int) -> None:
+        self.k = k
+        self.h = np.zeros((n, k, hidden), np.float32)
+        self.v = np.zeros((n, k, d), np.float32)
+
+    def clear(self, idx: np.ndarray) -> None:
+        """Forget the views of episodes ``idx`` (a new episode starts there)."""
+        self.h[idx] = 0.0
+        self.v[idx] = 0.0
+
+    def push(
+        self, h: np.ndarray, v: np.ndarray, only: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Add the newest view ``h (m, hidden)``, ``v (m, d)`` of every episode (or of the
+        episodes ``only``, m of them) and return those episodes' flattened histories."""
+        idx = np.arange(len(self.h)) if only is None else np.asarray(only)
+        self.h[idx] = np.concatenate([h[:, None], self.h[idx, :-1]], axis=1)
+        self.v[idx] = np.concatenate([v[:, None], self.v[idx, :-1]], axis=1)
+        return self.h[idx].reshape(len(idx), -1).copy(), self.v[idx].reshape(len(idx), -1).copy()

@@ -24,7 +24,7 @@ from difvar.config import RLConfig
 from difvar.envs import env_class
 from difvar.representation import load_representation
 from difvar.representation.train import REP_FILE, rep_file
-from difvar.rl.policy import policy_kwargs, uses_image_features
+from difvar.rl.policy import policy_kwargs
 from difvar.rl.ppo import (
     POLICY_FILE,
     continued_ppo_settings,
@@ -32,7 +32,7 @@ from difvar.rl.ppo import (
     readable_zip,
     run_ppo,
 )
-from difvar.rl.reward import IntrinsicRewardVecEnv
+from difvar.rl.reward import IntrinsicRewardVecEnv, run_reward_env
 from difvar.rl.vec import make_vec_env, run_env_kwargs
 from difvar.utils import PathLike, atomic_path, resolve_device
 
@@ -53,9 +53,7 @@ def intrinsic_env(
     venv = make_vec_env(
         cfg.env, cfg.n_envs, cfg.seed, cfg.vec_env, run_env_kwargs(cfg, domain, env_overrides)
     )
-    return IntrinsicRewardVecEnv(
-        venv, model, cfg.reward, device, image_features=uses_image_features(cfg.ppo.extractor)
-    )
+    return run_reward_env(venv, model, cfg, device)
 
 
 def install_rep(rep: PathLike, run: Path) -> Path:

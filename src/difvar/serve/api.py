@@ -101,12 +101,13 @@ def build_router(state: ServeState) -> APIRouter:
         audio: Annotated[UploadFile, File(description="a recording of the command")],
         run: Annotated[str | None, Form(description="robot to use (default: active)")] = None,
     ) -> dict[str, Any]:
-        """A spoken command -> a goal id for ``/act``, and the intent it is closest to."""
+        """A spoken command -> a goal id for ``/act``, and the intent it is closest to. A goal
+        is one episode: a policy that remembers views remembers those its ``/act`` calls sent."""
         run_id = run or state.active
         robot = state.robot(run_id)
         y = decode_audio(_read(audio, limit), state.mfcc, cfg)
         v, intent, sim = robot.goal(mfcc(y, state.mfcc))
-        goal_id = state.add_goal(Goal(run_id, v, intent, sim))
+        goal_id = state.add_goal(Goal(run_id, v, intent, sim, robot.new_memory()))
         return {
             "goal_id": goal_id,
             "run": run_id,
@@ -130,7 +131,7 @@ def build_router(state: ServeState) -> APIRouter:
         r = state.robot(g.run)
         img = decode_image(await image.read(limit + 1), r.image_size, cfg)
         m = _robot_state(robot, r.robot_dim) if robot else np.zeros(r.robot_dim, np.float32)
-        a = r.act(img, m, g.v)
+        a = r.act(img, m, g.v, g.memory)
         name = state.actions[a.action] if a.action < len(state.actions) else str(a.action)
         body = {
             "action": a.action,

@@ -28,6 +28,7 @@ from torch import nn
 from difvar.config import RLConfig
 from difvar.envs import CommandEnv, env_class, make_env
 from difvar.rl.policy import IMAGE_FEATURES_KEY
+from difvar.rl.reward import ViewHistory
 
 ROW_ACTION_NAMES = (
     "stay",
@@ -60,9 +61,12 @@ def png_bytes(image: np.ndarray) -> bytes:
 class ActNet(nn.Module):
     """One step of a Dif-VAR (F) run as a single module: image -> v^I -> policy logits.
 
-    ``forward(image (B, 3, n, n) uint8, robot (B, k) float32, v_goal (B, d) float32)`` returns
-    ``(action (B,) int64, v^I . v^S_g (B,) float32, non-empty (B,) float32)``. The action is the
-    argmax of the policy's logits (the mode that SB3's deterministic ``predict`` takes).
+    ``forward(image (B, 3, n, n) uint8, robot (B, k) float32, v_goal (B, d) float32,
+    past_h (B, (f - 1) * hidden), past_v (B, (f - 1) * d))`` returns ``(action (B,) int64,
+    v^I . v^S_g (B,) float32, non-empty (B,) float32, h^I (B, hidden), v^I (B, d))``. The
+    action is the argmax of the policy's logits (the mode that SB3's deterministic ``predict``
+    takes). ``past_*`` are the episode's earlier views for a policy that remembers f views
+    (``PPOConfig.frame_stack``; width 0 when f = 1), newest first.
     """
 
     def __init__(self, rep: nn.Module, policy: nn.Module) -> None:
@@ -73,16 +77,25 @@ class ActNet(nn.Module):
         self.image_features = IMAGE_FEATURES_KEY in policy.observation_space.spaces
 
     def forward(
-        self, image: torch.Tensor, robot: torch.Tensor, goal: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        self,
+        image: torch.Tensor,
+        robot: torch.Tensor,
+        goal: torch.Tensor,
+        past_h: torch.Tensor,
+        past_v: torch.Tensor,
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         h, z, e = self.rep.encode_image(image)
         nonempty = (e >= 0.0).float().unsqueeze(1)  # sigmoid(b^I) >= 0.5 (Eq. 3)
         v_image = z * nonempty
-        first = {IMAGE_FEATURES_KEY: h} if self.image_features else {"image": image}
-        obs = {**first, "robot": robot, "v_image": v_image, "v_goal": goal}
+        if self.image_features:
+            first = {IMAGE_FEATURES_KEY: torch.cat([h, past_h], dim=1)}
+        else:
+            first = {"image": image}
+        views = torch.cat([v_image, past_v], dim=1)
+        obs = {**first, "robot": robot, "v_image": views, "v_goal": goal}
         feats = self.policy.extract_features(obs, self.policy.pi_features_extractor)
         logits = self.policy.action_net(self.policy.mlp_extractor.forward_actor(feats))
-        return logits.argmax(1), (v_image * goal).sum(1), nonempty[:, 0]
+        return logits.argmax(1), (v_image * goal).sum(1), nonempty[:, 0], h, v_image
 
 
 @dataclass(frozen=True)
@@ -118,14 +131,25 @@ class Robot:
         self.robot_dim = int(cls.robot_dim)
         self.image_size = int(self.cfg.image_size)
         self.lock = threading.Lock()  # torch modules are shared by the server's threads
+        self.frames = int(self.cfg.ppo.frame_stack)  # views the policy remembers
         self.net = self._compile(ActNet(self.rep, self.policy).eval())
+
+    def new_memory(self) -> ViewHistory | None:
+        """An empty memory of one episode's views for :meth:`act` (``None`` when the policy
+        sees only the current view)."""
+        if self.frames == 1:
+            return None
+        return ViewHistory(1, self.frames, int(self.rep.feature_dim), int(self.rep.embed_dim))
 
     def _compile(self, net: ActNet) -> nn.Module:
         """TorchScript (traced, frozen) when the policy traces: ~40 % less CPU per step."""
+        past = self.frames - 1
         example = (
             torch.zeros(1, 3, self.image_size, self.image_size, dtype=torch.uint8),
             torch.zeros(1, self.robot_dim),
             torch.zeros(1, int(self.rep.embed_dim)),
+            torch.zeros(1, past * int(self.rep.feature_dim) if net.image_features else 0),
+            torch.zeros(1, past * int(self.rep.embed_dim)),
         )
         try:
             with torch.inference_mode(), warnings.catch_warnings():
@@ -150,20 +174,39 @@ class Robot:
             cos = float((v @ c.T)[0, intent]) if intent >= 0 else 0.0
         return v[0].numpy().copy(), intent, cos
 
-    def act(self, image: np.ndarray, robot: np.ndarray, v_goal: np.ndarray) -> Action:
+    def act(
+        self,
+        image: np.ndarray,
+        robot: np.ndarray,
+        v_goal: np.ndarray,
+        memory: ViewHistory | None = None,
+    ) -> Action:
         """The policy's deterministic action for one view.
 
         Args:
             image: ``(3, n, n)`` uint8, ``n`` = the run's image size.
             robot: ``(k,)`` float32 robot state M_t in [-1, 1].
             v_goal: ``(d,)`` float32 goal embedding from :meth:`goal`.
+            memory: the episode's earlier views (from :meth:`new_memory`), which this view
+                joins; required when the policy remembers views, ignored otherwise.
         """
+        if self.frames > 1 and memory is None:
+            raise ValueError(
+                f"this run's policy remembers {self.frames} views: pass the episode's memory"
+            )
         with self.lock, torch.inference_mode():
             img = torch.from_numpy(np.ascontiguousarray(image))[None]
             m = torch.from_numpy(np.asarray(robot, np.float32))[None]
             g = torch.from_numpy(np.asarray(v_goal, np.float32))[None]
-            a, s, ne = self.net(img, m, g)
+            if memory is None:
+                past_h, past_v = torch.zeros(1, 0), torch.zeros(1, 0)
+            else:
+                past_h = torch.from_numpy(memory.h[:, :-1].reshape(1, -1))
+                past_v = torch.from_numpy(memory.v[:, :-1].reshape(1, -1))
+            a, s, ne, h, v = self.net(img, m, g, past_h, past_v)
             action, sim, nonempty = int(a[0]), float(s[0]), bool(ne[0] > 0)
+            if memory is not None:
+                memory.push(h.numpy(), v.numpy())
         return Action(action, sim, not nonempty)
 
 
@@ -220,13 +263,14 @@ def try_episode(
     robot stopped).
     """
     world = World(robot.cfg, domain, seed)
+    memory = robot.new_memory()
     try:
         if wanted is not None:
             world.obs, world.info = world.env.reset(seed=seed, options={"goal": wanted})
         horizon = steps or world.env.episode_length
         yield {"t": 0, "png": png_bytes(world.display(display_size)), "action": None}
         for t in range(1, horizon + 1):
-            a = robot.act(world.obs["image"], world.obs["robot"], v_goal)
+            a = robot.act(world.obs["image"], world.obs["robot"], v_goal, memory)
             world.step(a.action)
             yield {
                 "t": t,

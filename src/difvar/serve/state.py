@@ -13,6 +13,7 @@ import numpy as np
 
 from difvar.audio.features import DEFAULT_MFCC, mfcc
 from difvar.config import RLConfig
+from difvar.rl.reward import ViewHistory
 from difvar.serve.jobs import JobError, JobManager
 from difvar.serve.pair_store import PairStore
 from difvar.serve.robot import Robot, World, action_names
@@ -26,12 +27,16 @@ MAX_ROBOTS = 3  # loaded runs kept in memory (the original and the latest fine-t
 
 @dataclass(frozen=True)
 class Goal:
-    """A command given to the robot API: which run embedded it, v^S_g ``(d,)``, nearest intent."""
+    """A command given to the robot API: which run embedded it, v^S_g ``(d,)``, nearest intent.
+
+    A goal is one episode: ``memory`` holds the views its ``/act`` calls showed, for a policy
+    that remembers views (``None`` otherwise); a new ``/goal`` starts a new episode."""
 
     run: str
     v: np.ndarray
     intent: int
     similarity: float
+    memory: ViewHistory | None = None
 
 
 def warm_up_decoders() -> None:
