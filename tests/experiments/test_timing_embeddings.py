@@ -108,6 +108,9 @@ def test_table3_and_labels(tiny_run: Path, wordset: Path, tmp_path: Path) -> Non
     assert cells == ["k0-rl0-seed0.json", "k6-rl64-seed0.json"]
     runs = read_json(tmp_path / "lab" / "cells" / "k6-rl64-seed0.json")["result"]["curve"]
     assert [p["rl_steps"] for p in runs] == [32, 64]
+    # kept beside the fine-tuned run, so that a resumed cell does not test N = 32 on a later policy
+    kept = read_json(tmp_path / "lab" / "k6-rl64-seed0" / "finetune-curve.json")["points"]
+    assert kept == runs
     for p in pts.values():  # 1 seed, 1 episode for each of Row's 4 intents
         assert_whole_fraction(p["sr_mean"] / 100, 4)
     assert pts[(6, 64)]["label_usage"] == [6]

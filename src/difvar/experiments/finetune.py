@@ -33,6 +33,7 @@ from difvar.representation.user_pairs import load_user_pairs
 from difvar.utils import PathLike, atomic_path, read_json_if_present, write_json
 
 USER_PAIRS_SEED_OFFSET = 1000  # cell seed s: the simulated user's pairs are drawn with 1000 + s
+CURVE_FILE = "finetune-curve.json"  # a cell's points tested on its way (eval_at), for resume
 
 PAPER_TABLE4 = {
     "home": "iTHOR: 20.8 % -> 85.8 % with 253 labels (Ours F)",
@@ -90,13 +91,19 @@ def finetune_cell(
         budgets = sorted({n for n in eval_at or [] if 0 < n < rl_steps} | {rl_steps})
         if len(budgets) > 1 and not method.finetune_continues:
             raise ValueError(f"{rl.method}: its fine-tuning does not continue; test one budget")
+        # points tested before an interruption are kept: a resumed PPO has passed them
+        done = {p["rl_steps"]: p for p in read_json_if_present(work / CURVE_FILE).get("points", [])}
         for n in budgets:
+            if n in done and n != rl_steps:
+                curve.append(done[n])
+                continue
             step = ft.model_copy(update={"rl_steps": n})
             method.finetune(base_run, pairs, work, step, goal_sounds=goals, progress=False)
             ev = method.evaluate(work, ev_cfg, progress=False)
             curve.append(
                 {"rl_steps": n, "success_rate": ev["success_rate"], "per_intent": ev["per_intent"]}
             )
+            write_json(work / CURVE_FILE, {"points": curve})
         lu = ev.get("label_usage", {}).get("total", labels)
     return {
         "method": rl.method,
