@@ -1,7 +1,7 @@
 env: home
 sounds: fsc
 method: difvar-flat
-steps: 300000
+steps: 500000
 n_envs: 8
 vec_env: sharded
 reward: ic+
