@@ -99,6 +99,32 @@ def plot_worlds(results: dict[str, Any], path: Path) -> None:
     plt.close(fig)
 
 
+def finetune_from_labels(folders: list[Path], policy: Path) -> tuple[dict[str, Any], int]:
+    """Fine-tuning results from ``experiment labels`` folders of ``policy``: per label budget
+    K > 0, its point at the largest RL budget N tested (one N for every K, else an error)."""
+    best: dict[int, dict[str, Any]] = {}
+    for folder in folders:
+        res = read_json(folder / "labels.json")
+        if Path(res["base_run"]).resolve() != policy.resolve():
+            raise SystemExit(f"{folder}: fine-tunes {res['base_run']}, not {policy}")
+        for p in res["points"]:
+            k, n = int(p["labels"]), int(p["rl_steps"])
+            if k and p["sr_mean"] is not None and n >= best.get(k, {}).get("rl_steps", -1):
+                best[k] = {**p, "folder": str(folder)}
+    steps = {p["rl_steps"] for p in best.values()}
+    if len(steps) != 1:
+        raise SystemExit(f"the label budgets were tested at different RL budgets: {best}")
+    after = {
+        str(k): {
+            "success_rate": round(p["sr_mean"] / 100, 4),
+            "label_usage": p["label_usage"],
+            "folder": p["folder"],
+        }
+        for k, p in sorted(best.items())
+    }
+    return after, steps.pop()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -117,6 +143,14 @@ def main() -> None:
     ap.add_argument("--reward", default="ic+", help="base RL reward: i, ic, i+, ic+")
     ap.add_argument("--labels", default="", help="label budgets, e.g. 0,50,150,300")
     ap.add_argument("--ft-rl-steps", type=int, default=30_000, help="RL steps per budget")
+    ap.add_argument(
+        "--finetune-from",
+        type=Path,
+        action="append",
+        default=[],
+        help="instead of --labels: folders of `difvar experiment labels` on this run; each "
+        "label budget's cell at its largest RL budget fills the fine-tuning results",
+    )
     ap.add_argument("--old-pairs", type=int, default=2_000)
     ap.add_argument("--episodes-per-intent", type=int, default=50)
     ap.add_argument(
@@ -216,6 +250,11 @@ def main() -> None:
 
     after: dict[str, Any] = {}
     labels = sorted({int(x) for x in args.labels.split(",") if x.strip()})
+    if labels and args.finetune_from:
+        ap.error("--labels runs the fine-tuning cells, --finetune-from reads them: pass one")
+    ft_steps: int | None = args.ft_rl_steps if labels else None
+    if args.finetune_from:
+        after, ft_steps = finetune_from_labels(args.finetune_from, policy)
     if labels:
         res = finetune_experiment(
             policy,
@@ -258,7 +297,8 @@ def main() -> None:
         "per_intent_unseen_place_before": final["unseen"]["per_intent"],
         "success_unseen_place_after": {k: v["success_rate"] for k, v in after.items() if k != "0"},
         "finetune_cells": after,
-        "finetune_rl_steps_per_budget": args.ft_rl_steps if labels else None,
+        "finetune_rl_steps_per_budget": ft_steps,
+        "finetune_from": [str(d) for d in args.finetune_from] or None,
         "episodes_per_intent": args.episodes_per_intent,
         "curve": curve,
         "run": str(run.relative_to(ROOT)) if run.is_relative_to(ROOT) else str(run),
