@@ -15,6 +15,8 @@ from difvar.experiments.cli import app
 from difvar.experiments.grid import GridOptions
 from difvar.utils import read_json
 
+ROW_RUN = Path(__file__).resolve().parents[2] / "checkpoints" / "row-wordset"
+
 GRID = GridOptions(max_retries=0)
 TINY_FT = FinetuneConfig(old_pairs=32, rep_epochs=1, batch_size=16, n_envs=2)
 
@@ -129,6 +131,8 @@ def test_cli_bad_options_are_one_line(tmp_path: Path) -> None:
         (["embeddings", "--rep", "x", "--pairs", str(tmp_path / "p.h5")], "NAME=DIR"),
         (["timing", "--methods", "clip"], "not built"),
         (["finetune", "--run", str(tmp_path), "--labels", "a,b"], "whole numbers"),
+        (["labels", "--run", str(ROW_RUN), "--rl-lr", "-1", "--out", str(tmp_path)], "--rl-lr"),
+        (["finetune", "--run", str(ROW_RUN), "--rep-epochs", "0", "--out", str(tmp_path)], "--rep"),
     ]
     for args, msg in cases:
         res = r.invoke(app, args)

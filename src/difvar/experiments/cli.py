@@ -82,6 +82,15 @@ def _show(folder: Path, table: str, *more: str) -> None:
     console.print(f"wrote {', '.join(str(folder / f) for f in (table, *more))}")
 
 
+def _finetune(
+    old_pairs: int, reward: RewardKind | None, rl_lr: float, rep_epochs: int
+) -> FinetuneConfig:
+    """The fine-tuning settings of a grid's cells from the command's --old-pairs and --ft-*."""
+    return FinetuneConfig(
+        old_pairs=old_pairs, reward=reward, rl_learning_rate=rl_lr, rep_epochs=rep_epochs
+    )
+
+
 @app.command("finetune")
 def finetune_cmd(
     env: Annotated[str, typer.Option(help=f"the world: {', '.join(ENVS)}")] = "row",
@@ -104,6 +113,8 @@ def finetune_cmd(
         RLConfig, "reward", help="reward of the base RL when --run is not given"
     ),
     ft_reward: RewardKind | None = config_option(FinetuneConfig, "reward"),
+    ft_rl_lr: float = config_option(FinetuneConfig, "rl_learning_rate", "--rl-lr"),
+    ft_rep_epochs: int = config_option(FinetuneConfig, "rep_epochs", "--rep-epochs"),
     out: Out = None,
     address: Address = None,
     cpus_per_cell: CpusPerCell = 1.0,
@@ -129,7 +140,7 @@ def finetune_cmd(
         seeds=seeds,
         rl_steps=rl_steps,
         episodes_per_intent=episodes_per_intent,
-        finetune=FinetuneConfig(old_pairs=old_pairs, reward=ft_reward),
+        finetune=_finetune(old_pairs, ft_reward, ft_rl_lr, ft_rep_epochs),
         grid=grid,
     )
     console.print((out / "table.md").read_text())
@@ -213,6 +224,8 @@ def table3_cmd(
     episodes_per_intent: int = config_option(EvalConfig, "episodes_per_intent"),
     old_pairs: int = config_option(FinetuneConfig, "old_pairs"),
     ft_reward: RewardKind | None = config_option(FinetuneConfig, "reward"),
+    ft_rl_lr: float = config_option(FinetuneConfig, "rl_learning_rate", "--rl-lr"),
+    ft_rep_epochs: int = config_option(FinetuneConfig, "rep_epochs", "--rep-epochs"),
     out: Out = None,
     address: Address = None,
     cpus_per_cell: CpusPerCell = 1.0,
@@ -233,7 +246,7 @@ def table3_cmd(
         methods=_names(methods) if methods else None,
         rl_steps=rl_steps,
         episodes_per_intent=episodes_per_intent,
-        finetune=FinetuneConfig(old_pairs=old_pairs, reward=ft_reward),
+        finetune=_finetune(old_pairs, ft_reward, ft_rl_lr, ft_rep_epochs),
         grid=grid,
     )
     _show(folder, "table3.md", "table3.png", "table3.json")
@@ -248,6 +261,8 @@ def labels_cmd(
     episodes_per_intent: int = config_option(EvalConfig, "episodes_per_intent"),
     old_pairs: int = config_option(FinetuneConfig, "old_pairs"),
     ft_reward: RewardKind | None = config_option(FinetuneConfig, "reward"),
+    ft_rl_lr: float = config_option(FinetuneConfig, "rl_learning_rate", "--rl-lr"),
+    ft_rep_epochs: int = config_option(FinetuneConfig, "rep_epochs", "--rep-epochs"),
     out: Out = None,
     address: Address = None,
     cpus_per_cell: CpusPerCell = 1.0,
@@ -270,7 +285,7 @@ def labels_cmd(
         steps,
         seeds=seeds,
         episodes_per_intent=episodes_per_intent,
-        finetune=FinetuneConfig(old_pairs=old_pairs, reward=ft_reward),
+        finetune=_finetune(old_pairs, ft_reward, ft_rl_lr, ft_rep_epochs),
         grid=grid,
     )
     _show(folder, "labels.md", "labels.png", "labels.json")
