@@ -122,6 +122,19 @@ def test_train_rl_cli_resumes_and_refuses_other_arguments(tiny_rep: Path, tmp_pa
     _refused(["train-rl", "--out", tmp_path / "afile", "--rep", tiny_rep], "existing file")
 
 
+def test_train_rl_cli_trains_a_features_policy_that_remembers_views(
+    tiny_rep: Path, tmp_path: Path
+) -> None:
+    out = tmp_path / "fs"
+    base = ["train-rl", "--out", out, "--rep", tiny_rep, "--steps", "64", "--n-envs", "1",
+            "--extractor", "features", "--scale-embeddings"]  # fmt: skip
+    code, text = _cli([*base, "--frame-stack", "2"])
+    assert code == 0, text
+    ppo = run_config(out).ppo
+    assert (ppo.extractor, ppo.scale_embeddings, ppo.frame_stack) == ("features", True, 2)
+    _refused([*base, "--frame-stack", "3"], "frame_stack", "--force")
+
+
 # ---------------------------------------------------------------- inputs that must agree
 
 
