@@ -99,13 +99,23 @@ def plot_worlds(results: dict[str, Any], path: Path) -> None:
     plt.close(fig)
 
 
+def same_run(recorded: Path, policy: Path) -> bool:
+    """Whether a results file's absolute ``recorded`` run is ``policy``, also in a clone
+    elsewhere (the same path below the repository's root)."""
+    if recorded.resolve() == policy.resolve():
+        return True
+    mine = policy.resolve()
+    tail = mine.relative_to(ROOT).parts if mine.is_relative_to(ROOT) else mine.parts
+    return recorded.parts[-len(tail) :] == tail
+
+
 def finetune_from_labels(folders: list[Path], policy: Path) -> tuple[dict[str, Any], int]:
     """Fine-tuning results from ``experiment labels`` folders of ``policy``: per label budget
     K > 0, its point at the largest RL budget N tested (one N for every K, else an error)."""
     best: dict[int, dict[str, Any]] = {}
     for folder in folders:
         res = read_json(folder / "labels.json")
-        if Path(res["base_run"]).resolve() != policy.resolve():
+        if not same_run(Path(res["base_run"]), policy):
             raise SystemExit(f"{folder}: fine-tunes {res['base_run']}, not {policy}")
         for p in res["points"]:
             k, n = int(p["labels"]), int(p["rl_steps"])
