@@ -181,11 +181,6 @@ def extractor_kwargs(
             | ({"scale_embeddings": True} if scale_embeddings else {})
             | ({"frames": frames} if frames > 1 else {}),
         }
-    if frames > 1:
-        raise ValueError(
-            f"frame_stack {frames} needs the 'features' extractor (it stacks Dif-VAR's image "
-            f"features), not {name!r}"
-        )
     if name == "nature":
         return {
             "features_extractor_class": CombinedExtractor,

@@ -121,14 +121,15 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         self._views = ViewHistory(self.num_envs, history, hidden, d)
 
     # ------------------------------------------------------------------ model calls
-    def _embed_images(self, images: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-        """``(K, 3, n, n)`` uint8 -> (v^I ``(K, d)``, h^I ``(K, hidden)`` or None)."""
+    def _embed_images(self, images: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(K, 3, n, n)`` uint8 -> (v^I ``(K, d)``, h^I ``(K, hidden)``; ``(K, 0)`` when the
+        policy reads the raw image)."""
         x = torch.as_tensor(images, device=self.device)
         with torch.inference_mode():
             if self.image_features:
                 h, v = self.model.embed_images_with_features(x)  # type: ignore[attr-defined]
                 return v.cpu().numpy(), h.cpu().numpy()
-            return self.model.embed_images(x).cpu().numpy(), None
+            return self.model.embed_images(x).cpu().numpy(), np.zeros((len(x), 0), np.float32)
 
     def _embed_sounds(self, sounds: np.ndarray) -> np.ndarray:
         """v^S for ``(K, l, m)`` MFCC; silence maps to 0 without a forward pass.
@@ -169,13 +170,13 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
     def _policy_obs(
         self,
         image: np.ndarray,
-        h_image: np.ndarray | None,
+        h_image: np.ndarray,
         robot: np.ndarray,
         v_image: np.ndarray,
         v_goal: np.ndarray,
     ) -> dict[str, np.ndarray]:
         """The policy's observation: raw image or its features h^I, then M, v^I, v^S_g
-        (``h_image`` and ``v_image`` as given: one view, or a history's flattened views)."""
+        (``h_image`` and ``v_image``: the view history's, flattened; one view when k = 1)."""
         first = {"h_image": h_image} if self.image_features else {"image": image}
         return {**first, "robot": robot, "v_image": v_image, "v_goal": v_goal.copy()}
 
@@ -185,10 +186,8 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         assert isinstance(obs, dict)
         self._goal_v = self._embed_sounds(obs["goal_sound"])
         v_image, h_image = self._embed_images(obs["image"])
-        if self._views.k > 1:
-            assert h_image is not None
-            self._views.clear(np.arange(self.num_envs))
-            h_image, v_image = self._views.push(h_image, v_image)
+        self._views.clear(np.arange(self.num_envs))
+        h_image, v_image = self._views.push(h_image, v_image)
         return self._policy_obs(obs["image"], h_image, obs["robot"], v_image, self._goal_v)
 
     def step_wait(
@@ -204,7 +203,6 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         images = np.concatenate([step_images, obs["image"][done_idx]])
         v_images, h_images = self._embed_images(images)
         v_step, v_new = v_images[: self.num_envs], v_images[self.num_envs :]
-        h_step = None if h_images is None else h_images[: self.num_envs]
         sounds = [obs["goal_sound"][done_idx]]
         if self._current_sound:
             sounds.insert(0, np.stack([info["current_sound"] for info in infos]))
@@ -215,33 +213,20 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
             v_goal_new = v_sounds[self.num_envs :]
         else:
             v_goal_new = v_sounds
-        # the policy's view of the step: the current image's features, or the last k views
-        h_obs, v_obs = h_step, v_step
-        if self._views.k > 1:
-            assert h_step is not None
-            h_obs, v_obs = self._views.push(h_step, v_step)
+        # the policy's view of the step: the episode's last k views, the current one first
+        h_obs, v_obs = self._views.push(h_images[: self.num_envs], v_step)
         rewrite_terminal_observations(
             infos,
             done_idx,
             lambda i, term: self._policy_obs(
-                term["image"],
-                None if h_obs is None else h_obs[i].copy(),
-                term["robot"],
-                v_obs[i].copy(),
-                self._goal_v[i],
+                term["image"], h_obs[i].copy(), term["robot"], v_obs[i].copy(), self._goal_v[i]
             ),
         )
-        if self._views.k > 1 and len(done_idx):  # new episodes remember nothing
-            assert h_images is not None
+        if len(done_idx):  # the new episodes' first views (they remember nothing) and goals
             self._views.clear(done_idx)
             h_new, v_first = self._views.push(h_images[self.num_envs :], v_new, only=done_idx)
-            h_obs[done_idx], v_obs[done_idx] = h_new, v_first  # type: ignore[index]
-        for k, i in enumerate(done_idx):  # the new episodes' first views and goals
-            self._goal_v[i] = v_goal_new[k]
-            if self._views.k == 1:
-                v_obs[i] = v_new[k]
-                if h_obs is not None and h_images is not None:
-                    h_obs[i] = h_images[self.num_envs + k]
+            h_obs[done_idx], v_obs[done_idx] = h_new, v_first
+            self._goal_v[done_idx] = v_goal_new
         for i, info in enumerate(infos):
             info["task_reward"] = float(task_reward[i])
             info["intrinsic_reward"] = float(reward[i])
