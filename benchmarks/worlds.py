@@ -173,6 +173,9 @@ def main() -> None:
         "--frame-stack", type=int, default=1, help="features policy: views it remembers"
     )
     ap.add_argument(
+        "--action-memory", type=int, default=0, help="past actions the policy sees (one-hot)"
+    )
+    ap.add_argument(
         "--variant",
         default="",
         help="write the results only to worlds_<env>_<variant>.json (a trial beside the "
@@ -217,6 +220,7 @@ def main() -> None:
             extractor=args.extractor,
             scale_embeddings=args.scale_embeddings,
             frame_stack=args.frame_stack,
+            action_memory=args.action_memory,
         ),
         checkpoint_every=args.eval_every,
         goal_sampling=args.goal_sampling,
@@ -292,6 +296,7 @@ def main() -> None:
         "scale_embeddings": args.scale_embeddings,
         "goal_sampling": args.goal_sampling,
         "frame_stack": args.frame_stack,
+        "action_memory": args.action_memory,
         "sound_augment": (yaml.safe_load((rep / "config.yaml").read_text()) or {}).get(
             "sound_augment", 0.0
         ),

@@ -91,19 +91,28 @@ def collect(
     domain: Domain = config_option(CollectConfig, "domain"),
     seed: int = config_option(CollectConfig, "seed"),
     image_size: int = config_option(CollectConfig, "image_size"),
+    near_miss: float = config_option(CollectConfig, "near_miss"),
     force: Annotated[bool, typer.Option(help="replace an existing pairs file")] = False,
 ) -> None:
     """Collect (image, sound, intent) pairs with the env's exploration policy."""
     from difvar.pipeline import collect as do_collect
-    from difvar.pipeline import default_sounds
+    from difvar.pipeline import default_sounds, takes_near_miss
     from difvar.representation import load_pairs
     from difvar.representation.pairs import pairs_info
     from difvar.utils import check_destination
 
     sounds = sounds or default_sounds(env)
     cfg = CollectConfig(
-        env=env, sounds=sounds, n=n, domain=domain, seed=seed, image_size=image_size
+        env=env,
+        sounds=sounds,
+        n=n,
+        domain=domain,
+        seed=seed,
+        image_size=image_size,
+        near_miss=near_miss,
     )
+    if near_miss > 0 and not takes_near_miss(env):
+        fail(f"--near-miss {near_miss}: {env} draws no near-miss views; only row-real does")
     check_destination(out, folder=False, what="pairs")
     if out.is_file() and not force:
         try:
@@ -112,6 +121,8 @@ def collect(
             fail(f"{out}: exists and is not a readable pairs file; pass --force to replace it")
         want = {"env_name": env, "sounds": sounds, "domain": domain, "seed": seed, "n": n}
         want["image_size"] = image_size
+        have.setdefault("near_miss", 0.0)  # files from before the option
+        want["near_miss"] = near_miss
         diffs = [
             f"--{k.replace('_', '-')}: {have.get(k)} (in {out}) vs {v}"
             for k, v in want.items()
@@ -149,14 +160,31 @@ def train_rep(
     force: Force = False,
     proxy_steps: int = config_option(RepTrainConfig, "proxy_steps"),
     sound_augment: float = config_option(RepTrainConfig, "sound_augment"),
+    init: Annotated[
+        Path | None,
+        typer.Option(
+            help="start from this Dif-VAR's weights (a folder from `difvar train-rep` or a "
+            "run folder) instead of a fresh network, e.g. to go on with new pairs"
+        ),
+    ] = None,
 ) -> None:
     """Train Dif-VAR (SupCon + BCE); resumes from OUT/last.pt."""
     from difvar.pipeline import train_rep as do_train
     from difvar.representation.pairs import pairs_info
+    from difvar.representation.train import load_representation, rep_file
     from difvar.utils import prepare_run_folder
 
+    start = None
+    if init is not None:
+        try:
+            start = load_representation(rep_file(init), "cpu")
+        except (FileNotFoundError, ValueError) as exc:
+            fail(f"--init: {exc}")
+        if start.cfg.norm != norm:
+            fail(f"--init {init} has norm {start.cfg.norm!r}; pass --norm {start.cfg.norm}")
+
     cfg = RepTrainConfig(
-        model=RepModelConfig(norm=norm),
+        model=start.cfg if start is not None else RepModelConfig(norm=norm),
         epochs=epochs,
         batch_size=batch_size,
         lr=lr,
@@ -175,7 +203,8 @@ def train_rep(
     record = {
         "command": "train-rep",
         "options": {**cfg.model_dump(mode="json", exclude={"device"}), "sounds": sounds},
-        "inputs": {"pairs": input_record(pairs, "pairs file")},
+        "inputs": {"pairs": input_record(pairs, "pairs file")}
+        | ({"init": input_record(rep_file(init), "Dif-VAR")} if init is not None else {}),
     }
 
     def legacy(folder: Path) -> bool:
@@ -183,7 +212,7 @@ def train_rep(
 
     if prepare_run_folder(out, record, force=force, legacy_match=legacy) == "resume":
         console.print(f"{out}: same arguments as before; continuing it")
-    metrics = do_train(pairs, out, cfg, sounds)
+    metrics = do_train(pairs, out, cfg, sounds, init=start)
     table = Table("metric", "value", title=f"Dif-VAR ({out})")
     for k, v in metrics.items():
         table.add_row(k, f"{v:.4f}" if isinstance(v, float) else str(v))
@@ -209,6 +238,7 @@ def train_rl(
     extractor: Extractor = config_option(PPOConfig, "extractor"),
     scale_embeddings: bool = config_option(PPOConfig, "scale_embeddings"),
     frame_stack: int = config_option(PPOConfig, "frame_stack"),
+    action_memory: int = config_option(PPOConfig, "action_memory"),
     force: Force = False,
 ) -> None:
     """Train PPO with the intrinsic reward; resumes from OUT/checkpoints."""
@@ -235,7 +265,10 @@ def train_rl(
         checkpoint_every=checkpoint_every,
         goal_sampling=goal_sampling,
         ppo=PPOConfig(
-            extractor=extractor, scale_embeddings=scale_embeddings, frame_stack=frame_stack
+            extractor=extractor,
+            scale_embeddings=scale_embeddings,
+            frame_stack=frame_stack,
+            action_memory=action_memory,
         ),
     )
     get_method(method).check_config(cfg)  # before any file is written
@@ -341,6 +374,7 @@ def finetune(
     reward: RewardKind | None = config_option(FinetuneConfig, "reward"),
     rl_lr: float = config_option(FinetuneConfig, "rl_learning_rate", "--rl-lr"),
     sound_augment: float = config_option(FinetuneConfig, "sound_augment"),
+    image_augment: float = config_option(FinetuneConfig, "image_augment"),
     rl_target_kl: float | None = config_option(FinetuneConfig, "rl_target_kl"),
     skip_bad: Annotated[
         bool, typer.Option(help="leave out unusable files (listed) instead of stopping")
@@ -360,6 +394,7 @@ def finetune(
         rl_steps=rl_steps,
         rep_epochs=rep_epochs,
         sound_augment=sound_augment,
+        image_augment=image_augment,
         domain=domain,
         reward=reward,
         rl_learning_rate=rl_lr,

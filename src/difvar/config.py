@@ -24,6 +24,7 @@ MAX_ENVS = 256  # parallel envs: more is a typo on any machine this runs on
 CHECKPOINTS_PER_RUN = 10  # RLConfig.checkpoint_every = None: about this many per budget
 MAX_CHECKPOINT_EVERY = 50_000
 MAX_FRAME_STACK = 16  # views a features policy may remember (PPOConfig.frame_stack)
+MAX_ACTION_MEMORY = 16  # past actions a policy may see (PPOConfig.action_memory)
 EVAL_SEED_STRIDE = 1000  # evaluation seed s runs its envs from EvalConfig.seed + 1000 s
 
 EnvName = Literal["row", "desk", "home", "row-real"]
@@ -136,6 +137,18 @@ class RepTrainConfig(StrictModel):
     image_shift: int = Field(
         2, ge=0, description="max random image shift (px) used as augmentation"
     )
+    image_augment: float = Field(
+        0.0,
+        ge=0,
+        le=1,
+        description="share of each batch's images seen as another camera would: a zoom and "
+        "brightness, contrast and colour gains (difvar.representation.image_views); 0 = the "
+        "paper (shifts only)",
+    )
+    image_zoom: float = Field(0.15, ge=0, lt=1, description="image_augment: zoom factor 1 +- this")
+    image_jitter: float = Field(
+        0.25, ge=0, lt=1, description="image_augment: brightness, contrast, colour gains 1 +- this"
+    )
     sound_augment: float = Field(
         0.0,
         ge=0,
@@ -181,6 +194,13 @@ class CollectConfig(StrictModel):
     )
     seed: int = Field(0, ge=0)
     image_size: int = Field(64, ge=MIN_IMAGE_SIZE, le=MAX_IMAGE_SIZE)
+    near_miss: float = Field(
+        0.0,
+        ge=0,
+        le=1,
+        description="share of views that are near misses: one or two moves (or a turn) from "
+        "a pre-grasp pose, where the grasp fails (row-real only); 0 = the views as before",
+    )
 
 
 OLD_PAIRS_SEED_OFFSET = 7919
@@ -234,6 +254,14 @@ class PPOConfig(StrictModel):
         description="features extractor: the policy sees h^I and v^I of its last k views "
         "(zeros before the episode's first), a short memory for worlds the camera shows in "
         "part (Home); 1 = the current view only",
+    )
+    action_memory: int = Field(
+        0,
+        ge=0,
+        le=MAX_ACTION_MEMORY,
+        description="the policy also sees its last k actions of the episode, one-hot, newest "
+        "first (zeros before the first): a memory that lets a deterministic policy keep a "
+        "direction instead of looping between views; 0 = the paper (no memory)",
     )
 
     @model_validator(mode="after")
@@ -307,6 +335,14 @@ class FinetuneConfig(StrictModel):
         "fine-tuning (as train-rep --sound-augment; 0 = the paper: a few recordings of one "
         "person are then seen exactly as recorded)",
     )
+    image_augment: float = Field(
+        0.0,
+        ge=0,
+        le=1,
+        description="share of the images Dif-VAR sees as another camera would while "
+        "fine-tuning (zoom, light and colour; as RepTrainConfig.image_augment): the user's few "
+        "hundred views of the new place are not learned by heart; 0 = the paper",
+    )
     batch_size: int = Field(128, ge=2)
     temperature: float = Field(0.25, gt=0, description="tau of the SSC loss (Eq. 6)")
     alpha_contrastive: float = Field(1.0, ge=0)
@@ -341,7 +377,7 @@ class FinetuneConfig(StrictModel):
 
     # fields added after fine-tuning grids were committed: left out of a cell's arguments while
     # at their default, so finished cells keep their spec (experiments.grid) and are reused
-    LATER_FIELDS: ClassVar[tuple[str, ...]] = ("sound_augment",)
+    LATER_FIELDS: ClassVar[tuple[str, ...]] = ("sound_augment", "image_augment")
 
     def cell_kwargs(self) -> dict[str, Any]:
         """What a fine-tuning grid cell's result depends on: every field but the per-cell

@@ -21,6 +21,7 @@ from difvar.config import (
 from difvar.envs import make_env
 from difvar.methods import get_method
 from difvar.representation import collect_pairs, load_pairs, save_pairs, train_representation
+from difvar.representation.model import DifVAR
 from difvar.utils import PathLike, write_json
 
 
@@ -33,16 +34,30 @@ def default_sounds(env: str) -> str:
     return str(inspect.signature(env_class(env).__init__).parameters["sounds"].default)
 
 
+def takes_near_miss(env: str) -> bool:
+    """Whether world ``env`` draws near-miss pair views (``CollectConfig.near_miss``)."""
+    import inspect
+
+    from difvar.envs import env_class
+
+    return "near_miss" in inspect.signature(env_class(env).__init__).parameters
+
+
 def collect(cfg: CollectConfig, out: PathLike, progress: bool = True) -> Path:
     """Collect ``cfg.n`` pairs into an HDF5 file (builds the sound set if needed)."""
     sounds = cfg.sounds or default_sounds(cfg.env)
     ensure_corpus(sounds)
-    env = make_env(cfg.env, sounds=sounds, domain=cfg.domain, image_size=cfg.image_size)
+    extra = {"near_miss": cfg.near_miss} if cfg.near_miss > 0 else {}
+    if extra and not takes_near_miss(cfg.env):
+        raise ValueError(f"near_miss: {cfg.env} draws no near-miss views; only row-real does")
+    env = make_env(cfg.env, sounds=sounds, domain=cfg.domain, image_size=cfg.image_size, **extra)
     try:
         data = collect_pairs(env, cfg.n, cfg.seed, cfg.steps_per_episode, progress)
     finally:
         env.close()
     data.attrs["env_name"] = cfg.env
+    if cfg.near_miss > 0:
+        data.attrs["near_miss"] = cfg.near_miss
     save_pairs(out, data)
     return Path(out)
 
@@ -53,15 +68,17 @@ def train_rep(
     cfg: RepTrainConfig,
     sounds: str | None = None,
     progress: bool = True,
+    init: DifVAR | None = None,
 ) -> dict[str, Any]:
-    """Train Dif-VAR on a pairs file; unseen-speaker accuracy from the sound set's unseen split."""
+    """Train Dif-VAR on a pairs file (from ``init``'s weights when given); unseen-speaker
+    accuracy from the sound set's unseen split."""
     data = load_pairs(pairs)
     name = sounds or str(data.attrs.get("sounds", ""))
     unseen = None
     if name:
         bank = SoundBank(ensure_corpus(name), "unseen")
         unseen = (bank.features, bank.labels)
-    metrics = train_representation(data, cfg, out, unseen, progress=progress)
+    metrics = train_representation(data, cfg, out, unseen, init=init, progress=progress)
     metrics["pairs_file"] = str(Path(pairs).resolve())
     write_json(Path(out) / "rep-metrics.json", metrics)
     return metrics

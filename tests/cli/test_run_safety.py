@@ -135,6 +135,27 @@ def test_train_rl_cli_trains_a_features_policy_that_remembers_views(
     _refused([*base, "--frame-stack", "3"], "frame_stack", "--force")
 
 
+def test_train_rep_init_goes_on_from_the_given_weights(
+    tiny_rep: Path, pairs_file: Path, tmp_path: Path
+) -> None:
+    """--init: one epoch at a tiny learning rate stays next to the given Dif-VAR (a fresh
+    network would not), the input is recorded, and its config is the one trained."""
+    out = tmp_path / "cont"
+    args = ["train-rep", "--pairs", pairs_file, "--out", out, "--epochs", "1", "--lr", "1e-7"]
+    code, text = _cli([*args, "--init", tiny_rep])
+    assert code == 0, text
+    start, cont = load_representation(tiny_rep), load_representation(out)
+    w0, w1 = dict(start.named_parameters()), dict(cont.named_parameters())  # not BN stats
+    drift = max(float((w0[k].float() - w1[k].float()).abs().max()) for k in w0)
+    assert read_json(out / "made-by.json")["inputs"]["init"]["sha256"] == path_sha256(
+        tiny_rep / "rep.pt"
+    )
+    fresh = tmp_path / "fresh"
+    assert _cli([*args[:4], fresh, *args[5:], "--seed", "1"])[0] == 0
+    w2 = dict(load_representation(fresh).named_parameters())
+    assert drift < 0.01 * max(float((w0[k].float() - w2[k].float()).abs().max()) for k in w0)
+
+
 # ---------------------------------------------------------------- inputs that must agree
 
 

@@ -41,6 +41,8 @@ def _refused(args: list[str], *needles: str) -> str:
         (["collect", "--out", "x.h5", "--domain", "nosuch"], ["--domain", "'original'"]),
         (["collect", "--out", "x.h5", "--env", "nosuch"], ["--env", "nosuch", "row"]),
         (["collect", "--out", "x.h5", "--sounds", "nosuch"], ["--sounds", "wordset"]),
+        (["collect", "--out", "x.h5", "--near-miss", "0.3"], ["--near-miss", "only row-real"]),
+        (["collect", "--out", "x.h5", "--near-miss", "2"], ["--near-miss"]),
         (["train-rl", "--out", "r", "--rep", "none", "--steps", "-5"], ["--steps", "-5"]),
         (["train-rl", "--out", "r", "--rep", "none", "--n-envs", "0"], ["--n-envs"]),
         (["train-rl", "--out", "r", "--rep", "none", "--reward", "nosuch"], ["--reward", "'ic+'"]),
@@ -60,6 +62,14 @@ def _refused(args: list[str], *needles: str) -> str:
         (["train-rep", "--pairs", "p.h5", "--out", "o", "--epochs", "0"], ["--epochs"]),
         (["train-rep", "--pairs", "p.h5", "--out", "o", "--batch-size", "0"], ["--batch-size"]),
         (["train-rep", "--pairs", "no/such.h5", "--out", "o"], ["no/such.h5", "not found"]),
+        (
+            ["train-rep", "--pairs", "p.h5", "--out", "o", "--init", "no/such"],
+            ["--init", "no/such", "no Dif-VAR checkpoint"],
+        ),
+        (
+            ["train-rl", "--out", "r", "--rep", "x", "--method", "e2e", "--action-memory", "2"],
+            ["--action-memory", "e2e", "difvar-flat"],
+        ),
         (
             ["finetune", "--run", "r", "--pairs", "p", "--out", "o", "--rl-steps", "-1"],
             ["--rl-steps"],

@@ -77,3 +77,30 @@ def test_rotate_toggles_the_yaw(env: R.RowRealEnv) -> None:
         obs, *_ = env.step(R.ACT_ROTATE)
         assert env.yaw == (math.pi / 2 if before == 0.0 else 0.0)
         assert obs["robot"][2] == (1.0 if env.yaw else -1.0)
+
+
+def test_near_miss_views_are_empty_and_beside_a_pregrasp_pose(make_world) -> None:
+    """near_miss = 1: every pair view is empty, one to NEAR_MISS_MOVES moves (or a turn) from
+    a pose whose grasp lifts an object; near_miss = 0 leaves the views (and their random
+    draws) as they were."""
+    env = make_world("row-real", near_miss=1.0)
+    rng = np.random.default_rng(3)
+    env.reset(seed=5)
+    step = env.action_step
+    for _ in range(30):
+        _, info = env.exploration_step(rng)
+        assert info["view_intent"] == env.empty_intent
+        tip = env.gripper_xy
+        d = np.abs(env.object_positions() - tip)
+        # within the pre-grasp window (+-2 cm) plus the moves, of some object, on one axis
+        reach = 0.02 + R.NEAR_MISS_MOVES * step + 1e-6
+        assert (d <= reach).all(axis=1).any()
+    plain, again = make_world("row-real"), make_world("row-real", near_miss=0.0)
+    views = []
+    for e in (plain, again):
+        e.reset(seed=9)
+        r = np.random.default_rng(4)
+        views.append([e.exploration_step(r)[1]["view_intent"] for _ in range(8)])
+    assert views[0] == views[1]
+    with pytest.raises(ValueError, match="near_miss"):
+        make_world("row-real", near_miss=1.5)

@@ -153,3 +153,46 @@ def test_a_view_history_remembers_the_episode_and_forgets_at_its_end(tiny_rep: P
     one.close()
     with pytest.raises(ValueError, match="features"):
         IntrinsicRewardVecEnv(make_vec_env("row", 1, seed=0, kind="dummy"), model, "ic+", history=2)
+
+
+def test_an_action_memory_holds_the_episode_s_last_actions_and_forgets_at_its_end(
+    tiny_rep: Path,
+) -> None:
+    """actions = 2: past_actions holds the episode's last 2 actions one-hot, newest first,
+    zeros before its first step; the terminal observation keeps the ended episode's actions,
+    the next episode starts with none; rewards are those of the env without a memory."""
+    model = load_representation(tiny_rep)
+
+    def make(actions: int) -> IntrinsicRewardVecEnv:
+        venv = make_vec_env("row", 2, seed=4, kind="dummy", env_kwargs={"episode_length": 3})
+        return IntrinsicRewardVecEnv(venv, model, "ic+", actions=actions)
+
+    env, plain = make(2), make(0)
+    n_act = int(env.action_space.n)  # type: ignore[attr-defined]
+    assert env.observation_space["past_actions"].shape == (2 * n_act,)
+    assert "past_actions" not in plain.observation_space.spaces
+    eye = np.eye(n_act, dtype=np.float32)
+    obs = env.reset()
+    plain.reset()
+    assert not obs["past_actions"].any()
+    taken: list[np.ndarray] = []
+    for t in range(4):
+        act = np.array([t % n_act, (t + 2) % n_act])
+        obs, rew, dones, infos = env.step(act)
+        _, plain_rew, _, _ = plain.step(act)
+        np.testing.assert_allclose(rew, plain_rew, atol=1e-6)
+        taken.append(act)
+        if dones.all():  # t = 2: the ended episode's last two actions, then a fresh memory
+            term = infos[1]["terminal_observation"]["past_actions"].reshape(2, n_act)
+            np.testing.assert_array_equal(term, eye[[taken[-1][1], taken[-2][1]]])
+            assert not obs["past_actions"].any()
+            taken = []
+        else:
+            mem = obs["past_actions"].reshape(2, 2, n_act)
+            np.testing.assert_array_equal(mem[:, 0], eye[taken[-1]])
+            if len(taken) > 1:
+                np.testing.assert_array_equal(mem[:, 1], eye[taken[-2]])
+            else:
+                assert not mem[:, 1].any()
+    env.close()
+    plain.close()

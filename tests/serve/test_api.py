@@ -402,9 +402,13 @@ def test_a_features_policy_acts_as_sb3_predicts(wordset: Path) -> None:
         world.close()
 
 
-def test_a_policy_that_remembers_views_acts_as_in_its_env(tiny_rep: Path, tmp_path: Path) -> None:
-    """frame_stack = 3: the robot's memory of an episode gives the observation the training env
-    gives (its last 3 views), so the served action is SB3's predict on the env's observation."""
+@pytest.mark.parametrize(("frames", "past_actions"), [(3, 0), (1, 4), (2, 2)])
+def test_a_policy_with_memory_acts_as_in_its_env(
+    tiny_rep: Path, tmp_path: Path, frames: int, past_actions: int
+) -> None:
+    """frame_stack = f, action_memory = a: the robot's memory of an episode gives the
+    observation the training env gives (its last f views, its last a actions), so the served
+    action is SB3's predict on the env's observation."""
     import torch
 
     from difvar.config import PPOConfig, RLConfig
@@ -413,23 +417,40 @@ def test_a_policy_that_remembers_views_acts_as_in_its_env(tiny_rep: Path, tmp_pa
     from difvar.rl import IntrinsicRewardVecEnv, make_vec_env
     from difvar.serve.robot import ActNet, Robot
 
-    ppo = PPOConfig(extractor="features", frame_stack=3, n_steps=32, batch_size=32, n_epochs=1)
+    ppo = PPOConfig(
+        extractor="features",
+        frame_stack=frames,
+        action_memory=past_actions,
+        n_steps=32,
+        batch_size=32,
+        n_epochs=1,
+    )
     cfg = RLConfig(steps=64, n_envs=2, vec_env="dummy", ppo=ppo)
     get_method("difvar-flat").train(cfg, tmp_path / "run", rep=tiny_rep, progress=False)
     robot = Robot(tmp_path / "run")
-    assert robot.frames == 3 and not isinstance(robot.net, ActNet)
-    with pytest.raises(ValueError, match="remembers 3 views"):
+    assert (robot.frames, robot.past_actions) == (frames, past_actions)
+    assert not isinstance(robot.net, ActNet)
+    with pytest.raises(ValueError, match=f"remembers {frames} views and {past_actions} actions"):
         robot.act(np.zeros((3, 64, 64), np.uint8), np.zeros(robot.robot_dim, np.float32), None)
     venv = make_vec_env("row", 1, seed=7, kind="dummy")
     env = IntrinsicRewardVecEnv(
-        venv, load_representation(tiny_rep), "ic+", image_features=True, history=3
+        venv,
+        load_representation(tiny_rep),
+        "ic+",
+        image_features=True,
+        history=frames,
+        actions=past_actions,
     )
     obs, memory = env.reset(), robot.new_memory()
+    assert memory is not None
     try:
         for _ in range(6):
             image = venv.envs[0].camera_image()
+            if memory.actions is not None:
+                np.testing.assert_array_equal(memory.actions.one_hot(), obs["past_actions"])
             act = robot.act(image, obs["robot"][0], obs["v_goal"][0], memory)
-            np.testing.assert_allclose(memory.h.reshape(1, -1), obs["h_image"], atol=1e-5)
+            if memory.views is not None:
+                np.testing.assert_allclose(memory.views.h.reshape(1, -1), obs["h_image"], atol=1e-5)
             with torch.inference_mode():
                 want = int(robot.ppo.predict(obs, deterministic=True)[0][0])
             assert act.action == want

@@ -62,6 +62,8 @@ ROW_CENTER_LO = np.array([0.50, -0.05])
 ROW_CENTER_HI = np.array([0.62, 0.05])
 NEAR_RADIUS = 0.06  # only objects this close (horizontally) are checked for a pre-grasp pose
 YAWS = (0.0, math.pi / 2)
+NEAR_MISS_MOVES = 2  # a near-miss pair view is at most this many moves from a pre-grasp pose
+NEAR_MISS_TURN = 0.2  # ... or, this share of them, the pre-grasp position at the other yaw
 
 # Domain randomization ranges (original domain) and the unseen domain's fixed values.
 BASE_EYE = np.array([0.95, -0.42, 0.78])
@@ -167,6 +169,8 @@ class RowRealEnv(RowEnv):
     Args:
         action_step: gripper displacement per move action (m).
         camera: fix the camera (disables the camera randomization).
+        near_miss: share of pair-collection views that are near misses (see
+            :meth:`exploration_step`); 0 = the views as before.
     """
 
     intent_names = ("first object", "second object", "third object", "fourth object")
@@ -180,8 +184,12 @@ class RowRealEnv(RowEnv):
         episode_length: int = 40,
         action_step: float = 0.03,
         camera: Camera | None = None,
+        near_miss: float = 0.0,
         **kwargs: Any,
     ) -> None:
+        if not 0.0 <= near_miss <= 1.0:
+            raise ValueError(f"near_miss is a share of the views, in [0, 1], got {near_miss}")
+        self.near_miss = near_miss
         self._fixed_camera = camera
         self._yaw_index = 0
         self._lifted: int | None = None  # object index (not ordinal) held up by the gripper
@@ -497,13 +505,21 @@ class RowRealEnv(RowEnv):
 
         An object's views: a pre-grasp pose of it (position and yaw from which the grasp lifts
         it) or, one time in four, the object lifted in the gripper. Empty views: anywhere, or
-        near an object in a pose the grasp fails from.
+        near an object in a pose the grasp fails from. With ``near_miss`` > 0, that share of
+        the views is drawn first as a *near miss*: a pre-grasp pose of a random object moved
+        1 to ``NEAR_MISS_MOVES`` moves along one axis, or turned to the other yaw, where the
+        grasp fails (empty) — the views a policy ends in one move short of its goal, which
+        Dif-VAR must not pay for.
         """
         if self._lifted is not None:  # put a lifted object back on the table
             k = self._lifted
             self._lifted = None
             self._place_object(k)
         self._set_fingers(KUKA_FINGER_MAX_OPENING)
+        if self.near_miss > 0 and rng.random() < self.near_miss:
+            near = self._near_miss_view(rng)
+            if near is not None:
+                return near
         label = int(rng.integers(self.n_intents + 1))
         if label < self.n_intents:
             k = int(self._order[label])
@@ -530,6 +546,27 @@ class RowRealEnv(RowEnv):
             if self._view_intent() == self.empty_intent:
                 break
         return self._observe()
+
+    def _near_miss_view(
+        self, rng: np.random.Generator
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]] | None:
+        """An empty view one to ``NEAR_MISS_MOVES`` moves (or one turn) from a pre-grasp pose
+        of a random object; ``None`` if 20 draws found none."""
+        for _ in range(20):
+            k = int(rng.integers(4))
+            self._yaw_index = int(rng.integers(len(YAWS)))
+            xy = self._blocks[k] + rng.uniform(-0.02, 0.02, 2)
+            if self.grasp_would_lift(xy) != k:
+                continue
+            if rng.random() < NEAR_MISS_TURN:
+                self._yaw_index = 1 - self._yaw_index
+            else:
+                moves = int(rng.integers(1, NEAR_MISS_MOVES + 1))
+                xy = xy + MOVES[int(rng.integers(1, 5))] * self.action_step * moves
+            self._move_tip(xy)
+            if self._view_intent() == self.empty_intent:
+                return self._observe()
+        return None
 
     def _release(self) -> None:
         """Put a held object back where it was and raise the open gripper to travel height."""

@@ -83,11 +83,19 @@ def _show(folder: Path, table: str, *more: str) -> None:
 
 
 def _finetune(
-    old_pairs: int, reward: RewardKind | None, rl_lr: float, rep_epochs: int
+    old_pairs: int,
+    reward: RewardKind | None,
+    rl_lr: float,
+    rep_epochs: int,
+    image_augment: float,
 ) -> FinetuneConfig:
     """The fine-tuning settings of a grid's cells from the command's --old-pairs and --ft-*."""
     return FinetuneConfig(
-        old_pairs=old_pairs, reward=reward, rl_learning_rate=rl_lr, rep_epochs=rep_epochs
+        old_pairs=old_pairs,
+        reward=reward,
+        rl_learning_rate=rl_lr,
+        rep_epochs=rep_epochs,
+        image_augment=image_augment,
     )
 
 
@@ -115,6 +123,7 @@ def finetune_cmd(
     ft_reward: RewardKind | None = config_option(FinetuneConfig, "reward"),
     ft_rl_lr: float = config_option(FinetuneConfig, "rl_learning_rate", "--rl-lr"),
     ft_rep_epochs: int = config_option(FinetuneConfig, "rep_epochs", "--rep-epochs"),
+    ft_image_augment: float = config_option(FinetuneConfig, "image_augment", "--image-augment"),
     out: Out = None,
     address: Address = None,
     cpus_per_cell: CpusPerCell = 1.0,
@@ -140,7 +149,7 @@ def finetune_cmd(
         seeds=seeds,
         rl_steps=rl_steps,
         episodes_per_intent=episodes_per_intent,
-        finetune=_finetune(old_pairs, ft_reward, ft_rl_lr, ft_rep_epochs),
+        finetune=_finetune(old_pairs, ft_reward, ft_rl_lr, ft_rep_epochs, ft_image_augment),
         grid=grid,
     )
     console.print((out / "table.md").read_text())
@@ -226,6 +235,7 @@ def table3_cmd(
     ft_reward: RewardKind | None = config_option(FinetuneConfig, "reward"),
     ft_rl_lr: float = config_option(FinetuneConfig, "rl_learning_rate", "--rl-lr"),
     ft_rep_epochs: int = config_option(FinetuneConfig, "rep_epochs", "--rep-epochs"),
+    ft_image_augment: float = config_option(FinetuneConfig, "image_augment", "--image-augment"),
     out: Out = None,
     address: Address = None,
     cpus_per_cell: CpusPerCell = 1.0,
@@ -246,7 +256,7 @@ def table3_cmd(
         methods=_names(methods) if methods else None,
         rl_steps=rl_steps,
         episodes_per_intent=episodes_per_intent,
-        finetune=_finetune(old_pairs, ft_reward, ft_rl_lr, ft_rep_epochs),
+        finetune=_finetune(old_pairs, ft_reward, ft_rl_lr, ft_rep_epochs, ft_image_augment),
         grid=grid,
     )
     _show(folder, "table3.md", "table3.png", "table3.json")
@@ -263,6 +273,7 @@ def labels_cmd(
     ft_reward: RewardKind | None = config_option(FinetuneConfig, "reward"),
     ft_rl_lr: float = config_option(FinetuneConfig, "rl_learning_rate", "--rl-lr"),
     ft_rep_epochs: int = config_option(FinetuneConfig, "rep_epochs", "--rep-epochs"),
+    ft_image_augment: float = config_option(FinetuneConfig, "image_augment", "--image-augment"),
     out: Out = None,
     address: Address = None,
     cpus_per_cell: CpusPerCell = 1.0,
@@ -285,7 +296,7 @@ def labels_cmd(
         steps,
         seeds=seeds,
         episodes_per_intent=episodes_per_intent,
-        finetune=_finetune(old_pairs, ft_reward, ft_rl_lr, ft_rep_epochs),
+        finetune=_finetune(old_pairs, ft_reward, ft_rl_lr, ft_rep_epochs, ft_image_augment),
         grid=grid,
     )
     _show(folder, "labels.md", "labels.png", "labels.json")

@@ -64,9 +64,18 @@ class Method(abc.ABC):
     #: ``FinetuneConfig.rl_steps`` continues its RL from there (its representation step is kept);
     #: then one fine-tuning gives success at several RL budgets (``experiment labels``).
     finetune_continues: bool = False
+    #: whether the policy reads Dif-VAR's reward wrapper, which keeps the episode's views
+    #: (``PPOConfig.frame_stack``) and actions (``PPOConfig.action_memory``).
+    keeps_memory: bool = True
 
     def check_config(self, cfg: RLConfig) -> None:
         """Raise ``ValueError`` (one line) for settings this method cannot honour."""
+        memory = cfg.ppo.frame_stack > 1 or cfg.ppo.action_memory > 0
+        if memory and not self.keeps_memory:
+            raise ValueError(
+                f"--frame-stack / --action-memory: {self.name}'s policy keeps no memory of "
+                "its episode; use them with difvar-flat or difvar-hier"
+            )
         if cfg.goal_sampling == "by_failure" and not self.draws_goals:
             raise ValueError(
                 f"--goal-sampling by_failure: {self.name} gives each env one fixed goal, so "

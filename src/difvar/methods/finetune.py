@@ -157,6 +157,7 @@ def finetune_representation(
         batch_size=cfg.batch_size,
         lr=cfg.rep_lr,
         sound_augment=cfg.sound_augment,
+        image_augment=cfg.image_augment,
         temperature=cfg.temperature,
         alpha_contrastive=cfg.alpha_contrastive,
         alpha_bce=cfg.alpha_bce,

@@ -48,6 +48,7 @@ from difvar.methods.finetune import (
 )
 from difvar.methods.labels import var_labels
 from difvar.representation import PairData, load_pairs, load_representation
+from difvar.representation.image_views import random_shift
 from difvar.representation.losses import empty_bce_loss, triplet_loss
 from difvar.representation.model import DifVAR
 from difvar.representation.train import (
@@ -55,7 +56,6 @@ from difvar.representation.train import (
     REP_FILE,
     compute_centroids,
     embed_all,
-    random_shift,
     rep_metrics,
     save_representation,
     train_representation,

@@ -23,10 +23,10 @@ from typing import Any
 
 import numpy as np
 import torch
-from torch import nn
 
 from difvar.config import RepModelConfig, RepTrainConfig, save_config
 from difvar.representation.generalisation import ProxyConfig, augment_mfcc, rep_generalisation
+from difvar.representation.image_views import augment_images
 from difvar.representation.losses import empty_bce_loss, ssc_loss, supcon_loss
 from difvar.representation.model import EMBED_BATCH, DifVAR
 from difvar.representation.pairs import PairData
@@ -64,21 +64,6 @@ def split_by_episode(
     val_eps = set(rng.choice(eps, size=n_val, replace=False).tolist()) if n_val else set()
     is_val = np.array([e in val_eps for e in data.episode])
     return np.flatnonzero(~is_val), np.flatnonzero(is_val)
-
-
-def random_shift(images: torch.Tensor, max_shift: int, gen: torch.Generator) -> torch.Tensor:
-    """Shift each image by up to ``max_shift`` px (replicate padding), ``(N, 3, n, n)``.
-
-    Returns float pixel values 0-255 (the image encoder scales them), or ``images`` as they
-    are for ``max_shift`` 0.
-    """
-    if max_shift <= 0:
-        return images
-    n, _, h, w = images.shape
-    pad = nn.functional.pad(images.float(), (max_shift,) * 4, mode="replicate")
-    dx = torch.randint(0, 2 * max_shift + 1, (n,), generator=gen)
-    dy = torch.randint(0, 2 * max_shift + 1, (n,), generator=gen)
-    return torch.stack([pad[i, :, dy[i] : dy[i] + h, dx[i] : dx[i] + w] for i in range(n)])
 
 
 def augment_sounds(
@@ -361,9 +346,7 @@ def train_representation(
             model.train()
             sums: dict[str, float] = {"loss": 0.0, "contrastive": 0.0, "bce": 0.0}
             for b in _batches(len(train), cfg.batch_size, rng):
-                img = random_shift(torch.as_tensor(train.images[b]), cfg.image_shift, gen).to(
-                    device
-                )
+                img = augment_images(torch.as_tensor(train.images[b]), cfg, gen).to(device)
                 has_sound = torch.as_tensor(~train.empty[b])
                 snd = augment_sounds(
                     torch.as_tensor(train.sounds[b]), has_sound, model, cfg, gen

@@ -40,6 +40,7 @@ from difvar.rl.policy import uses_image_features
 from difvar.rl.vec import rewrite_terminal_observations
 
 POLICY_KEYS = ("image", "robot")
+PAST_ACTIONS_KEY = "past_actions"  # the policy's last k actions, one-hot (action_memory = k)
 SOUND_CACHE_SIZE = 50_000  # cached sound embeddings (32 floats each)
 
 
@@ -51,7 +52,9 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
     of the raw image: ``{h_image, robot, v_image, v_goal}``, for the ``features`` policy.
     With ``history = k > 1`` (features only) ``h_image`` and ``v_image`` hold the episode's
     last k views, newest first, ``(k * hidden,)`` and ``(k * d,)``, zeros before its first
-    view (:class:`ViewHistory`); the reward is always the current view's.
+    view (:class:`ViewHistory`); the reward is always the current view's. With ``actions =
+    k > 0`` the observation also holds ``past_actions`` ``(k * A,)``: the episode's last k
+    actions one-hot, newest first, zeros before its first step (:class:`ActionHistory`).
 
     Args:
         venv: a VecEnv of :class:`difvar.envs.CommandEnv` (Dict observations with ``image``,
@@ -61,6 +64,7 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         device: torch device for the forward passes.
         image_features: replace ``image`` by ``h_image`` in the policy's observation.
         history: views in ``h_image`` and ``v_image`` (``PPOConfig.frame_stack``).
+        actions: past actions in ``past_actions`` (``PPOConfig.action_memory``; 0 = none).
     """
 
     def __init__(
@@ -71,6 +75,7 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         device: str = "cpu",
         image_features: bool = False,
         history: int = 1,
+        actions: int = 0,
     ) -> None:
         if history > 1 and not image_features:
             raise ValueError(
@@ -101,12 +106,21 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
             if image_features
             else {"image": space["image"]}
         )
+        if actions and not isinstance(venv.action_space, gym.spaces.Discrete):
+            raise ValueError(f"a memory of {actions} actions needs a discrete action space")
+        n_actions = int(venv.action_space.n) if actions else 0  # type: ignore[attr-defined]
+        memory = (
+            {PAST_ACTIONS_KEY: gym.spaces.Box(0.0, 1.0, (actions * n_actions,), np.float32)}
+            if actions
+            else {}
+        )
         obs_space = gym.spaces.Dict(
             {
                 **first,
                 "robot": space["robot"],
                 "v_image": gym.spaces.Box(-1.0, 1.0, (history * d,), np.float32),
                 "v_goal": gym.spaces.Box(-1.0, 1.0, (d,), np.float32),
+                **memory,
             }
         )
         super().__init__(venv, observation_space=obs_space)
@@ -119,6 +133,7 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         self._sound_shape = space["goal_sound"].shape
         self._sound_cache: dict[bytes, np.ndarray] = {}
         self._views = ViewHistory(self.num_envs, history, hidden, d)
+        self._actions = ActionHistory(self.num_envs, actions, n_actions) if actions else None
 
     # ------------------------------------------------------------------ model calls
     def _embed_images(self, images: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -174,11 +189,17 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         robot: np.ndarray,
         v_image: np.ndarray,
         v_goal: np.ndarray,
+        past_actions: np.ndarray | None = None,
     ) -> dict[str, np.ndarray]:
         """The policy's observation: raw image or its features h^I, then M, v^I, v^S_g
-        (``h_image`` and ``v_image``: the view history's, flattened; one view when k = 1)."""
+        (``h_image`` and ``v_image``: the view history's, flattened; one view when k = 1)
+        and, with an action memory, the past actions."""
         first = {"h_image": h_image} if self.image_features else {"image": image}
-        return {**first, "robot": robot, "v_image": v_image, "v_goal": v_goal.copy()}
+        memory = {} if past_actions is None else {PAST_ACTIONS_KEY: past_actions}
+        return {**first, "robot": robot, "v_image": v_image, "v_goal": v_goal.copy(), **memory}
+
+    def _past_actions(self) -> np.ndarray | None:
+        return None if self._actions is None else self._actions.one_hot()
 
     # ------------------------------------------------------------------ VecEnv API
     def reset(self) -> dict[str, np.ndarray]:  # type: ignore[override]
@@ -188,7 +209,16 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         v_image, h_image = self._embed_images(obs["image"])
         self._views.clear(np.arange(self.num_envs))
         h_image, v_image = self._views.push(h_image, v_image)
-        return self._policy_obs(obs["image"], h_image, obs["robot"], v_image, self._goal_v)
+        if self._actions is not None:
+            self._actions.clear(np.arange(self.num_envs))
+        return self._policy_obs(
+            obs["image"], h_image, obs["robot"], v_image, self._goal_v, self._past_actions()
+        )
+
+    def step_async(self, actions: np.ndarray) -> None:
+        if self._actions is not None:
+            self._actions.push(np.asarray(actions).reshape(self.num_envs))
+        self.venv.step_async(actions)
 
     def step_wait(
         self,
@@ -215,22 +245,31 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
             v_goal_new = v_sounds
         # the policy's view of the step: the episode's last k views, the current one first
         h_obs, v_obs = self._views.push(h_images[: self.num_envs], v_step)
+        acts = self._past_actions()  # the step's action included
         rewrite_terminal_observations(
             infos,
             done_idx,
             lambda i, term: self._policy_obs(
-                term["image"], h_obs[i].copy(), term["robot"], v_obs[i].copy(), self._goal_v[i]
+                term["image"],
+                h_obs[i].copy(),
+                term["robot"],
+                v_obs[i].copy(),
+                self._goal_v[i],
+                None if acts is None else acts[i].copy(),
             ),
         )
         if len(done_idx):  # the new episodes' first views (they remember nothing) and goals
             self._views.clear(done_idx)
+            if self._actions is not None:
+                self._actions.clear(done_idx)
+                acts = self._past_actions()
             h_new, v_first = self._views.push(h_images[self.num_envs :], v_new, only=done_idx)
             h_obs[done_idx], v_obs[done_idx] = h_new, v_first
             self._goal_v[done_idx] = v_goal_new
         for i, info in enumerate(infos):
             info["task_reward"] = float(task_reward[i])
             info["intrinsic_reward"] = float(reward[i])
-        policy_obs = self._policy_obs(obs["image"], h_obs, obs["robot"], v_obs, self._goal_v)
+        policy_obs = self._policy_obs(obs["image"], h_obs, obs["robot"], v_obs, self._goal_v, acts)
         return policy_obs, reward.astype(np.float32), dones, infos
 
 
@@ -238,7 +277,8 @@ def run_reward_env(
     venv: VecEnv, model: RewardModel, rl: RLConfig, device: str = "cpu"
 ) -> IntrinsicRewardVecEnv:
     """``venv`` wrapped as run ``rl`` trains and tests its policy: the run's reward kind, h^I
-    for a ``features`` policy and the views it remembers (``rl.ppo.frame_stack``)."""
+    for a ``features`` policy, the views it remembers (``rl.ppo.frame_stack``) and its past
+    actions (``rl.ppo.action_memory``)."""
     return IntrinsicRewardVecEnv(
         venv,
         model,
@@ -246,6 +286,7 @@ def run_reward_env(
         device,
         image_features=uses_image_features(rl.ppo.extractor),
         history=rl.ppo.frame_stack,
+        actions=rl.ppo.action_memory,
     )
 
 
@@ -277,3 +318,33 @@ class ViewHistory:
         self.h[idx] = np.concatenate([h[:, None], self.h[idx, :-1]], axis=1)
         self.v[idx] = np.concatenate([v[:, None], self.v[idx, :-1]], axis=1)
         return self.h[idx].reshape(len(idx), -1).copy(), self.v[idx].reshape(len(idx), -1).copy()
+
+
+class ActionHistory:
+    """The last ``k`` actions of each of ``n`` episodes, newest first, for a policy with a
+    memory of actions (``PPOConfig.action_memory = k``).
+
+    Holds action ids ``(n, k)`` int64, -1 where an episode has taken fewer than k actions.
+    :meth:`one_hot` gives the policy's ``past_actions`` ``(n, k * n_actions)`` float32 (a row
+    of zeros for each missing action). The serving robot keeps one per goal.
+    """
+
+    def __init__(self, n: int, k: int, n_actions: int) -> None:
+        self.n_actions = n_actions
+        self.ids = np.full((n, k), -1, np.int64)
+
+    def clear(self, idx: np.ndarray) -> None:
+        """Forget the actions of episodes ``idx`` (a new episode starts there)."""
+        self.ids[idx] = -1
+
+    def push(self, actions: np.ndarray) -> None:
+        """Add every episode's newest action, ``(n,)`` ints in ``[0, n_actions)``."""
+        self.ids = np.concatenate([np.asarray(actions, np.int64)[:, None], self.ids[:, :-1]], 1)
+
+    def one_hot(self) -> np.ndarray:
+        """``(n, k * n_actions)`` float32: each remembered action one-hot, newest first."""
+        n, k = self.ids.shape
+        out = np.zeros((n, k, self.n_actions), np.float32)
+        rows, slots = np.nonzero(self.ids >= 0)
+        out[rows, slots, self.ids[rows, slots]] = 1.0
+        return out.reshape(n, k * self.n_actions)

@@ -28,7 +28,7 @@ from torch import nn
 from difvar.config import RLConfig
 from difvar.envs import CommandEnv, env_class, make_env
 from difvar.rl.policy import IMAGE_FEATURES_KEY
-from difvar.rl.reward import ViewHistory
+from difvar.rl.reward import PAST_ACTIONS_KEY, ActionHistory, ViewHistory
 
 ROW_ACTION_NAMES = (
     "stay",
@@ -62,11 +62,13 @@ class ActNet(nn.Module):
     """One step of a Dif-VAR (F) run as a single module: image -> v^I -> policy logits.
 
     ``forward(image (B, 3, n, n) uint8, robot (B, k) float32, v_goal (B, d) float32,
-    past_h (B, (f - 1) * hidden), past_v (B, (f - 1) * d))`` returns ``(action (B,) int64,
-    v^I . v^S_g (B,) float32, non-empty (B,) float32, h^I (B, hidden), v^I (B, d))``. The
-    action is the argmax of the policy's logits (the mode that SB3's deterministic ``predict``
-    takes). ``past_*`` are the episode's earlier views for a policy that remembers f views
-    (``PPOConfig.frame_stack``; width 0 when f = 1), newest first.
+    past_h (B, (f - 1) * hidden), past_v (B, (f - 1) * d), past_actions (B, a * A))`` returns
+    ``(action (B,) int64, v^I . v^S_g (B,) float32, non-empty (B,) float32, h^I (B, hidden),
+    v^I (B, d))``. The action is the argmax of the policy's logits (the mode that SB3's
+    deterministic ``predict`` takes). ``past_h`` and ``past_v`` are the episode's earlier views
+    for a policy that remembers f views (``PPOConfig.frame_stack``; width 0 when f = 1), newest
+    first; ``past_actions`` its last a actions one-hot (``PPOConfig.action_memory``; width 0
+    when a = 0).
     """
 
     def __init__(self, rep: nn.Module, policy: nn.Module) -> None:
@@ -75,6 +77,7 @@ class ActNet(nn.Module):
         self.policy = policy
         # the 'features' policy reads h^I from the same forward pass instead of the image
         self.image_features = IMAGE_FEATURES_KEY in policy.observation_space.spaces
+        self.action_memory = PAST_ACTIONS_KEY in policy.observation_space.spaces
 
     def forward(
         self,
@@ -83,6 +86,7 @@ class ActNet(nn.Module):
         goal: torch.Tensor,
         past_h: torch.Tensor,
         past_v: torch.Tensor,
+        past_actions: torch.Tensor,
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         h, z, e = self.rep.encode_image(image)
         nonempty = (e >= 0.0).float().unsqueeze(1)  # sigmoid(b^I) >= 0.5 (Eq. 3)
@@ -93,9 +97,20 @@ class ActNet(nn.Module):
             first = {"image": image}
         views = torch.cat([v_image, past_v], dim=1)
         obs = {**first, "robot": robot, "v_image": views, "v_goal": goal}
+        if self.action_memory:
+            obs[PAST_ACTIONS_KEY] = past_actions
         feats = self.policy.extract_features(obs, self.policy.pi_features_extractor)
         logits = self.policy.action_net(self.policy.mlp_extractor.forward_actor(feats))
         return logits.argmax(1), (v_image * goal).sum(1), nonempty[:, 0], h, v_image
+
+
+@dataclass
+class EpisodeMemory:
+    """What a policy remembers of its episode so far: its views (``PPOConfig.frame_stack``
+    > 1) and its actions (``PPOConfig.action_memory`` > 0); ``None`` where it keeps none."""
+
+    views: ViewHistory | None = None
+    actions: ActionHistory | None = None
 
 
 @dataclass(frozen=True)
@@ -132,14 +147,22 @@ class Robot:
         self.image_size = int(self.cfg.image_size)
         self.lock = threading.Lock()  # torch modules are shared by the server's threads
         self.frames = int(self.cfg.ppo.frame_stack)  # views the policy remembers
+        self.past_actions = int(self.cfg.ppo.action_memory)  # actions the policy remembers
+        self.n_actions = int(self.ppo.action_space.n)  # type: ignore[attr-defined]
         self.net = self._compile(ActNet(self.rep, self.policy).eval())
 
-    def new_memory(self) -> ViewHistory | None:
-        """An empty memory of one episode's views for :meth:`act` (``None`` when the policy
-        sees only the current view)."""
-        if self.frames == 1:
+    def new_memory(self) -> EpisodeMemory | None:
+        """An empty memory of one episode for :meth:`act` (``None`` when the policy sees only
+        the current view)."""
+        if self.frames == 1 and self.past_actions == 0:
             return None
-        return ViewHistory(1, self.frames, int(self.rep.feature_dim), int(self.rep.embed_dim))
+        views = (
+            ViewHistory(1, self.frames, int(self.rep.feature_dim), int(self.rep.embed_dim))
+            if self.frames > 1
+            else None
+        )
+        actions = ActionHistory(1, self.past_actions, self.n_actions) if self.past_actions else None
+        return EpisodeMemory(views, actions)
 
     def _compile(self, net: ActNet) -> nn.Module:
         """TorchScript (traced, frozen) when the policy traces: ~40 % less CPU per step."""
@@ -150,6 +173,7 @@ class Robot:
             torch.zeros(1, int(self.rep.embed_dim)),
             torch.zeros(1, past * int(self.rep.feature_dim) if net.image_features else 0),
             torch.zeros(1, past * int(self.rep.embed_dim)),
+            torch.zeros(1, self.past_actions * self.n_actions),
         )
         try:
             with torch.inference_mode(), warnings.catch_warnings():
@@ -179,7 +203,7 @@ class Robot:
         image: np.ndarray,
         robot: np.ndarray,
         v_goal: np.ndarray,
-        memory: ViewHistory | None = None,
+        memory: EpisodeMemory | None = None,
     ) -> Action:
         """The policy's deterministic action for one view.
 
@@ -187,26 +211,33 @@ class Robot:
             image: ``(3, n, n)`` uint8, ``n`` = the run's image size.
             robot: ``(k,)`` float32 robot state M_t in [-1, 1].
             v_goal: ``(d,)`` float32 goal embedding from :meth:`goal`.
-            memory: the episode's earlier views (from :meth:`new_memory`), which this view
-                joins; required when the policy remembers views, ignored otherwise.
+            memory: the episode's earlier views and actions (from :meth:`new_memory`), which
+                this view and its action join; required when the policy remembers views or
+                actions, ignored otherwise.
         """
-        if self.frames > 1 and memory is None:
+        if (self.frames > 1 or self.past_actions) and memory is None:
             raise ValueError(
-                f"this run's policy remembers {self.frames} views: pass the episode's memory"
+                f"this run's policy remembers {self.frames} views and {self.past_actions} "
+                "actions: pass the episode's memory"
             )
         with self.lock, torch.inference_mode():
             img = torch.from_numpy(np.ascontiguousarray(image))[None]
             m = torch.from_numpy(np.asarray(robot, np.float32))[None]
             g = torch.from_numpy(np.asarray(v_goal, np.float32))[None]
-            if memory is None:
+            views = None if memory is None else memory.views
+            actions = None if memory is None else memory.actions
+            if views is None:
                 past_h, past_v = torch.zeros(1, 0), torch.zeros(1, 0)
             else:
-                past_h = torch.from_numpy(memory.h[:, :-1].reshape(1, -1))
-                past_v = torch.from_numpy(memory.v[:, :-1].reshape(1, -1))
-            a, s, ne, h, v = self.net(img, m, g, past_h, past_v)
+                past_h = torch.from_numpy(views.h[:, :-1].reshape(1, -1))
+                past_v = torch.from_numpy(views.v[:, :-1].reshape(1, -1))
+            past_a = torch.zeros(1, 0) if actions is None else torch.from_numpy(actions.one_hot())
+            a, s, ne, h, v = self.net(img, m, g, past_h, past_v, past_a)
             action, sim, nonempty = int(a[0]), float(s[0]), bool(ne[0] > 0)
-            if memory is not None:
-                memory.push(h.numpy(), v.numpy())
+            if views is not None:
+                views.push(h.numpy(), v.numpy())
+            if actions is not None:
+                actions.push(np.array([action]))
         return Action(action, sim, not nonempty)
 
 

@@ -13,10 +13,9 @@ import numpy as np
 
 from difvar.audio.features import DEFAULT_MFCC, mfcc
 from difvar.config import RLConfig
-from difvar.rl.reward import ViewHistory
 from difvar.serve.jobs import JobError, JobManager
 from difvar.serve.pair_store import PairStore
-from difvar.serve.robot import Robot, World, action_names
+from difvar.serve.robot import EpisodeMemory, Robot, World, action_names
 from difvar.serve.settings import ServeConfig
 from difvar.utils import read_json, write_json
 
@@ -29,14 +28,15 @@ MAX_ROBOTS = 3  # loaded runs kept in memory (the original and the latest fine-t
 class Goal:
     """A command given to the robot API: which run embedded it, v^S_g ``(d,)``, nearest intent.
 
-    A goal is one episode: ``memory`` holds the views its ``/act`` calls showed, for a policy
-    that remembers views (``None`` otherwise); a new ``/goal`` starts a new episode."""
+    A goal is one episode: ``memory`` holds the views its ``/act`` calls showed and the actions
+    they answered, for a policy that remembers views or actions (``None`` otherwise); a new
+    ``/goal`` starts a new episode."""
 
     run: str
     v: np.ndarray
     intent: int
     similarity: float
-    memory: ViewHistory | None = None
+    memory: EpisodeMemory | None = None
 
 
 def warm_up_decoders() -> None:
