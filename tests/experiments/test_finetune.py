@@ -129,9 +129,15 @@ def test_finetune_experiment_table(tiny_run: Path, wordset: Path, tmp_path: Path
     assert (tmp_path / "exp" / "success_vs_labels.png").is_file()
 
 
-def test_finetuning_can_hear_augmented_sounds(
-    tiny_run: Path, wordset: Path, tmp_path: Path
+@pytest.mark.parametrize(
+    ("field", "branch"), [("sound_augment", "f_sound"), ("image_augment", "f_image")]
+)
+def test_finetuning_can_see_augmented_views(
+    tiny_run: Path, wordset: Path, tmp_path: Path, field: str, branch: str
 ) -> None:
+    """FinetuneConfig.sound_augment / image_augment reach Dif-VAR's fine-tuning: recorded in
+    its config, and with the same seed and data only the augmented views make the encoders
+    differ."""
     import torch
     import yaml
 
@@ -141,19 +147,21 @@ def test_finetuning_can_hear_augmented_sounds(
     pairs = load_user_pairs(collect_user_pairs("row", tmp_path / "user", 8, seed=2))
     weights = {}
     for share in (0.0, 0.5):
-        cfg = FinetuneConfig(old_pairs=64, rep_epochs=1, batch_size=32, sound_augment=share)
+        cfg = FinetuneConfig(old_pairs=64, rep_epochs=1, batch_size=32, **{field: share})
         rep, _ = finetune_representation(tiny_run, pairs, tmp_path / f"ft-{share}", cfg, False)
         saved = yaml.safe_load((rep.parent / "config.yaml").read_text())
-        assert saved["sound_augment"] == share and rep.parent.name == FINETUNE_REP_DIR
+        assert saved[field] == share and rep.parent.name == FINETUNE_REP_DIR
         weights[share] = load_representation(rep).state_dict()
-    # the same seed and data: only the augmented views make the sound encoders differ
     differ = [k for k in weights[0.0] if not torch.equal(weights[0.0][k], weights[0.5][k])]
-    assert any(k.startswith("f_sound") for k in differ)
+    assert any(k.startswith(branch) for k in differ)
 
 
 def test_a_later_setting_at_its_default_keeps_finished_cells() -> None:
     kw = FinetuneConfig().cell_kwargs()
     assert "sound_augment" not in kw and "rl_steps" not in kw and "seed" not in kw
     assert FinetuneConfig(**kw) == FinetuneConfig()  # a cell rebuilds the same settings
+    assert "image_augment" not in kw
     changed = FinetuneConfig(sound_augment=0.5).cell_kwargs()
     assert changed["sound_augment"] == 0.5 and FinetuneConfig(**changed).sound_augment == 0.5
+    changed = FinetuneConfig(image_augment=0.5).cell_kwargs()
+    assert changed["image_augment"] == 0.5 and "sound_augment" not in changed

@@ -133,6 +133,10 @@ def test_cli_bad_options_are_one_line(tmp_path: Path) -> None:
         (["finetune", "--run", str(tmp_path), "--labels", "a,b"], "whole numbers"),
         (["labels", "--run", str(ROW_RUN), "--rl-lr", "-1", "--out", str(tmp_path)], "--rl-lr"),
         (["finetune", "--run", str(ROW_RUN), "--rep-epochs", "0", "--out", str(tmp_path)], "--rep"),
+        (
+            ["labels", "--run", str(ROW_RUN), "--image-augment", "2", "--out", str(tmp_path)],
+            "--ima",
+        ),
     ]
     for args, msg in cases:
         res = r.invoke(app, args)
