@@ -42,6 +42,12 @@ PAID = 0.5  # an image term above this "pays" (the goal's own pose pays about 1)
 DISTANCES = (0, 1, 2)  # moves from the pre-grasp pose
 
 
+def _view_at(env: R.RowRealEnv, xy: np.ndarray, yaw: float) -> int:
+    """Move the gripper over ``xy`` at ``yaw``; the view's intent (ordinal, or empty)."""
+    env.teleport(xy, yaw)
+    return env.view_intent()
+
+
 def views(domain: str, scenes: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Images ``(N, 3, n, n)`` uint8, goal ordinals ``(N,)`` and ``(N, 2)`` ints: each view's
     distance in moves and whether it is still a grasp pose of its object (1) or empty (0)."""
@@ -50,19 +56,17 @@ def views(domain: str, scenes: int, seed: int) -> tuple[np.ndarray, np.ndarray, 
     try:
         for s in range(scenes):
             env.reset(seed=seed + s)
-            for ordinal in range(4):
-                k = int(env._order[ordinal])  # noqa: SLF001 - the probe reads the scene
-                centre = env.object_positions()[k]
-                yaws = [y for y in R.YAWS if env.grasp_would_lift(centre, y) == k]
+            for ordinal, centre in enumerate(env.block_positions()):
+                yaws = [y for y in R.YAWS if _view_at(env, centre, y) == ordinal]
                 if not yaws:
                     continue
                 for dist in DISTANCES:
                     moves = [(0, 0)] if dist == 0 else [(1, 0), (-1, 0), (0, 1), (0, -1)]
                     for dx, dy in moves:
-                        env.teleport(centre + np.array([dx, dy]) * dist * env.action_step, yaws[0])
+                        xy = centre + np.array([dx, dy]) * dist * env.action_step
+                        meta.append((dist, _view_at(env, xy, yaws[0]) == ordinal))
                         images.append(env.camera_image())
                         goals.append(ordinal)
-                        meta.append((dist, env.view_intent() == ordinal))
     finally:
         env.close()
     return np.stack(images), np.array(goals), np.array(meta)

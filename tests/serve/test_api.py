@@ -442,12 +442,14 @@ def test_a_policy_with_memory_acts_as_in_its_env(
         actions=past_actions,
     )
     obs, memory = env.reset(), robot.new_memory()
-    assert memory is not None
+    assert robot.remembers
     try:
         for _ in range(6):
             image = venv.envs[0].camera_image()
-            if memory.actions is not None:
+            if past_actions:
                 np.testing.assert_array_equal(memory.actions.one_hot(), obs["past_actions"])
+            else:
+                assert "past_actions" not in obs and memory.actions.one_hot().shape == (1, 0)
             act = robot.act(image, obs["robot"][0], obs["v_goal"][0], memory)
             if memory.views is not None:
                 np.testing.assert_allclose(memory.views.h.reshape(1, -1), obs["h_image"], atol=1e-5)

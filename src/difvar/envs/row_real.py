@@ -62,6 +62,7 @@ ROW_CENTER_LO = np.array([0.50, -0.05])
 ROW_CENTER_HI = np.array([0.62, 0.05])
 NEAR_RADIUS = 0.06  # only objects this close (horizontally) are checked for a pre-grasp pose
 YAWS = (0.0, math.pi / 2)
+PREGRASP_JITTER = 0.02  # m: pair views of an object draw the tip this far around its centre
 NEAR_MISS_MOVES = 2  # a near-miss pair view is at most this many moves from a pre-grasp pose
 NEAR_MISS_TURN = 0.2  # ... or, this share of them, the pre-grasp position at the other yaw
 
@@ -531,9 +532,8 @@ class RowRealEnv(RowEnv):
                     return self._observe()
                 self._release()
             for _ in range(20):
-                self._yaw_index = int(rng.integers(len(YAWS)))
-                xy = self._blocks[k] + rng.uniform(-0.02, 0.02, 2)
-                if self.grasp_would_lift(xy) == k:
+                xy = self._draw_grasp_pose(k, rng)
+                if xy is not None:
                     self._move_tip(xy)
                     return self._observe()
         for _ in range(20):
@@ -547,16 +547,22 @@ class RowRealEnv(RowEnv):
                 break
         return self._observe()
 
+    def _draw_grasp_pose(self, k: int, rng: np.random.Generator) -> np.ndarray | None:
+        """One draw of a pre-grasp pose of object ``k``: a random yaw (set) and a tip position
+        ``(2,)`` m within ``PREGRASP_JITTER`` of its centre, or ``None`` if the grasp from
+        there would not lift it."""
+        self._yaw_index = int(rng.integers(len(YAWS)))
+        xy = self._blocks[k] + rng.uniform(-PREGRASP_JITTER, PREGRASP_JITTER, 2)
+        return xy if self.grasp_would_lift(xy) == k else None
+
     def _near_miss_view(
         self, rng: np.random.Generator
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]] | None:
         """An empty view one to ``NEAR_MISS_MOVES`` moves (or one turn) from a pre-grasp pose
         of a random object; ``None`` if 20 draws found none."""
         for _ in range(20):
-            k = int(rng.integers(4))
-            self._yaw_index = int(rng.integers(len(YAWS)))
-            xy = self._blocks[k] + rng.uniform(-0.02, 0.02, 2)
-            if self.grasp_would_lift(xy) != k:
+            xy = self._draw_grasp_pose(int(rng.integers(4)), rng)
+            if xy is None:
                 continue
             if rng.random() < NEAR_MISS_TURN:
                 self._yaw_index = 1 - self._yaw_index

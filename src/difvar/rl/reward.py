@@ -133,7 +133,7 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         self._sound_shape = space["goal_sound"].shape
         self._sound_cache: dict[bytes, np.ndarray] = {}
         self._views = ViewHistory(self.num_envs, history, hidden, d)
-        self._actions = ActionHistory(self.num_envs, actions, n_actions) if actions else None
+        self._actions = ActionHistory(self.num_envs, actions, n_actions)
 
     # ------------------------------------------------------------------ model calls
     def _embed_images(self, images: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -189,17 +189,14 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         robot: np.ndarray,
         v_image: np.ndarray,
         v_goal: np.ndarray,
-        past_actions: np.ndarray | None = None,
+        past_actions: np.ndarray,
     ) -> dict[str, np.ndarray]:
         """The policy's observation: raw image or its features h^I, then M, v^I, v^S_g
         (``h_image`` and ``v_image``: the view history's, flattened; one view when k = 1)
-        and, with an action memory, the past actions."""
+        and, with an action memory (k > 0), the past actions."""
         first = {"h_image": h_image} if self.image_features else {"image": image}
-        memory = {} if past_actions is None else {PAST_ACTIONS_KEY: past_actions}
+        memory = {PAST_ACTIONS_KEY: past_actions} if self._actions.k else {}
         return {**first, "robot": robot, "v_image": v_image, "v_goal": v_goal.copy(), **memory}
-
-    def _past_actions(self) -> np.ndarray | None:
-        return None if self._actions is None else self._actions.one_hot()
 
     # ------------------------------------------------------------------ VecEnv API
     def reset(self) -> dict[str, np.ndarray]:  # type: ignore[override]
@@ -209,15 +206,13 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         v_image, h_image = self._embed_images(obs["image"])
         self._views.clear(np.arange(self.num_envs))
         h_image, v_image = self._views.push(h_image, v_image)
-        if self._actions is not None:
-            self._actions.clear(np.arange(self.num_envs))
+        self._actions.clear(np.arange(self.num_envs))
         return self._policy_obs(
-            obs["image"], h_image, obs["robot"], v_image, self._goal_v, self._past_actions()
+            obs["image"], h_image, obs["robot"], v_image, self._goal_v, self._actions.one_hot()
         )
 
     def step_async(self, actions: np.ndarray) -> None:
-        if self._actions is not None:
-            self._actions.push(np.asarray(actions).reshape(self.num_envs))
+        self._actions.push(np.asarray(actions).reshape(self.num_envs))
         self.venv.step_async(actions)
 
     def step_wait(
@@ -245,7 +240,7 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
             v_goal_new = v_sounds
         # the policy's view of the step: the episode's last k views, the current one first
         h_obs, v_obs = self._views.push(h_images[: self.num_envs], v_step)
-        acts = self._past_actions()  # the step's action included
+        acts = self._actions.one_hot()  # the step's action included
         rewrite_terminal_observations(
             infos,
             done_idx,
@@ -255,14 +250,13 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
                 term["robot"],
                 v_obs[i].copy(),
                 self._goal_v[i],
-                None if acts is None else acts[i].copy(),
+                acts[i].copy(),
             ),
         )
         if len(done_idx):  # the new episodes' first views (they remember nothing) and goals
             self._views.clear(done_idx)
-            if self._actions is not None:
-                self._actions.clear(done_idx)
-                acts = self._past_actions()
+            self._actions.clear(done_idx)
+            acts[done_idx] = 0.0  # they have taken no action yet
             h_new, v_first = self._views.push(h_images[self.num_envs :], v_new, only=done_idx)
             h_obs[done_idx], v_obs[done_idx] = h_new, v_first
             self._goal_v[done_idx] = v_goal_new
@@ -326,10 +320,12 @@ class ActionHistory:
 
     Holds action ids ``(n, k)`` int64, -1 where an episode has taken fewer than k actions.
     :meth:`one_hot` gives the policy's ``past_actions`` ``(n, k * n_actions)`` float32 (a row
-    of zeros for each missing action). The serving robot keeps one per goal.
+    of zeros for each missing action; ``(n, 0)`` for k = 0, a policy without the memory). The
+    serving robot keeps one per goal.
     """
 
     def __init__(self, n: int, k: int, n_actions: int) -> None:
+        self.k = k
         self.n_actions = n_actions
         self.ids = np.full((n, k), -1, np.int64)
 
@@ -338,8 +334,12 @@ class ActionHistory:
         self.ids[idx] = -1
 
     def push(self, actions: np.ndarray) -> None:
-        """Add every episode's newest action, ``(n,)`` ints in ``[0, n_actions)``."""
-        self.ids = np.concatenate([np.asarray(actions, np.int64)[:, None], self.ids[:, :-1]], 1)
+        """Add every episode's newest action, ``(n,)`` ints in ``[0, n_actions)`` (nothing is
+        kept when k = 0)."""
+        if self.k:
+            self.ids = np.concatenate(
+                [np.asarray(actions, np.int64)[:, None], self.ids[:, :-1]], axis=1
+            )
 
     def one_hot(self) -> np.ndarray:
         """``(n, k * n_actions)`` float32: each remembered action one-hot, newest first."""

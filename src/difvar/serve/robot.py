@@ -106,11 +106,12 @@ class ActNet(nn.Module):
 
 @dataclass
 class EpisodeMemory:
-    """What a policy remembers of its episode so far: its views (``PPOConfig.frame_stack``
-    > 1) and its actions (``PPOConfig.action_memory`` > 0); ``None`` where it keeps none."""
+    """What a policy remembers of its episode so far: its last views
+    (``PPOConfig.frame_stack``; the current one only when 1) and actions
+    (``PPOConfig.action_memory``; none when 0)."""
 
-    views: ViewHistory | None = None
-    actions: ActionHistory | None = None
+    views: ViewHistory
+    actions: ActionHistory
 
 
 @dataclass(frozen=True)
@@ -151,18 +152,18 @@ class Robot:
         self.n_actions = int(self.ppo.action_space.n)  # type: ignore[attr-defined]
         self.net = self._compile(ActNet(self.rep, self.policy).eval())
 
-    def new_memory(self) -> EpisodeMemory | None:
-        """An empty memory of one episode for :meth:`act` (``None`` when the policy sees only
-        the current view)."""
-        if self.frames == 1 and self.past_actions == 0:
-            return None
-        views = (
-            ViewHistory(1, self.frames, int(self.rep.feature_dim), int(self.rep.embed_dim))
-            if self.frames > 1
-            else None
+    @property
+    def remembers(self) -> bool:
+        """Whether the policy remembers earlier views or actions of its episode."""
+        return self.frames > 1 or self.past_actions > 0
+
+    def new_memory(self) -> EpisodeMemory:
+        """An empty memory of one episode for :meth:`act`."""
+        hidden, d = int(self.rep.feature_dim), int(self.rep.embed_dim)
+        return EpisodeMemory(
+            ViewHistory(1, self.frames, hidden, d),
+            ActionHistory(1, self.past_actions, self.n_actions),
         )
-        actions = ActionHistory(1, self.past_actions, self.n_actions) if self.past_actions else None
-        return EpisodeMemory(views, actions)
 
     def _compile(self, net: ActNet) -> nn.Module:
         """TorchScript (traced, frozen) when the policy traces: ~40 % less CPU per step."""
@@ -212,32 +213,27 @@ class Robot:
             robot: ``(k,)`` float32 robot state M_t in [-1, 1].
             v_goal: ``(d,)`` float32 goal embedding from :meth:`goal`.
             memory: the episode's earlier views and actions (from :meth:`new_memory`), which
-                this view and its action join; required when the policy remembers views or
-                actions, ignored otherwise.
+                this view and its action join; required when the policy :attr:`remembers`.
         """
-        if (self.frames > 1 or self.past_actions) and memory is None:
-            raise ValueError(
-                f"this run's policy remembers {self.frames} views and {self.past_actions} "
-                "actions: pass the episode's memory"
-            )
+        if memory is None:
+            if self.remembers:
+                raise ValueError(
+                    f"this run's policy remembers {self.frames} views and {self.past_actions} "
+                    "actions: pass the episode's memory"
+                )
+            memory = self.new_memory()
         with self.lock, torch.inference_mode():
             img = torch.from_numpy(np.ascontiguousarray(image))[None]
             m = torch.from_numpy(np.asarray(robot, np.float32))[None]
             g = torch.from_numpy(np.asarray(v_goal, np.float32))[None]
-            views = None if memory is None else memory.views
-            actions = None if memory is None else memory.actions
-            if views is None:
-                past_h, past_v = torch.zeros(1, 0), torch.zeros(1, 0)
-            else:
-                past_h = torch.from_numpy(views.h[:, :-1].reshape(1, -1))
-                past_v = torch.from_numpy(views.v[:, :-1].reshape(1, -1))
-            past_a = torch.zeros(1, 0) if actions is None else torch.from_numpy(actions.one_hot())
+            views = memory.views  # its k - 1 earlier views; this one joins them below
+            past_h = torch.from_numpy(views.h[:, :-1].reshape(1, -1))
+            past_v = torch.from_numpy(views.v[:, :-1].reshape(1, -1))
+            past_a = torch.from_numpy(memory.actions.one_hot())
             a, s, ne, h, v = self.net(img, m, g, past_h, past_v, past_a)
             action, sim, nonempty = int(a[0]), float(s[0]), bool(ne[0] > 0)
-            if views is not None:
-                views.push(h.numpy(), v.numpy())
-            if actions is not None:
-                actions.push(np.array([action]))
+            views.push(h.numpy(), v.numpy())
+            memory.actions.push(np.array([action]))
         return Action(action, sim, not nonempty)
 
 
