@@ -176,6 +176,12 @@ def main() -> None:
         "--action-memory", type=int, default=0, help="past actions the policy sees (one-hot)"
     )
     ap.add_argument(
+        "--env-kwargs",
+        type=json.loads,
+        default={},
+        help="JSON dict of world options, e.g. '{\"start_path_remaining\": 100}' (Desk)",
+    )
+    ap.add_argument(
         "--variant",
         default="",
         help="write the results only to worlds_<env>_<variant>.json (a trial beside the "
@@ -183,6 +189,9 @@ def main() -> None:
     )
     ap.add_argument("--run", type=Path, default=None, help="default checkpoints/<env>-<sounds>")
     args = ap.parse_args()
+    if not isinstance(args.env_kwargs, dict):
+        ap.error(f"--env-kwargs must be a JSON object, got {args.env_kwargs!r}")
+    env_kwargs: dict[str, Any] = args.env_kwargs
     sounds = default_sounds(args.env)
     run = args.run or ROOT / "checkpoints" / f"{args.env}-{sounds}"
     work = ROOT / "runs" / f"worlds-{args.env}"
@@ -224,6 +233,7 @@ def main() -> None:
         ),
         checkpoint_every=args.eval_every,
         goal_sampling=args.goal_sampling,
+        env_kwargs=env_kwargs,
     )  # type: ignore[arg-type]
     target = args.eval_every
     while target <= args.steps:
@@ -297,6 +307,7 @@ def main() -> None:
         "goal_sampling": args.goal_sampling,
         "frame_stack": args.frame_stack,
         "action_memory": args.action_memory,
+        "env_kwargs": env_kwargs,
         "sound_augment": (yaml.safe_load((rep / "config.yaml").read_text()) or {}).get(
             "sound_augment", 0.0
         ),

@@ -168,3 +168,31 @@ def test_starts_along_the_solver_path_are_a_few_steps_short_of_a_task(make_world
         assert info["is_success"]
     with pytest.raises(ValueError, match="start_on_path"):
         make_world("desk", start_on_path=-0.1)
+
+
+def test_start_path_remaining_sets_how_far_short_the_start_is(make_world) -> None:
+    """start_path_remaining = 1: every start along the path is one solver step from done;
+    the episode length: anywhere along it (some starts many steps short). The start is
+    recorded in start_kind / start_task."""
+    short = make_world("desk", start_on_path=1.0, start_path_remaining=1)
+    for ep in range(4):
+        _, info = short.reset(seed=800 + ep, options={"goal": ep})
+        assert short.start_kind == "path" and short.start_task is not None
+        assert not info["is_success"]
+        task = short.start_task
+        m = short.mechanics
+        todo = (D.INTENT_LIGHT_OFF if m.bulb_on else D.INTENT_LIGHT_ON) if task < 2 else task
+        D.act_on(m, D.oracle_action(m, todo, short.action_step), short.action_step)
+        assert m.goal_done(todo), (ep, task)
+    wide = make_world("desk", start_on_path=1.0, start_path_remaining=100)
+    rng = np.random.default_rng(0)
+    walked = []
+    for ep in range(12):
+        wide.reset(seed=900 + ep, options={"goal": D.INTENT_MUTE})
+        walked.append(wide.walk_solver_path(D.INTENT_MUTE, rng))
+    assert min(walked) <= 2 and max(walked) >= 6  # from the free start on to near done
+    free = make_world("desk", start_on_path=0.0, start_near_task=0.0)
+    free.reset(seed=1)
+    assert free.start_kind == "free" and free.start_task is None
+    with pytest.raises(ValueError, match="start_path_remaining"):
+        make_world("desk", start_path_remaining=0)

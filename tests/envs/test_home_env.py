@@ -109,6 +109,31 @@ def test_moves_rotations_and_local_grid(env: H.HomeEnv) -> None:
     assert grid[4, 4] == -1.0  # the agent stands on free floor
 
 
+def test_visit_memory_marks_where_the_robot_has_looked(make_world) -> None:
+    """visit_memory: M_t = occupancy then the visits grid; a cell's value is 2 f - 1 with f the
+    share of headings faced there; the grid turns with the robot; a new episode forgets."""
+    e = make_world("home", floor_plans=(201, 202, 203), visit_memory=True)
+    obs, _ = e.reset(seed=4)
+    assert obs["robot"].shape == (162,) and e.observation_space["robot"].shape == (162,)
+    visits = obs["robot"][81:].reshape(9, 9)
+    np.testing.assert_array_equal(visits, e.local_visits())
+    assert visits[4, 4] == pytest.approx(2 / 8 - 1) and (visits > -1).sum() == 1
+    for _ in range(3):
+        e.step(H.ROTATE_LEFT)
+    assert e.local_visits()[4, 4] == pytest.approx(2 * 4 / 8 - 1)
+    for _ in range(5):
+        e.step(H.ROTATE_LEFT)
+    assert e.local_visits()[4, 4] == 1.0  # turned full circle
+    pos = e.position
+    e.step(H.MOVE_AHEAD)
+    if not np.array_equal(e.position, pos):  # the cell left behind is one row behind the robot
+        v = e.local_visits()
+        assert v[5, 4] == 1.0 and v[4, 4] == pytest.approx(2 / 8 - 1)
+    e.reset(seed=5)
+    assert (e.local_visits() > -1).sum() == 1
+    assert make_world("home", floor_plans=(201,)).observation_space["robot"].shape == (81,)
+
+
 def test_bad_floor_plans(make_world) -> None:
     with pytest.raises(ValueError, match="floor_plans"):
         make_world("home", floor_plans=(199,))

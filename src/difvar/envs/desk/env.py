@@ -77,9 +77,16 @@ class DeskEnv(CommandEnv):
         start_on_path: probability that an episode starts part of the way along the scripted
             solver's path for a task drawn independently of the goal (a reverse curriculum over
             start states, fixed: training and evaluation share it): from the usual start, the
-            solver works on that task until it is ``START_PATH_REMAINING`` or fewer steps from
+            solver works on that task until it is ``start_path_remaining`` or fewer steps from
             done (never done). The light task is the one that toggles the
             bulb's current state. Checked before ``start_near_task``.
+        start_path_remaining: how far short of done a start along the path may be, in solver
+            steps (the ``j`` of :meth:`walk_solver_path`, uniform in ``[1, min(n, this)]``, ``n``
+            the path's length); the episode length = anywhere along the path.
+
+    Attributes ``start_kind`` (``"free"``, ``"near"`` or ``"path"``) and ``start_task`` (the
+    task the start was drawn for, or None) record the episode's start, for diagnostics only
+    (the policy never sees them).
     """
 
     intent_names = (
@@ -100,8 +107,14 @@ class DeskEnv(CommandEnv):
         camera: Camera | None = None,
         start_near_task: float = START_NEAR_TASK,
         start_on_path: float = START_ON_PATH,
+        start_path_remaining: int = START_PATH_REMAINING,
         **kwargs: Any,
     ) -> None:
+        if start_path_remaining < 1:
+            raise ValueError(f"start_path_remaining must be >= 1, got {start_path_remaining}")
+        self.start_path_remaining = int(start_path_remaining)
+        self.start_kind: str = "free"
+        self.start_task: int | None = None
         for name, p_ in (("start_near_task", start_near_task), ("start_on_path", start_on_path)):
             if not 0.0 <= p_ <= 1.0:
                 raise ValueError(f"{name} must be in [0, 1], got {p_}")
@@ -211,17 +224,21 @@ class DeskEnv(CommandEnv):
         )
         m.place_case(in_drawer, rng)
         m.tip = m.free_start(rng)
+        self.start_kind, self.start_task = "free", None
         if self.start_on_path > 0 and rng.random() < self.start_on_path:
-            self.walk_solver_path(int(rng.integers(self.n_intents)), rng)
+            self.start_kind, self.start_task = "path", int(rng.integers(self.n_intents))
+            self.walk_solver_path(self.start_task, rng)
         elif rng.random() < self.start_near_task:
-            m.tip = self.start_near(int(rng.integers(self.n_intents)), rng)
+            self.start_kind, self.start_task = "near", int(rng.integers(self.n_intents))
+            m.tip = self.start_near(self.start_task, rng)
         self._sync(full=True)
 
     def walk_solver_path(self, task: int, rng: np.random.Generator) -> int:
         """Move the mechanics ``k`` solver steps towards ``task`` (drawn independently of the
         goal): ``k = n - j``, ``n`` the steps the solver needs from here (at most the episode
-        length), ``j`` uniform in ``[1, START_PATH_REMAINING]`` (``k >= 0``), so the start is a
-        few steps short of the task done. The light task becomes the one that toggles the bulb.
+        length), ``j`` uniform in ``[1, min(n, start_path_remaining)]`` (``k >= 0``), so the
+        start is ``j`` steps short of the task done (with ``start_path_remaining >= n``
+        anywhere along the path, from the free start on). The light task becomes the one that toggles the bulb.
         Returns ``k``."""
         m = self.mechanics
         if task in (INTENT_LIGHT_ON, INTENT_LIGHT_OFF):
@@ -231,7 +248,7 @@ class DeskEnv(CommandEnv):
         while n < self.episode_length and not trial.goal_done(task):
             act_on(trial, solver.oracle_action(trial, task, self.action_step), self.action_step)
             n += 1
-        k = max(0, n - int(rng.integers(1, START_PATH_REMAINING + 1)))
+        k = max(0, n - int(rng.integers(1, max(1, min(n, self.start_path_remaining)) + 1)))
         for _ in range(k):
             act_on(m, solver.oracle_action(m, task, self.action_step), self.action_step)
         return k

@@ -68,6 +68,10 @@ class HomeEnv(CommandEnv):
             the end, where success is judged. With termination, a success pays Dif-VAR's
             reward once while a view the reward mistakes for the goal pays on every step, so
             PPO learns to prefer the mistake (docs/worlds.md, "Home: why it did not learn").
+        visit_memory: M_t also holds where the robot has looked this episode, in the same local
+            grid as the occupancy (:meth:`local_visits`): the robot's odometry, which a real
+            base has, as a memory of the places and directions it has already seen, so the
+            policy need not walk in loops. ``robot`` is then ``(162,)``: occupancy, then visits.
     """
 
     intent_names = ("floor lamp on", "floor lamp off", "TV on", "TV off", "find pillow")
@@ -81,8 +85,12 @@ class HomeEnv(CommandEnv):
         episode_length: int = 50,
         floor_plans: tuple[int, ...] | list[int] | None = None,
         end_at_success: bool = False,
+        visit_memory: bool = False,
         **kwargs: Any,
     ) -> None:
+        self.visit_memory = bool(visit_memory)
+        self.robot_dim = LOCAL_GRID * LOCAL_GRID * (2 if self.visit_memory else 1)
+        self._visits: dict[tuple[int, int], int] = {}
         if domain not in DOMAIN_PLANS:
             raise ValueError(f"domain must be one of {tuple(DOMAIN_PLANS)}, got {domain!r}")
         plans = tuple(floor_plans) if floor_plans is not None else DOMAIN_PLANS[domain]
@@ -258,6 +266,8 @@ class HomeEnv(CommandEnv):
         k, h = self._draw_pose(rng, start_ok)
         self._pos = cache.cells[k].copy()
         self._heading = h
+        self._visits = {}
+        self._record_visit()
         self._visible_cache = None
         self._sync_colors()
 
@@ -287,9 +297,21 @@ class HomeEnv(CommandEnv):
         if not 0 <= a < len(ACTION_NAMES):
             raise ValueError(f"HomeEnv action must be in [0, {len(ACTION_NAMES)}), got {action!r}")
         self._pos, self._heading = self._next_pose(self._pos, self._heading, a)
+        self._record_visit()
         if a in (TOGGLE_ON, TOGGLE_OFF):
             self._toggle(a == TOGGLE_ON)
         self._visible_cache = None
+
+    @staticmethod
+    def _cells(xy: np.ndarray) -> np.ndarray:
+        """The grid cells ``(..., 2)`` int of floor points ``(..., 2)`` m (cells are ``GRID`` m)."""
+        return np.rint(np.asarray(xy, dtype=np.float64) / GRID).astype(np.int64)
+
+    def _record_visit(self) -> None:
+        """Mark the robot's cell as visited facing its current heading (one bit per heading)."""
+        i, j = self._cells(self._pos)
+        cell = (int(i), int(j))
+        self._visits[cell] = self._visits.get(cell, 0) | (1 << self._heading)
 
     def _next_pose(self, pos: np.ndarray, h: int, a: int) -> tuple[np.ndarray, int]:
         if a in MOVE_OFFSETS:
@@ -356,14 +378,33 @@ class HomeEnv(CommandEnv):
         pts = pos + ahead[:, None, None] * fwd + ahead[None, :, None] * left
         return np.where(self.occ.occupied(pts), 1.0, -1.0)
 
+    def local_visits(self) -> np.ndarray:
+        """Where the robot has looked this episode, in :meth:`local_occupancy`'s grid ``(9, 9)``:
+        ``2 f - 1`` with ``f`` the share of the 8 headings it has faced while standing in that
+        cell (-1 = never there, +1 = turned full circle there)."""
+        half = LOCAL_GRID // 2
+        ahead = (half - np.arange(LOCAL_GRID)) * GRID
+        fwd = heading_vector(self._heading)
+        left = np.array([-fwd[1], fwd[0]])
+        pts = self._pos + ahead[:, None, None] * fwd + ahead[None, :, None] * left
+        cells = self._cells(pts).reshape(-1, 2)
+        faced = np.array(
+            [bin(self._visits.get((int(i), int(j)), 0)).count("1") for i, j in cells], np.float64
+        )
+        return (2.0 * faced / N_HEADINGS - 1.0).reshape(LOCAL_GRID, LOCAL_GRID)
+
     def _robot_state(self) -> np.ndarray:
         """The noisy local occupancy grid, flattened ``(81,)`` in [-1, 1]: each cell flips with
-        probability 0.05 and gets Gaussian noise (std 0.1)."""
+        probability 0.05 and gets Gaussian noise (std 0.1); with ``visit_memory``, then
+        :meth:`local_visits` flattened (exact: odometry over one episode), ``(162,)``."""
         grid = self.local_occupancy()
         rng = self.np_random
         flip = rng.random(grid.shape) < OCC_FLIP_P
         grid = np.where(flip, -grid, grid) + rng.normal(0.0, OCC_NOISE_STD, grid.shape)
-        return np.clip(grid, -1.0, 1.0).reshape(-1)
+        state = np.clip(grid, -1.0, 1.0).reshape(-1)
+        if self.visit_memory:
+            state = np.r_[state, self.local_visits().reshape(-1)]
+        return state
 
     def _goal_done(self) -> bool:
         g = self._goal

@@ -1,0 +1,133 @@
+"""Where does a Desk policy succeed? Success and Dif-VAR return by the kind of start.
+
+    python benchmarks/desk_starts.py --run checkpoints/desk-mix-desk-onpath/policy \
+        [--voices train] [--episodes 40] [--stochastic] [--tag onpath]
+
+Desk draws each episode's start from a mixture (``DeskEnv``): anywhere over the desk
+("free"), near a task object ("near"), or part of the way along the scripted solver's path
+for a task ("path"); the task of a near or path start is drawn independently of the goal. A
+start is "own" when its task is the goal's (both light intents count as the light task, the one
+that toggles the bulb), else "other". For each goal intent and start kind this drives the run's
+policy in the original place (greedy unless ``--stochastic``) and records success and the
+episode's intrinsic return (the run's reward, ``ic+``): a policy that only succeeds from "own"
+starts has learned the last steps of a task, not to reach it. ``--solver`` drives the scripted
+solver instead, to check that the reward pays for every task.
+
+Writes ``benchmarks/results/desk_starts[_TAG].json`` and prints it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+from stable_baselines3 import PPO  # noqa: E402
+
+from difvar.config import EvalConfig  # noqa: E402
+from difvar.envs import env_class  # noqa: E402
+from difvar.envs.desk import INTENT_LIGHT_OFF, INTENT_LIGHT_ON  # noqa: E402
+from difvar.methods.base import run_config  # noqa: E402
+from difvar.representation import load_representation  # noqa: E402
+from difvar.representation.train import REP_FILE  # noqa: E402
+from difvar.rl.evaluate import intrinsic_eval_env  # noqa: E402
+from difvar.rl.ppo import POLICY_FILE  # noqa: E402
+from difvar.utils import write_json  # noqa: E402
+
+RESULTS = Path(__file__).parent / "results"
+PROBE_SEED = 777  # episodes apart from training (seed 0) and the curve's evaluation
+LIGHT = (INTENT_LIGHT_ON, INTENT_LIGHT_OFF)
+
+
+def start_label(kind: str, task: int | None, goal: int) -> str:
+    """``free``, or ``near-own`` / ``near-other`` / ``path-own`` / ``path-other``."""
+    if kind == "free" or task is None:
+        return "free"
+    own = task == goal or (task in LIGHT and goal in LIGHT)
+    return f"{kind}-{'own' if own else 'other'}"
+
+
+def probe(run: Path, voices: str, episodes: int, stochastic: bool, solver: bool) -> dict[str, Any]:
+    """Per goal intent name and start label: episodes, successes, mean intrinsic return."""
+    rl = run_config(run)
+    if rl.env != "desk":
+        raise SystemExit(f"--run {run}: a {rl.env} run; this probe is for Desk runs")
+    torch.set_num_threads(1)
+    rep = load_representation(run / REP_FILE, "cpu")
+    policy = None if solver else PPO.load(run / POLICY_FILE, device="cpu")
+    names = env_class("desk").intent_names
+    cfg = EvalConfig(domain="original", voices=voices, episodes_per_intent=episodes, seeds=1)
+    venv = intrinsic_eval_env(rl, rep, len(names), cfg, PROBE_SEED, "cpu")
+    cells: dict[tuple[int, str], list[tuple[bool, float]]] = defaultdict(list)
+    obs = venv.reset()
+    starts = list(zip(venv.get_attr("start_kind"), venv.get_attr("start_task"), strict=True))
+    done = np.zeros(venv.num_envs, int)
+    ret = np.zeros(venv.num_envs)
+    with torch.inference_mode():
+        while done.min() < episodes:
+            if policy is None:
+                act = np.array(venv.env_method("oracle_action"))
+            else:
+                act = policy.predict(obs, deterministic=not stochastic)[0]
+            obs, reward, dones, infos = venv.step(act)
+            ret += reward
+            for i in np.flatnonzero(dones):
+                if done[i] < episodes:
+                    label = start_label(*starts[i], goal=i)
+                    cells[(i, label)].append((bool(infos[i].get("is_success")), float(ret[i])))
+                    done[i] += 1
+                ret[i] = 0.0
+            if dones.any():  # the envs reset themselves: read the new episodes' starts
+                starts = list(
+                    zip(venv.get_attr("start_kind"), venv.get_attr("start_task"), strict=True)
+                )
+    venv.close()
+    out: dict[str, Any] = {}
+    for (i, label), eps in sorted(cells.items()):
+        wins = [s for s, _ in eps]
+        out.setdefault(names[i], {})[label] = {
+            "episodes": len(eps),
+            "success_rate": float(np.mean(wins)),
+            "mean_return": float(np.mean([r for _, r in eps])),
+        }
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--run", type=Path, required=True, help="a Desk policy folder")
+    ap.add_argument("--voices", default="train", choices=("train", "unseen"))
+    ap.add_argument("--episodes", type=int, default=40, help="episodes per goal intent")
+    ap.add_argument("--stochastic", action="store_true", help="sample actions")
+    ap.add_argument("--solver", action="store_true", help="the scripted solver, not the policy")
+    ap.add_argument("--tag", default="")
+    args = ap.parse_args()
+    t0 = time.time()
+    res = {
+        "run": str(args.run),
+        "voices": args.voices,
+        "episodes_per_intent": args.episodes,
+        "actions": "solver" if args.solver else ("sampled" if args.stochastic else "greedy"),
+        "per_intent": probe(args.run, args.voices, args.episodes, args.stochastic, args.solver),
+        "wall_seconds": round(time.time() - t0, 1),
+    }
+    out = RESULTS / f"desk_starts{'_' + args.tag if args.tag else ''}.json"
+    write_json(out, res)
+    for name, by_start in res["per_intent"].items():
+        cells = ", ".join(
+            f"{k} {v['success_rate']:.0%} of {v['episodes']} (return {v['mean_return']:.1f})"
+            for k, v in by_start.items()
+        )
+        print(f"{name}: {cells}")
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()
