@@ -176,6 +176,18 @@ def main() -> None:
         "--action-memory", type=int, default=0, help="past actions the policy sees (one-hot)"
     )
     ap.add_argument(
+        "--self-imitation",
+        type=float,
+        default=0.0,
+        help="weight of the self-imitation loss (0 = plain PPO)",
+    )
+    ap.add_argument(
+        "--sil-min-return",
+        type=float,
+        default=PPOConfig().sil_min_return,
+        help="self-imitation: an episode's summed intrinsic reward needed to replay it",
+    )
+    ap.add_argument(
         "--env-kwargs",
         type=json.loads,
         default={},
@@ -230,6 +242,8 @@ def main() -> None:
             scale_embeddings=args.scale_embeddings,
             frame_stack=args.frame_stack,
             action_memory=args.action_memory,
+            self_imitation=args.self_imitation,
+            sil_min_return=args.sil_min_return,
         ),
         checkpoint_every=args.eval_every,
         goal_sampling=args.goal_sampling,
@@ -308,6 +322,8 @@ def main() -> None:
         "frame_stack": args.frame_stack,
         "action_memory": args.action_memory,
         "env_kwargs": env_kwargs,
+        "self_imitation": args.self_imitation,
+        "sil_min_return": args.sil_min_return,
         "sound_augment": (yaml.safe_load((rep / "config.yaml").read_text()) or {}).get(
             "sound_augment", 0.0
         ),

@@ -239,6 +239,7 @@ def train_rl(
     scale_embeddings: bool = config_option(PPOConfig, "scale_embeddings"),
     frame_stack: int = config_option(PPOConfig, "frame_stack"),
     action_memory: int = config_option(PPOConfig, "action_memory"),
+    self_imitation: float = config_option(PPOConfig, "self_imitation"),
     force: Force = False,
 ) -> None:
     """Train PPO with the intrinsic reward; resumes from OUT/checkpoints."""
@@ -269,6 +270,7 @@ def train_rl(
             scale_embeddings=scale_embeddings,
             frame_stack=frame_stack,
             action_memory=action_memory,
+            self_imitation=self_imitation,
         ),
     )
     get_method(method).check_config(cfg)  # before any file is written

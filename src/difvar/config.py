@@ -263,6 +263,21 @@ class PPOConfig(StrictModel):
         "first (zeros before the first): a memory that lets a deterministic policy keep a "
         "direction instead of looping between views; 0 = the paper (no memory)",
     )
+    self_imitation: float = Field(
+        0.0,
+        ge=0,
+        description="weight of the self-imitation loss (difvar.rl.sil): after each update the "
+        "policy also imitates its own past episodes that earned at least sil_min_return, where "
+        "they did better than its value expects; 0 = the paper (plain PPO)",
+    )
+    sil_batches: int = Field(4, ge=1, description="self-imitation steps per PPO update")
+    sil_value_coef: float = Field(0.01, ge=0, description="self-imitation: value term weight")
+    sil_capacity: int = Field(
+        50_000, ge=1, description="self-imitation: transitions kept for replay"
+    )
+    sil_min_return: float = Field(
+        1.0, description="self-imitation: an episode's summed intrinsic reward needed to keep it"
+    )
 
     @model_validator(mode="after")
     def _stack_needs_features(self) -> PPOConfig:

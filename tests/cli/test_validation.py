@@ -71,6 +71,11 @@ def _refused(args: list[str], *needles: str) -> str:
             ["--action-memory", "e2e", "difvar-flat"],
         ),
         (
+            ["train-rl", "--out", "r", "--rep", "x", "--method", "e2e", "--self-imitation", "1"],
+            ["--self-imitation", "e2e", "difvar-flat"],
+        ),
+        (["train-rl", "--out", "r", "--rep", "x", "--self-imitation", "-1"], ["--self-imitation"]),
+        (
             ["finetune", "--run", "r", "--pairs", "p", "--out", "o", "--rl-steps", "-1"],
             ["--rl-steps"],
         ),

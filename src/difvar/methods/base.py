@@ -67,6 +67,8 @@ class Method(abc.ABC):
     #: whether the policy reads Dif-VAR's reward wrapper, which keeps the episode's views
     #: (``PPOConfig.frame_stack``) and actions (``PPOConfig.action_memory``).
     keeps_memory: bool = True
+    #: whether the method's PPO can add the self-imitation update (``PPOConfig.self_imitation``).
+    self_imitates: bool = True
 
     def check_config(self, cfg: RLConfig) -> None:
         """Raise ``ValueError`` (one line) for settings this method cannot honour."""
@@ -75,6 +77,11 @@ class Method(abc.ABC):
             raise ValueError(
                 f"--frame-stack / --action-memory: {self.name}'s policy keeps no memory of "
                 "its episode; use them with difvar-flat or difvar-hier"
+            )
+        if cfg.ppo.self_imitation > 0 and not self.self_imitates:
+            raise ValueError(
+                f"--self-imitation: {self.name} trains its own PPO variant; use it with "
+                "difvar-flat or difvar-hier"
             )
         if cfg.goal_sampling == "by_failure" and not self.draws_goals:
             raise ValueError(

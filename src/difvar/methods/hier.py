@@ -56,6 +56,7 @@ from difvar.rl.evaluate import evaluate_per_intent, intrinsic_eval_env, summariz
 from difvar.rl.policy import policy_kwargs
 from difvar.rl.ppo import POLICY_FILE, RUN_FILE, continued_ppo_settings, count_parameters, run_ppo
 from difvar.rl.reward import run_reward_env
+from difvar.rl.sil import ppo_class
 from difvar.rl.train import install_rep, make_ppo
 from difvar.rl.vec import goal_vec_env, run_env_kwargs
 from difvar.utils import read_json, read_json_if_present, resolve_device, write_json
@@ -218,7 +219,7 @@ class DifVarHier(Method):
                 sub_dir,
                 venv,
                 lambda env, sub=sub, sub_dir=sub_dir: make_ppo(sub, env, sub_dir, device, *widths),
-                PPO,
+                ppo_class(sub.ppo),
                 init_policy=init_from / POLICIES_DIR / f"pi{j}" / POLICY_FILE
                 if init_from is not None
                 else None,

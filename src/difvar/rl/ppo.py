@@ -252,9 +252,11 @@ def _start_model(
     ppo_cls: type[PPO],
     init_policy: Path | None,
     custom_objects: dict[str, Any] | None,
+    load_kwargs: dict[str, Any] | None = None,
 ) -> tuple[PPO, bool]:
     """The PPO to train and whether it resumes: the newest checkpoint of ``run``, else
-    ``init_policy`` (its step count reset to 0), else ``new_model(env)``."""
+    ``init_policy`` (its step count reset to 0), else ``new_model(env)``. ``load_kwargs`` set
+    attributes of a loaded model (e.g. the self-imitation settings of the config)."""
     resume = latest_checkpoint(run)
     source = resume if resume is not None else init_policy
     if source is None:
@@ -266,6 +268,7 @@ def _start_model(
         device=device,
         custom_objects=custom_objects,
         tensorboard_log=str(run / "tb"),
+        **(load_kwargs or {}),
     )
     if resume is None:
         model.num_timesteps = 0
@@ -286,6 +289,7 @@ def run_ppo(
     progress: bool = True,
     extra_run_info: dict[str, Any] | None = None,
     callbacks: list[BaseCallback] | None = None,
+    load_kwargs: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Train a PPO on ``venv`` (wrapped in a VecMonitor here) for ``cfg.steps`` env steps.
 
@@ -299,6 +303,7 @@ def run_ppo(
         new_model: builds a fresh PPO on the monitored VecEnv (no checkpoint, no init policy).
         reward: the reward kind, recorded in ``run.json`` when given.
         extra_run_info: more entries for ``run.json``.
+        load_kwargs: attributes set on a resumed or continued model (``ppo_cls.load``).
         callbacks: more SB3 callbacks for ``learn``. Every run also gets
             :class:`difvar.rl.goals.GoalSampling` (per-intent training success in TensorBoard;
             goals drawn by failure when ``cfg.goal_sampling`` says so).
@@ -313,7 +318,7 @@ def run_ppo(
     goals = GoalSampling(cfg, int(env.get_attr("n_intents", [0])[0]))
     try:
         model, resumed = _start_model(
-            run, env, device, new_model, ppo_cls, init_policy, custom_objects
+            run, env, device, new_model, ppo_cls, init_policy, custom_objects, load_kwargs
         )
         curve, remaining, wall = learn_and_save(
             model,

@@ -33,6 +33,7 @@ from difvar.rl.ppo import (
     run_ppo,
 )
 from difvar.rl.reward import IntrinsicRewardVecEnv, run_reward_env
+from difvar.rl.sil import ppo_class, sil_kwargs
 from difvar.rl.vec import make_vec_env, run_env_kwargs
 from difvar.utils import PathLike, atomic_path, resolve_device
 
@@ -106,7 +107,15 @@ def make_ppo(
 ) -> PPO:
     """A fresh SB3 PPO with Dif-VAR's multi-input policy (:func:`difvar.rl.policy.policy_kwargs`;
     the hierarchy's sub-policies give their own ``features_dim`` and ``hidden`` widths)."""
-    return new_ppo(cfg, venv, run_dir, device, policy_kwargs(cfg.ppo, features_dim, hidden))
+    return new_ppo(
+        cfg,
+        venv,
+        run_dir,
+        device,
+        policy_kwargs(cfg.ppo, features_dim, hidden),
+        cls=ppo_class(cfg.ppo),
+        **sil_kwargs(cfg.ppo),
+    )
 
 
 def train_rl(
@@ -147,12 +156,14 @@ def train_rl(
         run,
         lambda device: intrinsic_env(cfg, run / REP_FILE, domain, device, env_overrides),
         lambda venv: make_ppo(cfg, venv, run, resolve_device(cfg.device)),
+        ppo_class(cfg.ppo),
         init_policy=None if init_policy is None else Path(init_policy),
         custom_objects=None if init_policy is None else continued_ppo_settings(cfg.ppo),
         domain=domain,
         reward=cfg.reward,
         progress=progress,
         extra_run_info=extra_run_info,
+        load_kwargs=sil_kwargs(cfg.ppo),
     )
     _plot_curve(info["curve"], run / "progress.png")
     return info

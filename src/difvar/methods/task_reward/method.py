@@ -111,6 +111,7 @@ class TaskRewardMethod(Method):
     sound_input: bool = False
     aux_goal: bool = False
     keeps_memory = False  # its policy reads the simulator's observation, not Dif-VAR's wrapper
+    self_imitates = False  # AuxPPO: the view-intent losses, not the self-imitation update
     artifacts: tuple[str, ...] = ()  # files of a run that a fine-tuned run needs too
 
     def __init__(self, task: TaskRLConfig | None = None) -> None:
