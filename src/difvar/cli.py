@@ -22,9 +22,11 @@ from rich.table import Table
 from difvar.audio.corpora import SoundSetName
 from difvar.cli_checks import (
     check_trained_run,
+    check_world,
     input_record,
     run_hash,
     same_config,
+    world_options,
 )
 from difvar.config import (
     CollectConfig,
@@ -240,6 +242,13 @@ def train_rl(
     frame_stack: int = config_option(PPOConfig, "frame_stack"),
     action_memory: int = config_option(PPOConfig, "action_memory"),
     self_imitation: float = config_option(PPOConfig, "self_imitation"),
+    env_option: Annotated[
+        list[str] | None,
+        typer.Option(
+            help="a world option KEY=VALUE (the env's keyword; VALUE as JSON), repeatable, e.g. "
+            "start_path_remaining=100 (desk), visit_memory=true (home)"
+        ),
+    ] = None,
     force: Force = False,
 ) -> None:
     """Train PPO with the intrinsic reward; resumes from OUT/checkpoints."""
@@ -254,6 +263,7 @@ def train_rl(
     if frame_stack > 1 and extractor != "features":
         fail(f"--frame-stack {frame_stack} needs --extractor features (it stacks h^I)")
     sounds = sounds or default_sounds(env)
+    env_kwargs = world_options(env, env_option or [])
     cfg = RLConfig(
         env=env,
         sounds=sounds,
@@ -272,6 +282,7 @@ def train_rl(
             action_memory=action_memory,
             self_imitation=self_imitation,
         ),
+        env_kwargs=env_kwargs,
     )
     get_method(method).check_config(cfg)  # before any file is written
     inputs = {}
@@ -301,12 +312,13 @@ def train_rl(
         ignore = ("steps", "checkpoint_every")  # a larger budget continues; checkpoints: no effect
         return same_rep and same_config(folder, cfg.model_copy(update={"method": method}), ignore)
 
+    ensure_corpus(sounds)
+    check_world(env, sounds, env_kwargs)
     status = prepare_run_folder(
         out, record, force=force, resumable=("steps", "checkpoint_every"), legacy_match=legacy
     )
     if status == "resume":
         console.print(f"{out}: same arguments as before; continuing it up to {steps} steps")
-    ensure_corpus(sounds)
     info = get_method(method).train(cfg, out, rep=rep)
     console.print(
         f"[green]trained[/] {info['steps']} steps in {info['wall_seconds']} s ({info.get('steps_per_second')} steps/s); run: {out}"

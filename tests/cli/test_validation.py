@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import typer
 from typer.testing import CliRunner
 
 from difvar.cli import app
@@ -75,6 +76,14 @@ def _refused(args: list[str], *needles: str) -> str:
             ["--self-imitation", "e2e", "difvar-flat"],
         ),
         (["train-rl", "--out", "r", "--rep", "x", "--self-imitation", "-1"], ["--self-imitation"]),
+        (
+            ["train-rl", "--out", "r", "--rep", "x", "--env", "desk", "--env-option", "nosuch=1"],
+            ["--env-option nosuch", "no such option", "start_path_remaining"],
+        ),
+        (
+            ["train-rl", "--out", "r", "--rep", "x", "--env", "home", "--env-option", "visit"],
+            ["--env-option 'visit'", "KEY=VALUE"],
+        ),
         (
             ["finetune", "--run", "r", "--pairs", "p", "--out", "o", "--rl-steps", "-1"],
             ["--rl-steps"],
@@ -158,3 +167,20 @@ def test_quiet_output_silences_pybullet_c_prints(capfd: pytest.CaptureFixture[st
     loud = bullet_client.BulletClient(connection_mode=p.DIRECT)  # the check can fail
     loud.disconnect()
     assert "argv[0]=" in capfd.readouterr().out
+
+
+def test_world_options_are_the_env_s_keywords_read_as_json_and_checked_by_the_world(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    from difvar.cli_checks import check_world, world_options
+
+    got = world_options("home", ["visit_memory=true", "episode_length=40"])
+    assert got == {"visit_memory": True, "episode_length": 40}
+    assert world_options("desk", ["start_path_remaining=100"]) == {"start_path_remaining": 100}
+    assert world_options("row", []) == {}
+    with pytest.raises(typer.Exit) as exit_info:
+        check_world("desk", "mix-desk", {"start_path_remaining": 0})
+    assert exit_info.value.exit_code == 2
+    printed = capsys.readouterr()
+    line = (printed.err or printed.out).strip()
+    assert "--env-option: start_path_remaining must be >= 1" in line and len(line.splitlines()) == 1
