@@ -1,7 +1,7 @@
 env: desk
 sounds: mix-desk
 method: difvar-flat
-steps: 400000
+steps: 1000000
 n_envs: 8
 vec_env: sharded
 reward: ic+
@@ -25,6 +25,8 @@ ppo:
   features_width: 256
   head_width: 128
   scale_embeddings: true
+  frame_stack: 1
+  action_memory: 0
 checkpoint_every: 100000
 seed: 0
 device: auto
