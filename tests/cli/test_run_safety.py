@@ -146,7 +146,7 @@ def test_train_rep_init_goes_on_from_the_given_weights(
     assert code == 0, text
     start, cont = load_representation(tiny_rep), load_representation(out)
     w0, w1 = dict(start.named_parameters()), dict(cont.named_parameters())  # not BN stats
-    drift = max(float((w0[k].float() - w1[k].float()).abs().max()) for k in w0)
+    drift = max(float((w0[k].float() - w1[k].float()).abs().max().detach()) for k in w0)
     assert read_json(out / "made-by.json")["inputs"]["init"]["sha256"] == path_sha256(
         tiny_rep / "rep.pt"
     )
