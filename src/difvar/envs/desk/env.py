@@ -238,8 +238,8 @@ class DeskEnv(CommandEnv):
         goal): ``k = n - j``, ``n`` the steps the solver needs from here (at most the episode
         length), ``j`` uniform in ``[1, min(n, start_path_remaining)]`` (``k >= 0``), so the
         start is ``j`` steps short of the task done (with ``start_path_remaining >= n``
-        anywhere along the path, from the free start on). The light task becomes the one that toggles the bulb.
-        Returns ``k``."""
+        anywhere along the path, from the free start on). The light task becomes the one that
+        toggles the bulb. Returns ``k``."""
         m = self.mechanics
         if task in (INTENT_LIGHT_ON, INTENT_LIGHT_OFF):
             task = INTENT_LIGHT_OFF if m.bulb_on else INTENT_LIGHT_ON
