@@ -369,25 +369,25 @@ class HomeEnv(CommandEnv):
         Cell ``(r, c)`` lies ``(4 - r)`` cells ahead of the agent and ``(4 - c)`` cells to its
         left (row 0 = farthest ahead, column 0 = farthest left); cells are 0.25 m.
         """
+        return np.where(self.occ.occupied(self._local_points(pos, heading)), 1.0, -1.0)
+
+    def _local_points(
+        self, pos: np.ndarray | None = None, heading: int | None = None
+    ) -> np.ndarray:
+        """Floor points ``(9, 9, 2)`` m of the local grid's cells (see :meth:`local_occupancy`)."""
         pos = self._pos if pos is None else np.asarray(pos, dtype=np.float64)
         heading = self._heading if heading is None else heading
         half = LOCAL_GRID // 2
         ahead = (half - np.arange(LOCAL_GRID)) * GRID
         fwd = heading_vector(heading)
         left = np.array([-fwd[1], fwd[0]])
-        pts = pos + ahead[:, None, None] * fwd + ahead[None, :, None] * left
-        return np.where(self.occ.occupied(pts), 1.0, -1.0)
+        return pos + ahead[:, None, None] * fwd + ahead[None, :, None] * left
 
     def local_visits(self) -> np.ndarray:
         """Where the robot has looked this episode, in :meth:`local_occupancy`'s grid ``(9, 9)``:
         ``2 f - 1`` with ``f`` the share of the 8 headings it has faced while standing in that
         cell (-1 = never there, +1 = turned full circle there)."""
-        half = LOCAL_GRID // 2
-        ahead = (half - np.arange(LOCAL_GRID)) * GRID
-        fwd = heading_vector(self._heading)
-        left = np.array([-fwd[1], fwd[0]])
-        pts = self._pos + ahead[:, None, None] * fwd + ahead[None, :, None] * left
-        cells = self._cells(pts).reshape(-1, 2)
+        cells = self._cells(self._local_points()).reshape(-1, 2)
         faced = np.array(
             [bin(self._visits.get((int(i), int(j)), 0)).count("1") for i, j in cells], np.float64
         )
