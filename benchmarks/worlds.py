@@ -188,6 +188,14 @@ def main() -> None:
         help="self-imitation: an episode's summed intrinsic reward needed to replay it",
     )
     ap.add_argument(
+        "--ent-coef-final",
+        type=float,
+        default=None,
+        help="entropy coefficient reached at --ent-anneal-end (linear from 0.01); default: none",
+    )
+    ap.add_argument("--ent-anneal-start", type=int, default=0, help="env step the annealing starts")
+    ap.add_argument("--ent-anneal-end", type=int, default=0, help="env step it ends")
+    ap.add_argument(
         "--env-kwargs",
         type=json.loads,
         default={},
@@ -244,6 +252,9 @@ def main() -> None:
             action_memory=args.action_memory,
             self_imitation=args.self_imitation,
             sil_min_return=args.sil_min_return,
+            ent_coef_final=args.ent_coef_final,
+            ent_anneal_start=args.ent_anneal_start,
+            ent_anneal_end=args.ent_anneal_end,
         ),
         checkpoint_every=args.eval_every,
         goal_sampling=args.goal_sampling,
@@ -324,6 +335,8 @@ def main() -> None:
         "env_kwargs": env_kwargs,
         "self_imitation": args.self_imitation,
         "sil_min_return": args.sil_min_return,
+        "ent_coef_final": args.ent_coef_final,
+        "ent_anneal": [args.ent_anneal_start, args.ent_anneal_end],
         "sound_augment": (yaml.safe_load((rep / "config.yaml").read_text()) or {}).get(
             "sound_augment", 0.0
         ),

@@ -212,7 +212,9 @@ def train_rep(
     def legacy(folder: Path) -> bool:
         return same_config(folder, cfg, ("num_threads",))
 
-    if prepare_run_folder(out, record, force=force, legacy_match=legacy) == "resume":
+    defaults = RepTrainConfig().model_dump(mode="json", exclude={"device"})
+    status = prepare_run_folder(out, record, force=force, legacy_match=legacy, defaults=defaults)
+    if status == "resume":
         console.print(f"{out}: same arguments as before; continuing it")
     metrics = do_train(pairs, out, cfg, sounds, init=start)
     table = Table("metric", "value", title=f"Dif-VAR ({out})")
@@ -242,6 +244,9 @@ def train_rl(
     frame_stack: int = config_option(PPOConfig, "frame_stack"),
     action_memory: int = config_option(PPOConfig, "action_memory"),
     self_imitation: float = config_option(PPOConfig, "self_imitation"),
+    ent_coef_final: float | None = config_option(PPOConfig, "ent_coef_final"),
+    ent_anneal_start: int = config_option(PPOConfig, "ent_anneal_start"),
+    ent_anneal_end: int = config_option(PPOConfig, "ent_anneal_end"),
     env_option: Annotated[
         list[str] | None,
         typer.Option(
@@ -262,6 +267,11 @@ def train_rl(
         fail(f"--method {method} needs --rep: a folder from `difvar train-rep`")
     if frame_stack > 1 and extractor != "features":
         fail(f"--frame-stack {frame_stack} needs --extractor features (it stacks h^I)")
+    if ent_coef_final is not None and ent_anneal_end <= ent_anneal_start:
+        fail(
+            f"--ent-coef-final needs --ent-anneal-end (now {ent_anneal_end}) after "
+            f"--ent-anneal-start (now {ent_anneal_start}): the env steps of the annealing"
+        )
     sounds = sounds or default_sounds(env)
     env_kwargs = world_options(env, env_option or [])
     cfg = RLConfig(
@@ -281,6 +291,9 @@ def train_rl(
             frame_stack=frame_stack,
             action_memory=action_memory,
             self_imitation=self_imitation,
+            ent_coef_final=ent_coef_final,
+            ent_anneal_start=ent_anneal_start,
+            ent_anneal_end=ent_anneal_end,
         ),
         env_kwargs=env_kwargs,
     )
@@ -315,7 +328,12 @@ def train_rl(
     ensure_corpus(sounds)
     check_world(env, sounds, env_kwargs)
     status = prepare_run_folder(
-        out, record, force=force, resumable=("steps", "checkpoint_every"), legacy_match=legacy
+        out,
+        record,
+        force=force,
+        resumable=("steps", "checkpoint_every"),
+        legacy_match=legacy,
+        defaults=RLConfig().model_dump(mode="json", exclude={"device"}),
     )
     if status == "resume":
         console.print(f"{out}: same arguments as before; continuing it up to {steps} steps")
@@ -442,7 +460,8 @@ def finetune(
         "inputs": {"run": input_record(run, "run folder"), "pairs": input_record(pairs, "pairs")},
     }
     record["inputs"]["run"]["sha256"] = run_hash(run)
-    if prepare_run_folder(out, record, force=force) == "resume":
+    defaults = FinetuneConfig().model_dump(mode="json", exclude={"device"})
+    if prepare_run_folder(out, record, force=force, defaults=defaults) == "resume":
         console.print(f"{out}: same arguments as before; continuing it")
     goals = goal_sounds_from_key(pairs, user.names, user.sounds) if pairs.is_dir() else None
     info = get_method(rl.method).finetune(run, user, out, cfg, goal_sounds=goals)

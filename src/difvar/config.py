@@ -279,6 +279,33 @@ class PPOConfig(StrictModel):
         1.0, description="self-imitation: an episode's summed intrinsic reward needed to keep it"
     )
 
+    ent_coef_final: float | None = Field(
+        None,
+        ge=0,
+        description="entropy coefficient reached at env step ent_anneal_end, linearly from "
+        "ent_coef at ent_anneal_start (the policy grows sharper, so its greedy actions act as "
+        "its sampled ones); None = ent_coef throughout (the paper)",
+    )
+    ent_anneal_start: int = Field(0, ge=0, description="env step where the annealing starts")
+    ent_anneal_end: int = Field(0, ge=0, description="env step where it reaches ent_coef_final")
+
+    @model_validator(mode="after")
+    def _anneal_has_a_span(self) -> PPOConfig:
+        if self.ent_coef_final is not None and self.ent_anneal_end <= self.ent_anneal_start:
+            raise ValueError(
+                f"ent_anneal_end {self.ent_anneal_end} must come after ent_anneal_start "
+                f"{self.ent_anneal_start} when ent_coef_final is set"
+            )
+        return self
+
+    def ent_coef_at(self, step: int) -> float:
+        """The entropy coefficient at env step ``step`` (the schedule of ``ent_coef_final``)."""
+        if self.ent_coef_final is None:
+            return self.ent_coef
+        span = self.ent_anneal_end - self.ent_anneal_start
+        frac = min(1.0, max(0.0, (step - self.ent_anneal_start) / span))
+        return self.ent_coef + frac * (self.ent_coef_final - self.ent_coef)
+
     @model_validator(mode="after")
     def _stack_needs_features(self) -> PPOConfig:
         if self.frame_stack > 1 and self.extractor != "features":

@@ -241,17 +241,35 @@ def path_sha256(path: PathLike) -> str:
     return h.hexdigest()
 
 
+def with_defaults(options: dict[str, Any], defaults: dict[str, Any]) -> dict[str, Any]:
+    """``options`` with every key of ``defaults`` it lacks (nested dicts too) set to the default:
+    a run recorded before an option existed ran with that option's default."""
+    out = dict(options)
+    for k, v in defaults.items():
+        if k not in out:
+            out[k] = v
+        elif isinstance(v, dict) and isinstance(out[k], dict):
+            out[k] = with_defaults(out[k], v)
+    return out
+
+
 def record_differences(
-    old: dict[str, Any], new: dict[str, Any], resumable: tuple[str, ...] = ()
+    old: dict[str, Any],
+    new: dict[str, Any],
+    resumable: tuple[str, ...] = (),
+    defaults: dict[str, Any] | None = None,
 ) -> list[str]:
     """What differs between two run records (see :func:`prepare_run_folder`), one line each.
 
-    ``resumable`` options may differ (e.g. a larger ``steps`` budget continues a run).
+    ``resumable`` options may differ (e.g. a larger ``steps`` budget continues a run);
+    ``defaults`` (the options of a default config) fill what an older record lacks.
     """
     out = []
     if old.get("command") != new.get("command"):
         out.append(f"command: {old.get('command')} (in the folder) vs {new.get('command')} (now)")
     o_opt, n_opt = old.get("options", {}), new.get("options", {})
+    if defaults:
+        o_opt, n_opt = with_defaults(o_opt, defaults), with_defaults(n_opt, defaults)
     for k in sorted(set(o_opt) | set(n_opt)):
         if k not in resumable and o_opt.get(k) != n_opt.get(k):
             out.append(f"--{k.replace('_', '-')}: {o_opt.get(k)} (in the folder) vs {n_opt.get(k)}")
@@ -273,6 +291,7 @@ def prepare_run_folder(
     force: bool = False,
     resumable: tuple[str, ...] = (),
     legacy_match: Callable[[Path], bool] | None = None,
+    defaults: dict[str, Any] | None = None,
 ) -> str:
     """Make ``out`` ready for a run made by ``record``; never mixes two runs in one folder.
 
@@ -284,6 +303,8 @@ def prepare_run_folder(
 
     ``legacy_match(out)``: for a folder made before run records existed (``config.yaml``, no
     ``made-by.json``), whether its config and inputs are this run's; then it resumes.
+    ``defaults``: the options of a default config; a record written before an option existed
+    counts as having its default (see :func:`with_defaults`).
     """
     p = check_destination(out, folder=True)
     rec_path = p / RUN_RECORD
@@ -291,7 +312,7 @@ def prepare_run_folder(
     if p.is_dir() and any(p.iterdir()):
         if rec_path.is_file():
             old = read_json(rec_path)
-            diffs = record_differences(old, record, resumable)
+            diffs = record_differences(old, record, resumable, defaults)
             if not diffs:
                 status = "resume"
             elif not force:

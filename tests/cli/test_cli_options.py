@@ -113,6 +113,14 @@ def test_other_parse_errors_are_one_line_too() -> None:
     assert "Usage" in runner.invoke(app, []).output  # no command: the help
 
 
+def test_an_entropy_annealing_without_its_span_is_refused(tmp_path: Any) -> None:
+    out = tmp_path / "r"
+    args = ["train-rl", "--out", str(out), "--method", "oracle", "--ent-coef-final", "0"]
+    res = runner.invoke(app, args)
+    assert res.exit_code == 2 and len(res.output.strip().splitlines()) == 1, res.output
+    assert "--ent-anneal-end" in res.output and not out.exists()
+
+
 def _default(cmd: list[str], option: str) -> str:
     found = re.search(r"\[default: ([^\]]+)\]", _help_row(cmd, option))
     assert found, (cmd, option)

@@ -100,6 +100,21 @@ def test_run_record_resumes_or_names_what_differs(tmp_path: Path) -> None:
     assert (mine / "thesis.tex").is_file()
 
 
+def test_a_record_from_before_an_option_existed_resumes_with_its_default(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    old = {"command": "train-rl", "options": {"steps": 10, "ppo": {"ent_coef": 0.01}}, "inputs": {}}
+    prepare_run_folder(out, old)
+    (out / "policy.zip").write_bytes(b"old policy")
+    defaults = {"steps": 1, "ppo": {"ent_coef": 0.01, "ent_coef_final": None}}
+    now = {**old, "options": {"steps": 10, "ppo": {"ent_coef": 0.01, "ent_coef_final": None}}}
+    assert prepare_run_folder(out, now, defaults=defaults) == "resume"
+    assert read_json(out / "made-by.json") == now  # the record now names the new option
+    other = {**old, "options": {"steps": 10, "ppo": {"ent_coef": 0.01, "ent_coef_final": 0.0}}}
+    with pytest.raises(ValueError, match="--ppo: "):
+        prepare_run_folder(out, other, defaults=defaults)
+    assert (out / "policy.zip").is_file()
+
+
 def test_train_rl_cli_resumes_and_refuses_other_arguments(tiny_rep: Path, tmp_path: Path) -> None:
     out = tmp_path / "run"
     base = ["train-rl", "--out", out, "--rep", tiny_rep, "--steps", "64", "--n-envs", "1"]

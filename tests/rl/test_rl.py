@@ -66,3 +66,35 @@ def test_features_policy_trains_resumes_and_evaluates(tiny_rep: Path, tmp_path: 
     )
     assert train_voices["voices"] == "train"
     assert (run / "eval-original-train-voices.json").is_file()
+
+
+def test_entropy_annealing_follows_its_schedule_across_a_resume(
+    tiny_rep: Path, tmp_path: Path
+) -> None:
+    """``ent_coef_final``: the coefficient falls linearly from ``ent_coef`` between the two steps
+    (read back from the saved policies), and a resumed run continues the schedule."""
+    import pytest
+    from stable_baselines3 import PPO
+
+    ppo = TINY_PPO.model_copy(
+        update={
+            "ent_coef": 0.02,
+            "ent_coef_final": 0.0,
+            "ent_anneal_start": 64,
+            "ent_anneal_end": 192,
+        }  # fmt: skip
+    )
+    assert [ppo.ent_coef_at(s) for s in (0, 64, 128, 192, 500)] == pytest.approx(
+        [0.02, 0.02, 0.01, 0.0, 0.0]
+    )
+    assert TINY_PPO.ent_coef_at(10**6) == TINY_PPO.ent_coef  # no schedule: constant
+    with pytest.raises(ValueError, match="ent_anneal_end 0 must come after"):
+        type(TINY_PPO).model_validate({**TINY_PPO.model_dump(), "ent_coef_final": 0.0})
+    method = get_method("difvar-flat")
+    run = tmp_path / "run"
+    cfg = tiny_rl(128, ppo=ppo)
+    method.train(cfg, run, rep=tiny_rep, progress=False)
+    # the last update of the first call came after the rollout that ended at step 128
+    assert PPO.load(run / "policy.zip").ent_coef == pytest.approx(ppo.ent_coef_at(128))
+    method.train(cfg.model_copy(update={"steps": 256}), run, rep=tiny_rep, progress=False)
+    assert PPO.load(run / "policy.zip").ent_coef == pytest.approx(0.0)

@@ -136,6 +136,29 @@ class CurveCallback(BaseCallback):
             )
 
 
+class EntropyAnneal(BaseCallback):
+    """Sets the PPO's entropy coefficient before each update from the config's schedule
+    (:meth:`difvar.config.PPOConfig.ent_coef_at` of the env steps so far); logs it as
+    ``train/ent_coef``. A resumed run continues the schedule where its steps are."""
+
+    def __init__(self, ppo: PPOConfig) -> None:
+        super().__init__()
+        self.ppo = ppo
+
+    def _set(self) -> None:
+        self.model.ent_coef = self.ppo.ent_coef_at(int(self.num_timesteps))
+        self.logger.record("train/ent_coef", float(self.model.ent_coef))
+
+    def _on_training_start(self) -> None:
+        self._set()
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_end(self) -> None:  # SB3 updates the policy right after this
+        self._set()
+
+
 def _say(msg: str) -> None:
     """A line for the user on stderr (what training does: resume, skipped checkpoints)."""
     print(msg, file=sys.stderr, flush=True)
@@ -306,7 +329,8 @@ def run_ppo(
         load_kwargs: attributes set on a resumed or continued model (``ppo_cls.load``).
         callbacks: more SB3 callbacks for ``learn``. Every run also gets
             :class:`difvar.rl.goals.GoalSampling` (per-intent training success in TensorBoard;
-            goals drawn by failure when ``cfg.goal_sampling`` says so).
+            goals drawn by failure when ``cfg.goal_sampling`` says so), and
+            :class:`EntropyAnneal` when ``cfg.ppo.ent_coef_final`` is set.
     """
     run = Path(run_dir)
     run.mkdir(parents=True, exist_ok=True)
@@ -316,6 +340,7 @@ def run_ppo(
     device = resolve_device(cfg.device)
     env = VecMonitor(venv(device) if callable(venv) else venv)
     goals = GoalSampling(cfg, int(env.get_attr("n_intents", [0])[0]))
+    anneal = [EntropyAnneal(cfg.ppo)] if cfg.ppo.ent_coef_final is not None else []
     try:
         model, resumed = _start_model(
             run, env, device, new_model, ppo_cls, init_policy, custom_objects, load_kwargs
@@ -326,7 +351,7 @@ def run_ppo(
             run,
             resumed=resumed,
             progress=progress,
-            callbacks=[goals, *(callbacks or [])],
+            callbacks=[goals, *anneal, *(callbacks or [])],
         )
     finally:
         env.close()
