@@ -196,6 +196,13 @@ def main() -> None:
         action="store_true",
         help="keep --out's speaker-split numbers, (re)measure only the leave-out proxies",
     )
+    ap.add_argument(
+        "--word-bins",
+        type=int,
+        default=0,
+        help="measure the proxies of the hybrid front end (MFCC + this many hashed ASR word "
+        "bins, difvar.audio.words) into 'generalisation_hybrid'; 0 = the MFCC front end",
+    )
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
@@ -219,16 +226,18 @@ def main() -> None:
         for key in ("rejected_notes", "refit_clips", "real_clips", "voices"):
             if key in info:
                 rec[key] = info[key]
+        proxy_key = "generalisation_hybrid" if args.word_bins else "generalisation"
         if args.proxy_only and name in results:
-            rec = {k: v for k, v in results[name].items() if k != "generalisation"}
+            rec = {k: v for k, v in results[name].items() if k != proxy_key}
         elif len(CORPORA[name].intents) > 1:
             rec.update(sound_accuracy(root, args.steps, args.max_train_seconds, args.seed))
         else:
             rec["unseen_accuracy"] = None
             rec["note"] = "one intent: nothing to classify (used by mix-desk)"
         if args.proxy_steps > 0 and len(CORPORA[name].intents) > 1:
-            cfg = replace(VIEW, steps=args.proxy_steps, seed=args.seed)
-            rec["generalisation"] = sound_proxy(root, cfg, progress=True)
+            model = RepModelConfig(word_bins=args.word_bins)
+            cfg = replace(VIEW, steps=args.proxy_steps, seed=args.seed, model=model)
+            rec[proxy_key] = sound_proxy(root, cfg, progress=True)
         results[name] = rec
         print(name, {k: rec[k] for k in ("clips", "build_seconds", "unseen_accuracy")}, flush=True)
     write_json(
@@ -239,7 +248,8 @@ def main() -> None:
             else "OMP_NUM_THREADS=2 .venv/bin/python benchmarks/sound_sets.py"
             + (" --reuse" if args.reuse else ""),
             "proxy_command": "OMP_NUM_THREADS=1 nice -n 5 .venv/bin/python benchmarks/sound_sets.py "
-            f"--reuse --proxy-only --proxy-steps {args.proxy_steps} --sets ...",
+            f"--reuse --proxy-only --proxy-steps {args.proxy_steps} --sets ..."
+            + (f" --word-bins {args.word_bins}" if args.word_bins else ""),
             "steps_per_set": args.steps,
             "machine": f"{platform.machine()}, {os.cpu_count()} CPU cores, CPU only",
             "note": (
@@ -249,7 +259,9 @@ def main() -> None:
                 "the same training at proxy_steps per fold (difvar.representation."
                 "generalisation): speaker split, leave-one-engine-out, leave-one-family-out "
                 "(a recorded person over engines; all recorded voices), leave-phrasing-out "
-                "(texts of each intent dealt into folds; unseen speakers saying held-out texts)."
+                "(texts of each intent dealt into folds; unseen speakers saying held-out texts). "
+                "generalisation_hybrid: the same with the hybrid front end (MFCC + the ASR's "
+                "hashed words, --word-bins)."
             ),
             "sets": results,
         },

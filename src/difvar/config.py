@@ -110,6 +110,14 @@ class RepModelConfig(StrictModel):
     embed_dim: int = Field(32, description="d, size of z^I and z^S on the unit sphere")
     n_frames: int = 100
     n_mfcc: int = 40
+    word_bins: int = Field(
+        0,
+        ge=0,
+        description="hybrid sound front end: each sound input has this many more columns, the "
+        "hashed words the ASR heard (difvar.audio.words), read by a branch of f^S beside the "
+        "MFCC CNN; 0 = MFCC only (the paper)",
+    )
+    word_hidden: int = Field(64, ge=1, description="width of f^S's word branch")
     # Without normalisation the image encoder died (constant output) on Desk and Row-real
     # pairs; checkpoints saved before this field existed load as 'none'.
     norm: Norm = Field(
@@ -589,7 +597,10 @@ class Table1Config(StrictModel):
     episodes_per_intent: int = Field(50, ge=1, description="test episodes per intent (paper: 50)")
     eval_seeds: int = Field(1, ge=1)
     eval_domain: Domain = Field(
-        "unseen", description="unseen = held-out speakers (Table 1's unheard commands)"
+        "original", description="the test's place (Table 1: the original place)"
+    )
+    eval_voices: Voices = Field(
+        "unseen", description="who speaks the test's commands (Table 1: unseen speakers)"
     )
     seed: int = Field(0, ge=0)
     rep: str | None = Field(

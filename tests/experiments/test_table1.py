@@ -31,11 +31,15 @@ def test_table1_tiny(wordset: Path, tmp_path: Path) -> None:
     assert rows["clip"]["sr_mean"] is None and "offline" in rows["clip"]["note"]
     md = (out / "table1.md").read_text()
     assert "| Ours (F) | 98.0 |" in md and "64 PPO env steps" in md
-    assert (out / "oracle" / "seed0" / "eval-unseen.json").is_file()
+    # Table 1's test: the original place, commands of unseen speakers
+    test = out / "oracle" / "seed0" / "eval-original.json"
+    saved = json.loads(test.read_text())
+    assert (saved["domain"], saved["voices"]) == ("original", "unseen")
+    assert "unseen speakers in the original place" in md
     # rerun: finished methods are skipped, the numbers stay
-    stamp = (out / "oracle" / "seed0" / "eval-unseen.json").stat().st_mtime_ns
+    stamp = test.stat().st_mtime_ns
     again = run_table1(cfg, out, progress=False)
-    assert (out / "oracle" / "seed0" / "eval-unseen.json").stat().st_mtime_ns == stamp
+    assert test.stat().st_mtime_ns == stamp
     assert json.dumps(again["rows"]) == json.dumps(res["rows"])
     # a given Dif-VAR is reused; VAR learns from the pairs it was trained on
     reuse = cfg.model_copy(update={"methods": ["var"], "rep": str(out / "shared" / "rep-s0")})

@@ -11,14 +11,9 @@ import pytest
 from rl_budgets import tiny_rl
 
 from difvar.audio import SoundBank, load_audio
+from difvar.audio.asr import PocketSphinxASR, transcribe_clips
 from difvar.config import ANRConfig, EvalConfig, FinetuneConfig
-from difvar.methods.anr import (
-    ANR,
-    IntentClassifier,
-    PocketSphinxASR,
-    speech_clips,
-    transcribe_clips,
-)
+from difvar.methods.anr import ANR, IntentClassifier, speech_clips
 from difvar.representation.user_pairs import UserPairs
 
 TINY = tiny_rl()

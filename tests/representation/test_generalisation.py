@@ -125,6 +125,32 @@ def test_proxy_measures_what_the_branch_learns(tmp_path: Path) -> None:
     assert bad["leave_one_engine_out"]["worst"]["accuracy"] <= 0.75
 
 
+def test_the_hybrid_front_end_hears_the_words_the_mfcc_lacks(tmp_path: Path) -> None:
+    """MFCC without intent signal, transcripts that name the intent: the MFCC branch stays near
+    chance on held-out wordings, the hybrid (MFCC + hashed ASR words) gets them."""
+    from difvar.audio.asr import ASR_NAME, cache_key
+    from difvar.audio.words import ASR_CACHE
+    from difvar.utils import write_json
+
+    root = _fake_set(tmp_path / "words", False)
+    clips = read_manifest(root / "manifest.csv")
+    for c in clips:  # the cache is keyed by the clip file's size and mtime
+        (root / c.path).parent.mkdir(parents=True, exist_ok=True)
+        (root / c.path).write_bytes(b"RIFF")
+    heard = {cache_key(root, c.path): c.extra["text"].replace("please", "peas") for c in clips}
+    write_json(root / ASR_CACHE, {"asr": ASR_NAME, "clips": heard})  # no pocketsphinx needed
+    hybrid = ProxyConfig(
+        steps=60, batch=32, seed=0, model=SMALL_NET.model_copy(update={"word_bins": 64})
+    )
+    sc = SetClips.load(root, word_bins=64)
+    assert sc.features.shape[1:] == (FRAMES, COEFS + 64)
+    mfcc_only = sound_proxy(root, TINY, kinds=("phrasing",))["leave_phrasing_out"]
+    with_words = sound_proxy(root, hybrid, kinds=("phrasing",))
+    assert with_words["front_end"].startswith("mfcc+asr")
+    assert mfcc_only["accuracy"] <= 0.75  # 30 steps; 60 give it at most 0.72 (seeds 0-2)
+    assert with_words["leave_phrasing_out"]["accuracy"] >= 0.9  # 1.0 at seeds 0-2
+
+
 def test_rep_metrics_break_down_unseen_accuracy(tiny_rep: Path, wordset: Path) -> None:
     metrics = read_json(tiny_rep / "rep-metrics.json")
     by_engine = metrics["sound_unseen_breakdown"]["by_engine"]

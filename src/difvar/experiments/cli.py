@@ -15,7 +15,15 @@ import typer
 from rich.console import Console
 
 from difvar.audio.corpora import SoundSetName
-from difvar.config import EvalConfig, FinetuneConfig, RewardKind, RLConfig, Table1Config
+from difvar.config import (
+    Domain,
+    EvalConfig,
+    FinetuneConfig,
+    RewardKind,
+    RLConfig,
+    Table1Config,
+    Voices,
+)
 from difvar.envs import ENVS
 from difvar.experiments.grid import GridOptions
 from difvar.options import OneLineErrors, config_option, fail, guard_commands, one_of
@@ -176,6 +184,8 @@ def table1_cmd(
     n_envs: int = config_option(Table1Config, "n_envs"),
     episodes_per_intent: int = config_option(Table1Config, "episodes_per_intent"),
     eval_seeds: int = config_option(Table1Config, "eval_seeds"),
+    domain: Domain = config_option(Table1Config, "eval_domain"),
+    voices: Voices = config_option(Table1Config, "eval_voices"),
     rep: Annotated[
         Path | None, typer.Option(help=Table1Config.model_fields["rep"].description)
     ] = None,
@@ -211,6 +221,8 @@ def table1_cmd(
             n_envs=n_envs,
             episodes_per_intent=episodes_per_intent,
             eval_seeds=eval_seeds,
+            eval_domain=domain,
+            eval_voices=voices,
             rep=str(rep) if rep else None,
             rep_pairs=str(rep_pairs) if rep_pairs else None,
         )

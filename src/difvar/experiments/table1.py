@@ -42,7 +42,7 @@ from difvar.envs import ENVS
 from difvar.experiments.grid import Cell, GridOptions, read_cell, run_grid
 from difvar.methods import METHODS, Method, get_method
 from difvar.methods.anr import ANR
-from difvar.methods.base import MethodNotApplicable
+from difvar.methods.base import MethodNotApplicable, eval_file_name
 from difvar.methods.var import VAR
 from difvar.representation.train import rep_metrics
 from difvar.utils import PathLike, read_json, read_json_if_present, write_json, write_text_atomic
@@ -180,7 +180,7 @@ def _shared_rep(cfg: Table1Config, out: Path, seed: int, progress: bool) -> tupl
 
 
 def _finished(run: Path, cfg: Table1Config) -> dict[str, Any] | None:
-    f = run / f"eval-{cfg.eval_domain}.json"
+    f = run / eval_file_name(cfg.eval_domain, True, cfg.eval_voices)
     if not f.is_file():
         return None
     res = read_json(f)
@@ -193,14 +193,11 @@ def _finished(run: Path, cfg: Table1Config) -> dict[str, Any] | None:
 
 
 def _eval_config(cfg: Table1Config, seed: int) -> EvalConfig:
-    """The test of every method.
-
-    Hook for the voices work: the place (``--domain original|unseen``) and the voices
-    (``--voices train|unseen``) will be separate; today ``cfg.eval_domain == "unseen"`` means
-    commands of held-out speakers in the original place. Map the two options here only.
-    """
+    """The test of every method: Table 1's is the original place with commands of unseen
+    speakers (``eval_domain``, ``eval_voices``)."""
     return EvalConfig(
         domain=cfg.eval_domain,
+        voices=cfg.eval_voices,
         episodes_per_intent=cfg.episodes_per_intent,
         seeds=cfg.eval_seeds,
         seed=10_000 + 100 * seed,
@@ -498,8 +495,8 @@ def table_markdown(cfg: Table1Config, result: dict[str, Any], folder: Path) -> s
         f"({cfg.steps / 1e6:.3g} M; paper: {paper_steps if paper_steps else '?'} M), "
         f"{cfg.seeds} seed(s), {_rep_budget(cfg, folder)}, "
         f"{cfg.n_envs} envs. Test: {cfg.episodes_per_intent} episodes per "
-        f"intent x {cfg.eval_seeds} env seed(s), commands of {cfg.eval_domain} speakers "
-        "(original visual domain). SR in %.",
+        f"intent x {cfg.eval_seeds} env seed(s), commands of {cfg.eval_voices} speakers in "
+        f"the {cfg.eval_domain} place. SR in %.",
         "",
         "| Method | SR paper | SR ours | per seed | LU (labels) | PPO steps | train + test (s) |",
         "| --- | ---: | ---: | --- | ---: | ---: | ---: |",

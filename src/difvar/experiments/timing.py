@@ -94,8 +94,9 @@ def _env_seconds(env: str, env_kwargs: dict[str, Any], steps: int, seed: int) ->
 def _asr_seconds(env_kwargs: dict[str, Any], run: Path) -> float:
     """Median seconds of pocketsphinx + the run's NLU on one test clip."""
     from difvar.audio import load_audio
+    from difvar.audio.asr import PocketSphinxASR
     from difvar.envs import load_bank
-    from difvar.methods.anr import NLU_FILE, IntentClassifier, PocketSphinxASR
+    from difvar.methods.anr import NLU_FILE, IntentClassifier
 
     bank = load_bank(env_kwargs["sounds"], "unseen")
     asr, nlu = PocketSphinxASR(), IntentClassifier.load(run / NLU_FILE)

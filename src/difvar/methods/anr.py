@@ -1,8 +1,9 @@
 """ASR + NLU + RL (ANR, Sec. 4.2 (4), App. F): a modular speech pipeline in front of RL.
 
-1. ASR: pocketsphinx (offline; its wheel ships the US-English acoustic model, dictionary and
-   language model) transcribes each command's waveform. DeepSpeech, the paper's ASR, is no
-   longer maintained. Transcripts are cached in a JSON file keyed by clip, size and mtime.
+1. ASR: pocketsphinx (:mod:`difvar.audio.asr`; offline, its wheel ships the US-English
+   acoustic model, dictionary and language model) transcribes each command's waveform.
+   DeepSpeech, the paper's ASR, is no longer maintained. Transcripts are cached in a JSON
+   file keyed by clip, size and mtime.
 2. NLU: a text intent classifier (TF-IDF of character n-grams + logistic regression) trained
    on the ASR transcripts of the *training* speakers (and, by default, their clean manifest
    transcripts), so it learns the ASR's typical errors ("two" heard as "to", "so").
@@ -26,9 +27,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from rich.progress import Progress
 
-from difvar.audio.features import load_audio
+from difvar.audio.asr import ASR_NAME, transcribe_clips
 from difvar.audio.manifest import Clip, read_manifest
 from difvar.config import ANRConfig, RLConfig, TaskRLConfig, load_config, save_config
 from difvar.envs import load_bank
@@ -41,40 +41,13 @@ from difvar.methods.task_reward import (
     probe_env,
 )
 from difvar.rl.vec import run_env_kwargs
-from difvar.utils import PathLike, atomic_path, read_json, write_json
+from difvar.utils import PathLike, atomic_path, write_json
 
-ASR_NAME = "pocketsphinx-5-en-us"
-ASR_SAMPLE_RATE = 16000
 NLU_FILE = "nlu.pkl"
 ANR_CONFIG_FILE = "anr.yaml"
 ANR_REPORT = "anr.json"
 DEFAULT_CACHE = "asr-transcripts.json"
 N_EXAMPLES = 12  # transcripts shown in anr.json
-PCM_SCALE = 32767  # float [-1, 1] -> int16
-
-
-class PocketSphinxASR:
-    """Offline speech-to-text with pocketsphinx's bundled US-English models."""
-
-    def __init__(self, sample_rate: int = ASR_SAMPLE_RATE) -> None:
-        try:
-            from pocketsphinx import Decoder
-        except ImportError as exc:  # pragma: no cover - a declared dependency
-            raise ImportError(
-                "ANR needs pocketsphinx (offline ASR): pip install pocketsphinx"
-            ) from exc
-        self.sample_rate = int(sample_rate)
-        self._decoder = Decoder(samprate=self.sample_rate, loglevel="FATAL")
-
-    def transcribe(self, waveform: np.ndarray) -> str:
-        """``(n,)`` float32 audio in [-1, 1] at ``sample_rate`` Hz -> lower-case text."""
-        pcm = (np.clip(waveform, -1.0, 1.0) * PCM_SCALE).astype(np.int16).tobytes()
-        d = self._decoder
-        d.start_utt()
-        d.process_raw(pcm, full_utt=True)
-        d.end_utt()
-        hyp = d.hyp()
-        return hyp.hypstr.strip().lower() if hyp is not None else ""
 
 
 def speech_clips(root: Path) -> dict[str, Clip]:
@@ -88,35 +61,6 @@ def speech_clips(root: Path) -> dict[str, Clip]:
             "ANR does not apply to non-speech sound sets (the paper's '-')."
         )
     return {c.path: c for c in clips}
-
-
-def _cache_key(root: Path, path: str) -> str:
-    st = (root / path).stat()
-    return f"{path}|{st.st_size}|{st.st_mtime_ns}"
-
-
-def transcribe_clips(
-    root: Path, paths: list[str], cache_file: Path, progress: bool = True
-) -> dict[str, str]:
-    """ASR transcripts of ``paths`` (relative to ``root``), from and into a JSON cache."""
-    cache: dict[str, str] = {}
-    if cache_file.is_file():
-        data = read_json(cache_file)
-        if data.get("asr") == ASR_NAME:
-            cache = dict(data.get("clips", {}))
-    keys = {p: _cache_key(root, p) for p in paths}
-    todo = [p for p in paths if keys[p] not in cache]
-    if todo:
-        asr = PocketSphinxASR()
-        with Progress(disable=not progress, transient=True) as bar:
-            task = bar.add_task(f"ASR ({ASR_NAME})", total=len(todo))
-            for i, p in enumerate(todo):
-                cache[keys[p]] = asr.transcribe(load_audio(root / p, ASR_SAMPLE_RATE))
-                bar.advance(task)
-                if (i + 1) % 200 == 0:  # long jobs keep their progress
-                    write_json(cache_file, {"asr": ASR_NAME, "clips": cache})
-        write_json(cache_file, {"asr": ASR_NAME, "clips": cache})
-    return {p: cache[keys[p]] for p in paths}
 
 
 class IntentClassifier:

@@ -35,6 +35,7 @@ import torch.nn.functional as F
 
 from difvar.audio.features import DEFAULT_MFCC, load_features, mfcc_key
 from difvar.audio.manifest import Clip, read_manifest
+from difvar.audio.words import set_transcripts, with_words, word_vector
 from difvar.config import RepModelConfig
 from difvar.representation.losses import supcon_loss
 from difvar.representation.model import EMBED_BATCH, DifVAR
@@ -91,7 +92,11 @@ def augment_mfcc(
     """One random view of a batch of MFCC ``(N, l, m)`` float32: rate, shift, masks, gain, noise.
 
     Works in standardised units (the encoder standardises again with the same statistics).
+    A hybrid input's word columns (those beyond ``mean``'s ``m``) are kept as they are.
     """
+    m = mean.numel()
+    if x.shape[-1] > m:
+        return torch.cat([augment_mfcc(x[..., :m], mean, std, gen, cfg), x[..., m:]], dim=-1)
     n, frames, coefs = x.shape
     if cfg.vtlp > 0 or cfg.band_limit_p > 0:
         x = spectral_view(x, gen, cfg)
@@ -271,8 +276,11 @@ class SetClips:
     held_phrases: set[str]
 
     @classmethod
-    def load(cls, root: PathLike, intents: list[str] | None = None) -> SetClips:
-        """Read ``root/manifest.csv`` and its MFCC cache (build the set first)."""
+    def load(cls, root: PathLike, intents: list[str] | None = None, word_bins: int = 0) -> SetClips:
+        """Read ``root/manifest.csv`` and its MFCC cache (build the set first); with
+        ``word_bins`` the hybrid front end's input, the ASR's word vector of each clip after
+        its MFCC (:func:`difvar.audio.words.with_words`; transcribed once into the set's
+        folder)."""
         root = Path(root)
         clips: list[Clip] = read_manifest(root / "manifest.csv")
         cache = root / f"features-{mfcc_key(DEFAULT_MFCC)}.npz"
@@ -293,8 +301,13 @@ class SetClips:
         spec_held = _spec_unseen_phrases(root)
         if spec_held is not None:  # a set's declared held-out wordings (a grammar's held-out part)
             held &= spec_held
+        features = np.stack([feats[index[c.path]] for c in clips]).astype(np.float32)
+        if word_bins:
+            heard = set_transcripts(root, progress=False)
+            words = np.stack([word_vector(heard[c.path], word_bins) for c in clips])
+            features = with_words(features, words)
         return cls(
-            features=np.stack([feats[index[c.path]] for c in clips]).astype(np.float32),
+            features=features,
             labels=np.array([intents.index(c.intent) for c in clips], np.int64),
             engine=np.array([c.engine for c in clips]),
             family=np.array(
@@ -447,8 +460,10 @@ def sound_proxy(
     "worst_intent", "folds", "clips", "texts_per_fold"}, "proxy_steps"}`` (a kind with no
     valid fold is left out, e.g. one engine only).
     """
-    sc = SetClips.load(root)
+    sc = SetClips.load(root, word_bins=cfg.model.word_bins)
     out: dict[str, Any] = {"proxy_steps": cfg.steps, "proxy_batch": cfg.batch}
+    if cfg.model.word_bins:
+        out["front_end"] = f"mfcc+asr words ({cfg.model.word_bins} bins)"
     t0 = time.time()
     if "speaker" in kinds and len(sc.intents) > 1:
         fold = speaker_fold(sc)

@@ -50,7 +50,10 @@ class MFCCStandardisation(nn.Module):
         self.register_buffer("mfcc_std", torch.ones(n_mfcc))
 
     def set_stats(self, mean: Any, std: Any) -> None:
-        """Store ``(m,)`` mean and std (arrays or lists); the std floored."""
+        """Store ``(m,)`` mean and std (arrays or lists); the std floored. Statistics of a hybrid
+        input's ``m + word_bins`` columns keep their MFCC part (words are not standardised)."""
+        m = self.mfcc_mean.numel()
+        mean, std = np.asarray(mean, np.float32)[:m], np.asarray(std, np.float32)[:m]
         self.mfcc_mean.copy_(torch.as_tensor(mean, dtype=torch.float32))
         self.mfcc_std.copy_(torch.as_tensor(np.maximum(std, MFCC_STD_FLOOR), dtype=torch.float32))
 
@@ -76,11 +79,17 @@ class ImageEncoder(nn.Module):
 
 class SoundEncoder(MFCCStandardisation):
     """f^S: a CNN on MFCC ``(N, l, m)`` -> ``(N, hidden_dim)``, standardised first
-    (:class:`MFCCStandardisation`)."""
+    (:class:`MFCCStandardisation`).
+
+    With ``cfg.word_bins`` > 0 (the hybrid front end) the input is ``(N, l, m + word_bins)``:
+    the last columns are the ASR's word vector (:mod:`difvar.audio.words`, the same in every
+    frame), which a linear layer maps to ``(N, hidden_dim)`` and adds to the CNN's features.
+    """
 
     def __init__(self, cfg: RepModelConfig) -> None:
         super().__init__()
         self._init_stats(cfg.n_mfcc)
+        self.n_mfcc, self.word_bins = cfg.n_mfcc, cfg.word_bins
         self.conv = _conv_stack(1, cfg.sound_channels, first_kernel=3, norm=cfg.norm)
         self.fc = nn.Sequential(
             nn.AdaptiveAvgPool2d((4, 2)),
@@ -88,9 +97,24 @@ class SoundEncoder(MFCCStandardisation):
             nn.Linear(cfg.sound_channels[-1] * 8, cfg.hidden_dim),
             nn.ReLU(inplace=True),
         )
+        if cfg.word_bins:
+            self.words = nn.Sequential(
+                nn.Linear(cfg.word_bins, cfg.word_hidden),
+                nn.ReLU(inplace=True),
+                nn.Linear(cfg.word_hidden, cfg.hidden_dim),
+                nn.ReLU(inplace=True),
+            )
 
-    def forward(self, mfcc: torch.Tensor) -> torch.Tensor:
-        return self.fc(self.conv(self.standardise(mfcc).unsqueeze(1)))
+    def forward(self, sound: torch.Tensor) -> torch.Tensor:
+        if sound.shape[-1] != self.n_mfcc + self.word_bins:
+            raise ValueError(
+                f"f^S expects {self.n_mfcc} MFCC + {self.word_bins} word columns per frame, got "
+                f"{sound.shape[-1]} (a sound set made with another front end?)"
+            )
+        h = self.fc(self.conv(self.standardise(sound[..., : self.n_mfcc]).unsqueeze(1)))
+        if self.word_bins:
+            h = h + self.words(sound[:, 0, self.n_mfcc :])
+        return h
 
 
 def _head(cfg: RepModelConfig) -> nn.Sequential:

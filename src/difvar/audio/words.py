@@ -1,0 +1,75 @@
+"""Word features of the hybrid sound front end: what the recogniser heard, as a fixed vector.
+
+A command's waveform is transcribed by pocketsphinx (:mod:`difvar.audio.asr`); the transcript
+becomes a hashed bag of its words and of their character trigrams (``word_bins`` numbers,
+L2-normalised), so a misheard word ("life on" for "light on") still shares most of its trigrams
+with the right one, and a wording never taught still shares its words. Hashing needs no
+vocabulary, so a new phrasing's words have bins too.
+
+The vector rides with the MFCC as ``word_bins`` more columns of every frame
+(:func:`with_words`: ``(l, m)`` -> ``(l, m + word_bins)``, the same vector in each frame), so
+pairs, sound banks, the reward and fine-tuning keep one sound array per clip; the sound encoder
+splits the columns again (:class:`difvar.representation.model.SoundEncoder`). Silence (all
+zeros) stays all zeros.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+from pathlib import Path
+
+import numpy as np
+
+from difvar.audio.asr import transcribe_clips
+from difvar.audio.manifest import read_manifest
+from difvar.utils import PathLike
+
+ASR_CACHE = "asr-transcripts.json"  # in a sound set's folder
+TRIGRAM = 3
+_TOKEN = re.compile(r"[a-z']+")
+
+
+def _bin(token: str, n_bins: int) -> int:
+    digest = hashlib.blake2b(token.encode(), digest_size=8).digest()
+    return int.from_bytes(digest, "little") % n_bins
+
+
+def text_tokens(text: str) -> list[str]:
+    """The hashed units of a transcript: each word (``w:light``) and each character trigram of
+    the word padded with spaces (``c: li``, ``c:lig``, ...), lower case."""
+    out: list[str] = []
+    for word in _TOKEN.findall(text.lower()):
+        out.append(f"w:{word}")
+        padded = f" {word} "
+        out += [f"c:{padded[i : i + TRIGRAM]}" for i in range(len(padded) - TRIGRAM + 1)]
+    return out
+
+
+def word_vector(text: str, n_bins: int) -> np.ndarray:
+    """``(n_bins,)`` float32: the transcript's hashed bag of :func:`text_tokens`, unit length
+    (zeros for an empty transcript)."""
+    v = np.zeros(n_bins, np.float32)
+    for tok in text_tokens(text):
+        v[_bin(tok, n_bins)] += 1.0
+    norm = float(np.linalg.norm(v))
+    return v / norm if norm > 0 else v
+
+
+def with_words(mfcc: np.ndarray, words: np.ndarray) -> np.ndarray:
+    """MFCC ``(..., l, m)`` and word vectors ``(..., V)`` -> ``(..., l, m + V)`` float32, the
+    word vector repeated in every frame; a silent input (all-zero MFCC) keeps zero words."""
+    mfcc = np.asarray(mfcc, np.float32)
+    words = np.asarray(words, np.float32)
+    silent = ~mfcc.reshape(*mfcc.shape[:-2], -1).any(-1)
+    words = np.where(silent[..., None], 0.0, words)
+    frames = np.broadcast_to(words[..., None, :], (*mfcc.shape[:-1], words.shape[-1]))
+    return np.concatenate([mfcc, frames], axis=-1).astype(np.float32)
+
+
+def set_transcripts(root: PathLike, progress: bool = True) -> dict[str, str]:
+    """The ASR transcript of every clip of the sound set at ``root`` (manifest path -> text),
+    transcribed once into ``root/asr-transcripts.json``."""
+    root = Path(root)
+    paths = [c.path for c in read_manifest(root / "manifest.csv")]
+    return transcribe_clips(root, paths, root / ASR_CACHE, progress)
