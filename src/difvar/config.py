@@ -286,13 +286,12 @@ class PPOConfig(StrictModel):
     sil_min_return: float = Field(
         1.0, description="self-imitation: an episode's summed intrinsic reward needed to keep it"
     )
-
     ent_coef_final: float | None = Field(
         None,
         ge=0,
         description="entropy coefficient reached at env step ent_anneal_end, linearly from "
-        "ent_coef at ent_anneal_start (the policy grows sharper, so its greedy actions act as "
-        "its sampled ones); None = ent_coef throughout (the paper)",
+        "ent_coef at ent_anneal_start (a sharper policy, meant to bring its greedy actions "
+        "closer to its sampled ones); None = ent_coef throughout (the paper)",
     )
     ent_anneal_start: int = Field(0, ge=0, description="env step where the annealing starts")
     ent_anneal_end: int = Field(0, ge=0, description="env step where it reaches ent_coef_final")
