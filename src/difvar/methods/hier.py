@@ -56,7 +56,7 @@ from difvar.rl.evaluate import evaluate_per_intent, intrinsic_eval_env, summariz
 from difvar.rl.policy import policy_kwargs
 from difvar.rl.ppo import POLICY_FILE, RUN_FILE, continued_ppo_settings, count_parameters, run_ppo
 from difvar.rl.reward import run_reward_env
-from difvar.rl.sil import ppo_class
+from difvar.rl.sil import ppo_class, sil_kwargs
 from difvar.rl.train import install_rep, make_ppo
 from difvar.rl.vec import goal_vec_env, run_env_kwargs
 from difvar.utils import read_json, read_json_if_present, resolve_device, write_json
@@ -227,6 +227,7 @@ class DifVarHier(Method):
                 domain=domain,
                 progress=progress,
                 extra_run_info={"intents": group},
+                load_kwargs=sil_kwargs(sub.ppo),
             )
             infos.append({k: v for k, v in info.items() if k != "curve"})
         return infos
@@ -304,14 +305,17 @@ class DifVarHier(Method):
         sizes: dict[str, Any],
         wall: float,
     ) -> dict[str, Any]:
+        steps = int(sum(s["steps"] for s in subs))
+        trained = sum(float(s["wall_seconds"]) for s in subs)
         return {
             "method": self.name,
             "env": rl.env,
             "sounds": rl.sounds,
             "reward": rl.reward,
             "domain": domain,
-            "steps": int(sum(s["steps"] for s in subs)),
-            "wall_seconds": round(sum(s["wall_seconds"] for s in subs), 1),
+            "steps": steps,
+            "wall_seconds": round(trained, 1),
+            "steps_per_second": round(steps / trained, 1) if trained > 0 else None,
             "session_seconds": round(wall, 1),
             "groups": sizes["groups"],
             "parameters": {
