@@ -245,7 +245,7 @@ def method_cell(
         n_envs=c.n_envs,
         vec_env=c.vec_env,
         seed=seed,
-        checkpoint_every=max(c.n_envs, c.steps // 4),
+        checkpoint_every=None,  # the library's interval: about 10 per run, at most 50k steps
         device=device,
     )
     t0 = time.time()
