@@ -1,0 +1,22 @@
+env: row
+sounds: wordset
+methods:
+- anr
+- e2e
+- var
+- difvar-flat
+- difvar-hier
+- oracle
+steps: 1000000
+seeds: 1
+pairs: 20000
+rep_epochs: 10
+n_envs: 8
+vec_env: sharded
+episodes_per_intent: 50
+eval_seeds: 1
+eval_domain: original
+eval_voices: unseen
+seed: 0
+rep: null
+rep_pairs: null
