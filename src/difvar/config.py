@@ -293,7 +293,9 @@ class PPOConfig(StrictModel):
         "ent_coef at ent_anneal_start (a sharper policy, meant to bring its greedy actions "
         "closer to its sampled ones); None = ent_coef throughout (the paper)",
     )
-    ent_anneal_start: int = Field(0, ge=0, description="env step where the annealing starts")
+    ent_anneal_start: int = Field(
+        0, ge=0, description="env step where the annealing starts (Ours (H): each sub-policy's)"
+    )
     ent_anneal_end: int = Field(0, ge=0, description="env step where it reaches ent_coef_final")
 
     @model_validator(mode="after")
