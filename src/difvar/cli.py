@@ -94,6 +94,7 @@ def collect(
     seed: int = config_option(CollectConfig, "seed"),
     image_size: int = config_option(CollectConfig, "image_size"),
     near_miss: float = config_option(CollectConfig, "near_miss"),
+    word_bins: int = config_option(CollectConfig, "word_bins"),
     force: Annotated[bool, typer.Option(help="replace an existing pairs file")] = False,
 ) -> None:
     """Collect (image, sound, intent) pairs with the env's exploration policy."""
@@ -112,6 +113,7 @@ def collect(
         seed=seed,
         image_size=image_size,
         near_miss=near_miss,
+        word_bins=word_bins,
     )
     if near_miss > 0 and not takes_near_miss(env):
         fail(f"--near-miss {near_miss}: {env} draws no near-miss views; only row-real does")
@@ -125,6 +127,8 @@ def collect(
         want["image_size"] = image_size
         have.setdefault("near_miss", 0.0)  # files from before the option
         want["near_miss"] = near_miss
+        have.setdefault("word_bins", 0)
+        want["word_bins"] = word_bins
         diffs = [
             f"--{k.replace('_', '-')}: {have.get(k)} (in {out}) vs {v}"
             for k, v in want.items()
@@ -441,7 +445,7 @@ def finetune(
     check_destination(out, folder=True)
     check_finetune_inputs(run, rl, cfg)
     try:
-        user = load_user_pairs(pairs, rl.image_size, skip_bad=skip_bad)
+        user = load_user_pairs(pairs, rl.image_size, skip_bad=skip_bad, word_bins=rl.word_bins)
     except UserPairsError as exc:
         console.print(
             f"[bold red]{len(exc.problems)} problem(s)[/] in {pairs} (use --skip-bad to leave them out):"

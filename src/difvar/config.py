@@ -209,6 +209,13 @@ class CollectConfig(StrictModel):
         description="share of views that are near misses: one or two moves (or a turn) from "
         "a pre-grasp pose, where the grasp fails (row-real only); 0 = the views as before",
     )
+    word_bins: int = Field(
+        0,
+        ge=0,
+        description="hybrid sound front end: the pairs' sounds carry the ASR's hashed words "
+        "(this many bins) after the MFCC, and a Dif-VAR trained on them has the word branch "
+        "(difvar.audio.words); 0 = MFCC only (the paper)",
+    )
 
 
 OLD_PAIRS_SEED_OFFSET = 7919
@@ -368,6 +375,12 @@ class RLConfig(StrictModel):
     goal_sampling_min_episodes: int = Field(
         10, ge=1, description="by_failure: episodes of an intent before its rate counts"
     )
+
+    @property
+    def word_bins(self) -> int:
+        """The hybrid sound front end's word bins of this run's worlds (env option
+        ``word_bins``; 0 = MFCC only): every sound the robot hears must carry as many."""
+        return int(self.env_kwargs.get("word_bins", 0))
 
 
 class FinetuneConfig(StrictModel):

@@ -47,9 +47,11 @@ def collect(cfg: CollectConfig, out: PathLike, progress: bool = True) -> Path:
     """Collect ``cfg.n`` pairs into an HDF5 file (builds the sound set if needed)."""
     sounds = cfg.sounds or default_sounds(cfg.env)
     ensure_corpus(sounds)
-    extra = {"near_miss": cfg.near_miss} if cfg.near_miss > 0 else {}
+    extra: dict[str, Any] = {"near_miss": cfg.near_miss} if cfg.near_miss > 0 else {}
     if extra and not takes_near_miss(cfg.env):
         raise ValueError(f"near_miss: {cfg.env} draws no near-miss views; only row-real does")
+    if cfg.word_bins:
+        extra["word_bins"] = cfg.word_bins
     env = make_env(cfg.env, sounds=sounds, domain=cfg.domain, image_size=cfg.image_size, **extra)
     try:
         data = collect_pairs(env, cfg.n, cfg.seed, cfg.steps_per_episode, progress)
@@ -58,6 +60,8 @@ def collect(cfg: CollectConfig, out: PathLike, progress: bool = True) -> Path:
     data.attrs["env_name"] = cfg.env
     if cfg.near_miss > 0:
         data.attrs["near_miss"] = cfg.near_miss
+    if cfg.word_bins:
+        data.attrs["word_bins"] = cfg.word_bins
     save_pairs(out, data)
     return Path(out)
 
@@ -74,9 +78,16 @@ def train_rep(
     accuracy from the sound set's unseen split."""
     data = load_pairs(pairs)
     name = sounds or str(data.attrs.get("sounds", ""))
+    words = int(data.attrs.get("word_bins", 0))
+    if cfg.model.word_bins not in (0, words):
+        raise ValueError(
+            f"{pairs}: its sounds carry {words} word bins, the config asks for "
+            f"{cfg.model.word_bins}; collect the pairs with --word-bins {cfg.model.word_bins}"
+        )
+    cfg = cfg.model_copy(update={"model": cfg.model.model_copy(update={"word_bins": words})})
     unseen = None
     if name:
-        bank = SoundBank(ensure_corpus(name), "unseen")
+        bank = SoundBank(ensure_corpus(name), "unseen", word_bins=words)
         unseen = (bank.features, bank.labels)
     metrics = train_representation(data, cfg, out, unseen, init=init, progress=progress)
     metrics["pairs_file"] = str(Path(pairs).resolve())

@@ -9,6 +9,7 @@ import numpy as np
 from difvar.audio.corpora import build_features
 from difvar.audio.features import DEFAULT_MFCC, is_silence, load_features, mfcc_key
 from difvar.audio.manifest import read_manifest
+from difvar.audio.words import set_transcripts, with_words, word_vector
 from difvar.config import MFCCConfig
 from difvar.utils import PathLike
 
@@ -21,9 +22,12 @@ class SoundBank:
         split: ``train`` or ``unseen``.
         intents: the intent names in environment order (index = intent id). Default: the
             corpus's intents in first-seen manifest order.
+        word_bins: the hybrid front end: each clip's MFCC followed by the ASR's word vector of
+            that many bins in every frame (:mod:`difvar.audio.words`; the set is transcribed
+            once); 0 = MFCC only.
 
     Attributes:
-        features: ``(N, l, m)`` float32.
+        features: ``(N, l, m)`` float32 (``m`` = MFCC coefficients + ``word_bins``).
         labels: ``(N,)`` int64 intent ids.
         speakers: ``(N,)`` speaker ids.
     """
@@ -34,6 +38,7 @@ class SoundBank:
         split: str = "train",
         intents: list[str] | None = None,
         cfg: MFCCConfig = DEFAULT_MFCC,
+        word_bins: int = 0,
     ) -> None:
         self.root = Path(root)
         clips = read_manifest(self.root / "manifest.csv")
@@ -57,6 +62,11 @@ class SoundBank:
         self.intents = list(intents)
         self.ignored_intents = unknown
         self.features = np.stack([feats[index[c.path]] for c in sel]).astype(np.float32)
+        self.word_bins = int(word_bins)
+        if self.word_bins:
+            heard = set_transcripts(self.root)
+            words = np.stack([word_vector(heard[c.path], self.word_bins) for c in sel])
+            self.features = with_words(self.features, words)
         self.labels = np.array([self.intents.index(c.intent) for c in sel], dtype=np.int64)
         self.speakers = np.array([c.speaker for c in sel])
         self.paths = [c.path for c in sel]
@@ -76,6 +86,7 @@ class SoundBank:
             )
         bank = cls.__new__(cls)
         bank.root = None  # type: ignore[assignment]
+        bank.word_bins = 0  # the caller's arrays are taken as they are
         bank.split = split
         bank.intents = list(intents)
         bank.ignored_intents = []

@@ -4,7 +4,8 @@ A person's recording is seldom a clean one-second clip: it has room noise before
 click of the record button, the command somewhere in the middle of 2-5 s (or of a minute), and
 any level. :func:`prepare_recording` turns it into what the sound sets' clips are (the same
 steps :mod:`difvar.audio.corpora` applies to TTS output): the command only, fitted to the MFCC
-window, peak-normalised; :func:`recording_mfcc` gives its MFCC.
+window, peak-normalised; :func:`difvar.audio.words.recording_sound` gives its MFCC (and
+words).
 
 The detector is WebRTC's VAD (``webrtcvad-wheels`` on PyPI: the maintained build of Google's
 WebRTC GMM detector; its model is compiled into the wheel, nothing is downloaded). Its per-frame
@@ -34,7 +35,7 @@ from difvar.audio.convert import (
     normalise_peak,
     window_seconds,
 )
-from difvar.audio.features import DEFAULT_MFCC, mfcc
+from difvar.audio.features import DEFAULT_MFCC
 from difvar.config import MFCCConfig
 
 VAD_RATES = (8000, 16000, 32000, 48000)  # sample rates WebRTC's VAD accepts
@@ -197,9 +198,3 @@ def prepare_recording(
     cut = y[seg.start : seg.end]
     fitted = fit_to_window(cut, cfg.sample_rate, window_seconds(cfg), "fit")
     return normalise_peak(fitted.y)
-
-
-def recording_mfcc(y: np.ndarray, cfg: MFCCConfig = DEFAULT_MFCC) -> np.ndarray:
-    """MFCC ``(n_frames, n_mfcc)`` float32 of a person's recording ``y`` (``(n,)`` float32 at
-    ``cfg.sample_rate`` Hz): the command of :func:`prepare_recording`, as the sets' clips."""
-    return mfcc(prepare_recording(y, cfg), cfg)

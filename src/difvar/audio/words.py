@@ -15,14 +15,18 @@ zeros) stays all zeros.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import re
 from pathlib import Path
 
 import numpy as np
 
-from difvar.audio.asr import transcribe_clips
+from difvar.audio.asr import PocketSphinxASR, transcribe_clips
+from difvar.audio.features import DEFAULT_MFCC, mfcc
 from difvar.audio.manifest import read_manifest
+from difvar.audio.vad import prepare_recording
+from difvar.config import MFCCConfig
 from difvar.utils import PathLike
 
 ASR_CACHE = "asr-transcripts.json"  # in a sound set's folder
@@ -73,3 +77,32 @@ def set_transcripts(root: PathLike, progress: bool = True) -> dict[str, str]:
     root = Path(root)
     paths = [c.path for c in read_manifest(root / "manifest.csv")]
     return transcribe_clips(root, paths, root / ASR_CACHE, progress)
+
+
+@functools.lru_cache(maxsize=2)
+def _asr(sample_rate: int) -> PocketSphinxASR:
+    return PocketSphinxASR(sample_rate)  # loading the models takes about a second: once
+
+
+def recording_sound(
+    y: np.ndarray, cfg: MFCCConfig = DEFAULT_MFCC, word_bins: int = 0
+) -> np.ndarray:
+    """A person's recording as a robot's sound input: the command found by the voice-activity
+    detector (:func:`difvar.audio.vad.prepare_recording`), its MFCC ``(l, m)`` float32, and with
+    ``word_bins`` > 0 what the recogniser hears in it, ``(l, m + word_bins)``.
+
+    Args:
+        y: ``(n,)`` float32 waveform at ``cfg.sample_rate`` Hz, any length.
+    """
+    clip = prepare_recording(y, cfg)
+    return add_heard_words(mfcc(clip, cfg), clip, word_bins, cfg.sample_rate)
+
+
+def add_heard_words(
+    feats: np.ndarray, clip: np.ndarray, word_bins: int, sample_rate: int = 16000
+) -> np.ndarray:
+    """MFCC ``(l, m)`` of ``clip`` (``(n,)`` float32 at ``sample_rate`` Hz) with what the
+    recogniser hears in the clip, ``(l, m + word_bins)``; unchanged when ``word_bins`` is 0."""
+    if not word_bins:
+        return feats
+    return with_words(feats, word_vector(_asr(sample_rate).transcribe(clip), word_bins))

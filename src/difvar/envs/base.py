@@ -43,8 +43,10 @@ MFCC_BOUND = 1e4  # |MFCC| of audio in [-1, 1] stays far below this
 
 
 @functools.lru_cache(maxsize=16)
-def _cached_bank(root: str, split: str, intents: tuple[str, ...] | None) -> SoundBank:
-    return SoundBank(root, split, list(intents) if intents else None)
+def _cached_bank(
+    root: str, split: str, intents: tuple[str, ...] | None, word_bins: int
+) -> SoundBank:
+    return SoundBank(root, split, list(intents) if intents else None, word_bins=word_bins)
 
 
 def load_bank(
@@ -53,11 +55,13 @@ def load_bank(
     sounds_dir: str | Path | None = None,
     intents: list[str] | None = None,
     voices: str | None = None,
+    word_bins: int = 0,
 ) -> SoundBank:
     """The goal/trigger sounds: the ``voices`` split (``train`` or ``unseen`` speakers).
 
-    ``voices=None`` takes the domain's own (:func:`default_voices`). Banks are cached per
-    process (env workers share one copy per corpus and split).
+    ``voices=None`` takes the domain's own (:func:`default_voices`); ``word_bins`` > 0 adds the
+    hybrid front end's word columns (:class:`SoundBank`). Banks are cached per process (env
+    workers share one copy per corpus and split).
     """
     if domain not in DOMAINS:
         raise ValueError(f"domain must be one of {DOMAINS}, got {domain!r}")
@@ -69,7 +73,9 @@ def load_bank(
         raise FileNotFoundError(
             f"{root}: sound set {sounds!r} not built; run `difvar sounds build {sounds}`"
         )
-    return _cached_bank(str(root.resolve()), voices, tuple(intents) if intents else None)
+    return _cached_bank(
+        str(root.resolve()), voices, tuple(intents) if intents else None, int(word_bins)
+    )
 
 
 @dataclass(frozen=True)
@@ -117,6 +123,9 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
         goal_intent: fix the goal intent of every episode (evaluation per intent); ``None`` = random.
         sounds_dir: corpus folder, if not the default ``data/sounds/<sounds>``.
         sound_intents: corpus intent names in env intent order (default: corpus order).
+        word_bins: the hybrid sound front end: every sound (goal, current) carries the ASR's
+            word vector of this many bins after its MFCC (:mod:`difvar.audio.words`); it needs
+            a Dif-VAR trained on such sounds. 0 = MFCC only (the paper).
         goal_sounds: ``(mfcc (K, l, m), intent ids (K,))`` to draw goal commands from instead of
             the corpus (Alg. 1: RL fine-tuning with the user's own recordings). Current sounds
             S_t still come from the corpus.
@@ -139,6 +148,7 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
         render_size: int = 256,
         goal_sounds: tuple[np.ndarray, np.ndarray] | None = None,
         voices: str | None = None,
+        word_bins: int = 0,
     ) -> None:
         super().__init__()
         if domain not in DOMAINS:
@@ -149,7 +159,7 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
         self.episode_length = int(episode_length)
         self.render_mode = render_mode
         self.render_size = render_size
-        self.bank = load_bank(sounds, domain, sounds_dir, sound_intents, self.voices)
+        self.bank = load_bank(sounds, domain, sounds_dir, sound_intents, self.voices, word_bins)
         self.sounds = sounds
         if self.bank.n_intents < self.n_intents:
             raise ValueError(

@@ -86,7 +86,7 @@ def finetune_cell(
             negatives=rl.method == "var",
             env_kwargs=rl.env_kwargs,
         )
-        pairs = load_user_pairs(folder, rl.image_size)
+        pairs = load_user_pairs(folder, rl.image_size, word_bins=rl.word_bins)
         goals = goal_sounds_from_key(folder, pairs.names, pairs.sounds)
         budgets = sorted({n for n in eval_at or [] if 0 < n < rl_steps} | {rl_steps})
         if len(budgets) > 1 and not method.finetune_continues:

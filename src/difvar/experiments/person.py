@@ -27,8 +27,8 @@ from difvar.audio.convert import slug
 from difvar.audio.corpora import CORPORA, SpeechCorpusSpec, corpus_dir, render_voice
 from difvar.audio.features import DEFAULT_MFCC, load_audio
 from difvar.audio.manifest import Clip, read_manifest
-from difvar.audio.vad import recording_mfcc
 from difvar.audio.voices import Voice, available_voices
+from difvar.audio.words import recording_sound
 from difvar.config import EvalConfig, MFCCConfig
 from difvar.methods import get_method
 from difvar.methods.base import run_config
@@ -136,10 +136,14 @@ def record_person(
 
 
 def recordings_mfcc(
-    recordings: list[Recording], cfg: MFCCConfig = DEFAULT_MFCC
+    recordings: list[Recording], cfg: MFCCConfig = DEFAULT_MFCC, word_bins: int = 0
 ) -> tuple[np.ndarray, np.ndarray]:
-    """MFCC ``(K, l, m)`` float32 (read as a user's recording is: VAD, level) and intents ``(K,)``."""
-    feats = np.stack([recording_mfcc(load_audio(p, cfg.sample_rate), cfg) for _, p in recordings])
+    """Sounds ``(K, l, m)`` float32 (read as a user's recording is: VAD, level; with the ASR's
+    words for a hybrid front end, :func:`difvar.audio.words.recording_sound`) and intents
+    ``(K,)``."""
+    feats = np.stack(
+        [recording_sound(load_audio(p, cfg.sample_rate), cfg, word_bins) for _, p in recordings]
+    )
     return feats.astype(np.float32), np.array([i for i, _ in recordings], dtype=np.int64)
 
 

@@ -517,18 +517,19 @@ def sound_proxy(
 
 
 def unseen_breakdown(
-    root: PathLike, embed: Any, centroids: np.ndarray, intents: list[str]
+    root: PathLike, embed: Any, centroids: np.ndarray, intents: list[str], word_bins: int = 0
 ) -> dict[str, Any]:
     """A trained model's unseen-speaker accuracy split by engine, family and wording.
 
     Args:
         root: the sound set's folder; ``embed``: MFCC ``(N, l, m)`` -> z^S ``(N, d)``;
-        centroids: ``(M, d)``, intent order ``intents``.
+        centroids: ``(M, d)``, intent order ``intents``; ``word_bins``: the model's hybrid
+        front end (:meth:`SetClips.load`).
 
     These engines were heard in training (other persons of them): this is *not* the
     leave-one-engine-out proxy (see :func:`sound_proxy`), only where the errors are.
     """
-    sc = SetClips.load(root, intents)
+    sc = SetClips.load(root, intents, word_bins)
     sel = np.flatnonzero(sc.split == "unseen")
     pred = nearest(embed(sc.features[sel]), centroids)
     y = sc.labels[sel]
@@ -574,7 +575,9 @@ def rep_generalisation(model: DifVAR, data: Any, cfg: Any) -> dict[str, Any]:
     cpu = DifVAR(model.cfg)
     cpu.load_state_dict({k: v.detach().cpu() for k, v in model.state_dict().items()})
     try:  # an extra metric must not lose a finished training run
-        breakdown = unseen_breakdown(root, lambda f: embed_sounds(cpu, f), centroids, intents)
+        breakdown = unseen_breakdown(
+            root, lambda f: embed_sounds(cpu, f), centroids, intents, model.cfg.word_bins
+        )
     except (OSError, ValueError, KeyError) as exc:
         return {"sound_unseen_breakdown": f"not measured: {exc}"}
     out: dict[str, Any] = {"sound_unseen_breakdown": breakdown}

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from difvar.audio.features import DEFAULT_MFCC, AudioError, SilentAudio, is_silence, load_audio
-from difvar.audio.vad import recording_mfcc
+from difvar.audio.words import recording_sound
 from difvar.config import MFCCConfig
 from difvar.utils import PathLike
 
@@ -93,17 +93,24 @@ def load_image(path: PathLike, size: int) -> np.ndarray:
         return np.asarray(im, dtype=np.uint8).transpose(2, 0, 1).copy()
 
 
-def sound_features(path: PathLike, cfg: MFCCConfig = DEFAULT_MFCC) -> np.ndarray:
-    """MFCC of a user recording; silence gives the "no sound" zeros (the empty intent)."""
-    return _sound_and_warning(path, cfg)[0]
+def sound_features(
+    path: PathLike, cfg: MFCCConfig = DEFAULT_MFCC, word_bins: int = 0
+) -> np.ndarray:
+    """MFCC of a user recording (and with ``word_bins`` what the ASR hears,
+    :func:`difvar.audio.words.recording_sound`); silence gives the "no sound" zeros (the empty
+    intent)."""
+    return _sound_and_warning(path, cfg, word_bins)[0]
 
 
-def _sound_and_warning(path: PathLike, cfg: MFCCConfig) -> tuple[np.ndarray, str | None]:
-    """MFCC ``(l, m)`` of a recording and a warning; ``AudioError`` for a refused one."""
+def _sound_and_warning(
+    path: PathLike, cfg: MFCCConfig, word_bins: int = 0
+) -> tuple[np.ndarray, str | None]:
+    """Sound ``(l, m + word_bins)`` of a recording and a warning; ``AudioError`` for a refused
+    one."""
     try:
         y = load_audio(path, cfg.sample_rate)
     except SilentAudio:
-        return np.zeros((cfg.n_frames, cfg.n_mfcc), np.float32), None
+        return np.zeros((cfg.n_frames, cfg.n_mfcc + word_bins), np.float32), None
     seconds = len(y) / cfg.sample_rate
     if seconds > MAX_RECORDING_SECONDS:
         raise AudioError(
@@ -114,7 +121,7 @@ def _sound_and_warning(path: PathLike, cfg: MFCCConfig) -> tuple[np.ndarray, str
     warning = None
     if seconds > WARN_RECORDING_SECONDS:
         warning = f"{seconds:.1f} s long; the command was taken where the voice is"
-    return recording_mfcc(y, cfg), warning
+    return recording_sound(y, cfg, word_bins), warning
 
 
 def _outside(p: Path, root: Path) -> bool:
@@ -182,9 +189,15 @@ def _csv_entries(path: Path) -> tuple[list[tuple[str, Path, Path]], list[tuple[s
 
 
 def load_user_pairs(
-    path: PathLike, image_size: int = 64, cfg: MFCCConfig = DEFAULT_MFCC, *, skip_bad: bool = False
+    path: PathLike,
+    image_size: int = 64,
+    cfg: MFCCConfig = DEFAULT_MFCC,
+    *,
+    skip_bad: bool = False,
+    word_bins: int = 0,
 ) -> UserPairs:
-    """Read user pairs from a folder or a CSV manifest (see the module docstring)."""
+    """Read user pairs from a folder or a CSV manifest (see the module docstring);
+    ``word_bins``: the run's hybrid sound front end (:attr:`RLConfig.word_bins`)."""
     root = Path(path)
     if root.is_dir():
         entries, problems = _folder_entries(root)
@@ -201,7 +214,7 @@ def load_user_pairs(
         except Exception as exc:  # PIL raises several types for broken files
             problems.append((img.name, f"unreadable image ({exc})"))
         try:
-            s, warn = _sound_and_warning(snd, cfg)
+            s, warn = _sound_and_warning(snd, cfg, word_bins)
             if warn:
                 warnings.append((snd.name, warn))
         except AudioError as exc:
@@ -209,7 +222,7 @@ def load_user_pairs(
         n = None
         if neg is not None:
             try:
-                n = _sound_and_warning(neg, cfg)[0]
+                n = _sound_and_warning(neg, cfg, word_bins)[0]
             except AudioError as exc:
                 problems.append((neg.name, exc.reason))
         if len(problems) > bad:

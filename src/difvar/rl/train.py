@@ -86,6 +86,12 @@ def rep_mismatches(rep_path: PathLike, cfg: RLConfig) -> list[str]:
         out.append(f"env: {env_made} ({src}) vs {cfg.env} (--env)")
     if made.get("sounds") and made["sounds"] != cfg.sounds:
         out.append(f"sound set: {made['sounds']} ({src}) vs {cfg.sounds} (--sounds)")
+    words = cfg.word_bins
+    if model.cfg.word_bins != words:
+        out.append(
+            f"word bins of the hybrid front end: {model.cfg.word_bins} ({src}) vs {words} "
+            f"(--env-option word_bins={model.cfg.word_bins} gives the env the rep's)"
+        )
     names = list(getattr(model, "intent_names", []) or [])
     if names and names != list(env_cls.intent_names):
         out.append(f"intents: {names} ({src}) vs {list(env_cls.intent_names)} ({cfg.env})")

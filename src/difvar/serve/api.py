@@ -23,6 +23,7 @@ from pydantic import BaseModel, Field
 from starlette.concurrency import run_in_threadpool
 
 from difvar.audio.features import mfcc
+from difvar.audio.words import add_heard_words
 from difvar.serve.jobs import JobError
 from difvar.serve.robot import png_bytes, try_episode
 from difvar.serve.settings import JobOptions
@@ -106,7 +107,8 @@ def build_router(state: ServeState) -> APIRouter:
         run_id = run or state.active
         robot = state.robot(run_id)
         y = decode_audio(_read(audio, limit), state.mfcc, cfg)
-        v, intent, sim = robot.goal(mfcc(y, state.mfcc))
+        sound = add_heard_words(mfcc(y, state.mfcc), y, robot.word_bins, state.mfcc.sample_rate)
+        v, intent, sim = robot.goal(sound)
         goal_id = state.add_goal(Goal(run_id, v, intent, sim, robot.new_memory()))
         return {
             "goal_id": goal_id,

@@ -149,6 +149,7 @@ class Robot:
         self.lock = threading.Lock()  # torch modules are shared by the server's threads
         self.frames = int(self.cfg.ppo.frame_stack)  # views the policy remembers
         self.past_actions = int(self.cfg.ppo.action_memory)  # actions the policy remembers
+        self.word_bins = self.cfg.word_bins  # a hybrid sound front end hears words too
         self.n_actions = int(self.ppo.action_space.n)  # type: ignore[attr-defined]
         self.net = self._compile(ActNet(self.rep, self.policy).eval())
 

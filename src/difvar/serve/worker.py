@@ -159,7 +159,7 @@ def run_job(job_dir: Path) -> dict[str, Any]:
         rep.phase("before")
         before = _success(run_from, opts.domain, opts.eval_episodes)
         rep.update(force=True, before=before)
-    pairs = load_user_pairs(job_dir / PAIRS_DIR, rl.image_size)
+    pairs = load_user_pairs(job_dir / PAIRS_DIR, rl.image_size, word_bins=rl.word_bins)
     rep.update(force=True, pairs=len(pairs), nothing_pairs=int(pairs.empty.sum()))
     cfg = FinetuneConfig(
         old_pairs=opts.old_pairs,
