@@ -196,6 +196,13 @@ def main() -> None:
     ap.add_argument("--ent-anneal-start", type=int, default=0, help="env step the annealing starts")
     ap.add_argument("--ent-anneal-end", type=int, default=0, help="env step it ends")
     ap.add_argument(
+        "--word-bins",
+        type=int,
+        default=0,
+        help="hybrid sound front end: the ASR's hashed words (this many bins) beside the MFCC, "
+        "in the pairs, Dif-VAR and the worlds (difvar.audio.words); 0 = MFCC only",
+    )
+    ap.add_argument(
         "--env-kwargs",
         type=json.loads,
         default={},
@@ -211,7 +218,9 @@ def main() -> None:
     args = ap.parse_args()
     if not isinstance(args.env_kwargs, dict):
         ap.error(f"--env-kwargs must be a JSON object, got {args.env_kwargs!r}")
-    env_kwargs: dict[str, Any] = args.env_kwargs
+    env_kwargs: dict[str, Any] = dict(args.env_kwargs)
+    if args.word_bins:
+        env_kwargs["word_bins"] = args.word_bins
     sounds = default_sounds(args.env)
     run = args.run or ROOT / "checkpoints" / f"{args.env}-{sounds}"
     work = ROOT / "runs" / f"worlds-{args.env}"
@@ -221,10 +230,13 @@ def main() -> None:
 
     rep = run / "rep"
     if not (rep / "rep.pt").is_file():
-        pairs = work / "pairs.h5"
+        pairs = work / (f"pairs-words{args.word_bins}.h5" if args.word_bins else "pairs.h5")
         if not pairs.is_file():
             print(f"collecting {args.pairs} pairs in {args.env} -> {pairs}", flush=True)
-            collect(CollectConfig(env=args.env, sounds=sounds, n=args.pairs), pairs)
+            collect(
+                CollectConfig(env=args.env, sounds=sounds, n=args.pairs, word_bins=args.word_bins),
+                pairs,
+            )
         print(f"training Dif-VAR ({args.rep_epochs} epochs) -> {rep}", flush=True)
         train_rep(
             pairs,
@@ -335,6 +347,7 @@ def main() -> None:
         "env_kwargs": env_kwargs,
         "self_imitation": args.self_imitation,
         "sil_min_return": args.sil_min_return,
+        "word_bins": args.word_bins,
         "ent_coef_final": args.ent_coef_final,
         "ent_anneal": [args.ent_anneal_start, args.ent_anneal_end],
         "sound_augment": (yaml.safe_load((rep / "config.yaml").read_text()) or {}).get(
