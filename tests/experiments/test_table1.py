@@ -5,12 +5,14 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 from checks import assert_whole_fraction
 from typer.testing import CliRunner
 
 from difvar.config import Table1Config
 from difvar.experiments.cli import app
 from difvar.experiments.table1 import run_table1
+from difvar.representation import load_pairs
 
 
 def test_table1_tiny(wordset: Path, tmp_path: Path) -> None:
@@ -48,6 +50,13 @@ def test_table1_tiny(wordset: Path, tmp_path: Path) -> None:
     var_metrics = json.loads((tmp_path / "t2/var/seed0/rep-var/rep-metrics.json").read_text())
     assert var_metrics["pairs_file"] == str((out / "shared" / "pairs-s0.h5").resolve())
     assert "reused from" in (tmp_path / "t2" / "table1.md").read_text()
+    # a clone of the folder without its pairs file (not kept in git): VAR rebuilds the pairs
+    pairs = out / "shared" / "pairs-s0.h5"
+    before = load_pairs(pairs).sounds[:3].copy()
+    pairs.unlink()
+    res = run_table1(cfg.model_copy(update={"methods": ["var"]}), out, progress=False)
+    assert next(r for r in res["rows"] if r["method"] == "var")["sr_mean"] is not None
+    np.testing.assert_array_equal(load_pairs(pairs).sounds[:3], before)  # the same seed's pairs
 
 
 def test_cli_rejects_unknown_methods(tmp_path: Path) -> None:

@@ -236,6 +236,8 @@ def method_cell(
         if shared is None or shared.get("status") != "done":
             raise RuntimeError(f"the shared Dif-VAR {rep_dir} is not built")
         pairs = Path(shared["result"]["pairs"])
+        if name == "var" and c.rep is None and not pairs.is_file():
+            _shared_rep(c, folder, seed, progress=False)  # pairs are not kept in git: rebuilt
     method = _method(name, c, folder, rep_dir)
     rl = RLConfig(
         env=c.env,
