@@ -581,7 +581,9 @@ class ANRConfig(StrictModel):
     """ASR + NLU + RL: pocketsphinx transcribes, a text classifier predicts, RL acts."""
 
     asr_cache: str | None = Field(
-        None, description="JSON file of cached transcripts (default: <run>/asr-transcripts.json)"
+        None,
+        description="JSON file of cached transcripts (default: the sound set's own, "
+        "<set>/asr-transcripts.json, shared by every run on that set)",
     )
     ngram_min: int = Field(1, ge=1, description="char n-gram range of the TF-IDF features")
     ngram_max: int = Field(4, ge=1)

@@ -9,7 +9,7 @@ import numpy as np
 from difvar.audio.corpora import build_features
 from difvar.audio.features import DEFAULT_MFCC, is_silence, load_features, mfcc_key
 from difvar.audio.manifest import read_manifest
-from difvar.audio.words import set_transcripts, with_words, word_vector
+from difvar.audio.words import with_set_words
 from difvar.config import MFCCConfig
 from difvar.utils import PathLike
 
@@ -61,12 +61,12 @@ class SoundBank:
         self.split = split
         self.intents = list(intents)
         self.ignored_intents = unknown
-        self.features = np.stack([feats[index[c.path]] for c in sel]).astype(np.float32)
-        self.word_bins = int(word_bins)
-        if self.word_bins:
-            heard = set_transcripts(self.root)
-            words = np.stack([word_vector(heard[c.path], self.word_bins) for c in sel])
-            self.features = with_words(self.features, words)
+        self.features = with_set_words(
+            self.root,
+            [c.path for c in sel],
+            np.stack([feats[index[c.path]] for c in sel]).astype(np.float32),
+            word_bins,
+        )
         self.labels = np.array([self.intents.index(c.intent) for c in sel], dtype=np.int64)
         self.speakers = np.array([c.speaker for c in sel])
         self.paths = [c.path for c in sel]
@@ -86,7 +86,6 @@ class SoundBank:
             )
         bank = cls.__new__(cls)
         bank.root = None  # type: ignore[assignment]
-        bank.word_bins = 0  # the caller's arrays are taken as they are
         bank.split = split
         bank.intents = list(intents)
         bank.ignored_intents = []

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from difvar.audio.asr import PocketSphinxASR, transcribe_clips
-from difvar.audio.features import DEFAULT_MFCC, mfcc
+from difvar.audio.features import DEFAULT_MFCC, is_silence, mfcc
 from difvar.audio.manifest import read_manifest
 from difvar.audio.vad import prepare_recording
 from difvar.config import MFCCConfig
@@ -64,9 +64,7 @@ def with_words(mfcc: np.ndarray, words: np.ndarray) -> np.ndarray:
     """MFCC ``(..., l, m)`` and word vectors ``(..., V)`` -> ``(..., l, m + V)`` float32, the
     word vector repeated in every frame; a silent input (all-zero MFCC) keeps zero words."""
     mfcc = np.asarray(mfcc, np.float32)
-    words = np.asarray(words, np.float32)
-    silent = ~mfcc.reshape(*mfcc.shape[:-2], -1).any(-1)
-    words = np.where(silent[..., None], 0.0, words)
+    words = np.where(is_silence(mfcc)[..., None], 0.0, np.asarray(words, np.float32))
     frames = np.broadcast_to(words[..., None, :], (*mfcc.shape[:-1], words.shape[-1]))
     return np.concatenate([mfcc, frames], axis=-1).astype(np.float32)
 
@@ -77,6 +75,18 @@ def set_transcripts(root: PathLike, progress: bool = True) -> dict[str, str]:
     root = Path(root)
     paths = [c.path for c in read_manifest(root / "manifest.csv")]
     return transcribe_clips(root, paths, root / ASR_CACHE, progress)
+
+
+def with_set_words(
+    root: PathLike, paths: list[str], mfcc: np.ndarray, word_bins: int, progress: bool = True
+) -> np.ndarray:
+    """The hybrid input of clips ``paths`` of the sound set at ``root``: their MFCC
+    ``(N, l, m)`` with the words the recogniser heard in each (:func:`set_transcripts`),
+    ``(N, l, m + word_bins)``; unchanged when ``word_bins`` is 0."""
+    if not word_bins:
+        return mfcc
+    heard = set_transcripts(root, progress)
+    return with_words(mfcc, np.stack([word_vector(heard[p], word_bins) for p in paths]))
 
 
 @functools.lru_cache(maxsize=2)

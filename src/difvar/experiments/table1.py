@@ -237,7 +237,7 @@ def method_cell(
             raise RuntimeError(f"the shared Dif-VAR {rep_dir} is not built")
         pairs = Path(shared["result"]["pairs"])
         if name == "var" and c.rep is None and not pairs.is_file():
-            _shared_rep(c, folder, seed, progress=False)  # pairs are not kept in git: rebuilt
+            _, pairs = _shared_rep(c, folder, seed, progress=False)  # not kept in git: rebuilt
     method = _method(name, c, folder, rep_dir)
     rl = RLConfig(
         env=c.env,

@@ -2,8 +2,8 @@
 
 1. ASR: pocketsphinx (:mod:`difvar.audio.asr`; offline, its wheel ships the US-English
    acoustic model, dictionary and language model) transcribes each command's waveform.
-   DeepSpeech, the paper's ASR, is no longer maintained. Transcripts are cached in a JSON
-   file keyed by clip, size and mtime.
+   DeepSpeech, the paper's ASR, is no longer maintained. Transcripts are cached in the sound
+   set's ``asr-transcripts.json`` (keyed by clip, size and mtime; shared by every run on it).
 2. NLU: a text intent classifier (TF-IDF of character n-grams + logistic regression) trained
    on the ASR transcripts of the *training* speakers (and, by default, their clean manifest
    transcripts), so it learns the ASR's typical errors ("two" heard as "to", "so").
@@ -30,6 +30,7 @@ import numpy as np
 
 from difvar.audio.asr import ASR_NAME, transcribe_clips
 from difvar.audio.manifest import Clip, read_manifest
+from difvar.audio.words import ASR_CACHE
 from difvar.config import ANRConfig, RLConfig, TaskRLConfig, load_config, save_config
 from difvar.envs import load_bank
 from difvar.methods.base import MethodNotApplicable
@@ -46,7 +47,6 @@ from difvar.utils import PathLike, atomic_path, write_json
 NLU_FILE = "nlu.pkl"
 ANR_CONFIG_FILE = "anr.yaml"
 ANR_REPORT = "anr.json"
-DEFAULT_CACHE = "asr-transcripts.json"
 N_EXAMPLES = 12  # transcripts shown in anr.json
 
 
@@ -106,15 +106,17 @@ class ANR(TaskRewardMethod):
     """ASR (pocketsphinx) + NLU (text classifier) + RL on the task reward ("ANR")."""
 
     name = "anr"
-    artifacts = (NLU_FILE, ANR_CONFIG_FILE, ANR_REPORT, DEFAULT_CACHE)
+    artifacts = (NLU_FILE, ANR_CONFIG_FILE, ANR_REPORT)
 
     def __init__(self, task: TaskRLConfig | None = None, anr: ANRConfig | None = None) -> None:
         super().__init__(task)
         self.anr = anr or ANRConfig()
 
     # ----------------------------------------------------------------- pieces
-    def _cache(self, run: Path) -> Path:
-        return Path(self.anr.asr_cache) if self.anr.asr_cache else run / DEFAULT_CACHE
+    def _cache(self, root: Path) -> Path:
+        """The transcript cache: the config's, else the sound set's own (shared with every
+        run on that set and with the hybrid front end, :mod:`difvar.audio.words`)."""
+        return Path(self.anr.asr_cache) if self.anr.asr_cache else root / ASR_CACHE
 
     @staticmethod
     def _bank_of(env_kwargs: dict[str, Any], domain: str | None = None) -> Any:
@@ -147,7 +149,7 @@ class ANR(TaskRewardMethod):
 
         train_paths, y_train = split(train_bank)
         unseen_paths, y_unseen = split(unseen_bank)
-        hyp = transcribe_clips(root, train_paths + unseen_paths, self._cache(run), progress)
+        hyp = transcribe_clips(root, train_paths + unseen_paths, self._cache(root), progress)
         texts = [hyp[p] for p in train_paths]
         labels = y_train
         if self.anr.nlu_clean_text:
@@ -212,7 +214,7 @@ class ANR(TaskRewardMethod):
             )
         bank = self._bank_of(env_kwargs)
         root = Path(bank.root)
-        hyp = transcribe_clips(root, list(bank.paths), self._cache(run), progress=False)
+        hyp = transcribe_clips(root, list(bank.paths), self._cache(root), progress=False)
         pred = IntentClassifier.load(run / NLU_FILE).predict([hyp[p] for p in bank.paths])
         return ClipIntents(
             bank.features,

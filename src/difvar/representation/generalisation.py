@@ -35,7 +35,7 @@ import torch.nn.functional as F
 
 from difvar.audio.features import DEFAULT_MFCC, load_features, mfcc_key
 from difvar.audio.manifest import Clip, read_manifest
-from difvar.audio.words import set_transcripts, with_words, word_vector
+from difvar.audio.words import with_set_words
 from difvar.config import RepModelConfig
 from difvar.representation.losses import supcon_loss
 from difvar.representation.model import EMBED_BATCH, DifVAR
@@ -302,12 +302,8 @@ class SetClips:
         if spec_held is not None:  # a set's declared held-out wordings (a grammar's held-out part)
             held &= spec_held
         features = np.stack([feats[index[c.path]] for c in clips]).astype(np.float32)
-        if word_bins:
-            heard = set_transcripts(root, progress=False)
-            words = np.stack([word_vector(heard[c.path], word_bins) for c in clips])
-            features = with_words(features, words)
         return cls(
-            features=features,
+            features=with_set_words(root, [c.path for c in clips], features, word_bins, False),
             labels=np.array([intents.index(c.intent) for c in clips], np.int64),
             engine=np.array([c.engine for c in clips]),
             family=np.array(
