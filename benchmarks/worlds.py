@@ -196,6 +196,12 @@ def main() -> None:
     ap.add_argument("--ent-anneal-start", type=int, default=0, help="env step the annealing starts")
     ap.add_argument("--ent-anneal-end", type=int, default=0, help="env step it ends")
     ap.add_argument(
+        "--gamma", type=float, default=PPOConfig().gamma, help="PPO's discount per env step"
+    )
+    ap.add_argument(
+        "--gae-lambda", type=float, default=PPOConfig().gae_lambda, help="PPO's GAE lambda"
+    )
+    ap.add_argument(
         "--word-bins",
         type=int,
         default=0,
@@ -267,6 +273,8 @@ def main() -> None:
             ent_coef_final=args.ent_coef_final,
             ent_anneal_start=args.ent_anneal_start,
             ent_anneal_end=args.ent_anneal_end,
+            gamma=args.gamma,
+            gae_lambda=args.gae_lambda,
         ),
         checkpoint_every=args.eval_every,
         goal_sampling=args.goal_sampling,
@@ -350,6 +358,8 @@ def main() -> None:
         "word_bins": args.word_bins,
         "ent_coef_final": args.ent_coef_final,
         "ent_anneal": [args.ent_anneal_start, args.ent_anneal_end],
+        "gamma": args.gamma,
+        "gae_lambda": args.gae_lambda,
         "sound_augment": (yaml.safe_load((rep / "config.yaml").read_text()) or {}).get(
             "sound_augment", 0.0
         ),

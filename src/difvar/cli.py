@@ -251,6 +251,8 @@ def train_rl(
     ent_coef_final: float | None = config_option(PPOConfig, "ent_coef_final"),
     ent_anneal_start: int = config_option(PPOConfig, "ent_anneal_start"),
     ent_anneal_end: int = config_option(PPOConfig, "ent_anneal_end"),
+    gamma: float = config_option(PPOConfig, "gamma"),
+    gae_lambda: float = config_option(PPOConfig, "gae_lambda"),
     env_option: Annotated[
         list[str] | None,
         typer.Option(
@@ -298,6 +300,8 @@ def train_rl(
             ent_coef_final=ent_coef_final,
             ent_anneal_start=ent_anneal_start,
             ent_anneal_end=ent_anneal_end,
+            gamma=gamma,
+            gae_lambda=gae_lambda,
         ),
         env_kwargs=env_kwargs,
     )

@@ -25,6 +25,7 @@ from difvar.config import (
     EvalConfig,
     FinetuneConfig,
     MethodName,
+    PPOConfig,
     RewardKind,
     RLConfig,
     Table1Config,
@@ -121,6 +122,15 @@ def test_an_entropy_annealing_without_its_span_is_refused(tmp_path: Any) -> None
     assert "--ent-anneal-end" in res.output and not out.exists()
 
 
+def test_a_discount_out_of_range_is_refused(tmp_path: Any) -> None:
+    out = tmp_path / "r"
+    res = runner.invoke(
+        app, ["train-rl", "--out", str(out), "--method", "oracle", "--gamma", "1.5"]
+    )
+    assert res.exit_code == 2 and len(res.output.strip().splitlines()) == 1, res.output
+    assert "--gamma" in res.output and not out.exists()
+
+
 def _default(cmd: list[str], option: str) -> str:
     found = re.search(r"\[default: ([^\]]+)\]", _help_row(cmd, option))
     assert found, (cmd, option)
@@ -132,6 +142,7 @@ DEFAULTS = [  # command, config, fields whose defaults its help shows
     (["train-rl"], RLConfig, ["steps", "reward", "n_envs", "method"]),
     (["evaluate"], EvalConfig, ["episodes_per_intent", "seeds", "domain", "voices"]),
     (["finetune"], FinetuneConfig, ["old_pairs", "rl_steps", "rl_learning_rate", "rl_target_kl"]),
+    (["train-rl"], PPOConfig, ["gamma", "gae_lambda"]),
     (["demo"], DemoBudget, ["pairs", "rep_epochs", "rl_steps", "n_envs"]),
     (["experiment", "finetune"], FinetuneConfig, ["old_pairs", "rl_steps"]),
     (["experiment", "table3"], FinetuneConfig, ["old_pairs", "rl_steps"]),
