@@ -157,3 +157,22 @@ def test_episode_runs_on_after_success_unless_end_at_success(env: H.HomeEnv) -> 
         else:
             assert truncated and not terminated and steps == env.episode_length
     env.end_at_success = False
+
+
+def test_action_feedback_tells_a_blocked_move_from_one_that_moved(make_world) -> None:
+    """Home's action_feedback: +1 after a turn or a move, -1 after a move into a wall and after
+    a toggle with nothing to toggle in view."""
+    e = make_world("home", floor_plans=(201, 202, 203), action_feedback=True)
+    obs, _ = e.reset(seed=4)
+    assert obs["robot"].shape == (82,) and obs["robot"][-1] == 0.0
+    assert e.step(H.ROTATE_LEFT)[0]["robot"][-1] == 1.0
+    for _ in range(60):  # walk ahead until something blocks the way
+        pos = e.position
+        obs = e.step(H.MOVE_AHEAD)[0]
+        if np.array_equal(e.position, pos):
+            break
+        assert obs["robot"][-1] == 1.0
+    assert np.array_equal(e.position, pos) and obs["robot"][-1] == -1.0
+    visible = e.visible_objects()
+    can_toggle = any(o in visible and not getattr(e, f"{o}_on") for o in ("lamp", "tv"))
+    assert e.step(H.TOGGLE_ON)[0]["robot"][-1] == (1.0 if can_toggle else -1.0)

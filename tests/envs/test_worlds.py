@@ -143,6 +143,31 @@ def test_bad_action_and_domain(world, make_world) -> None:
         make_world(world.name, domain="mars")
 
 
+def test_action_feedback_ends_the_robot_state(world, make_world) -> None:
+    """``action_feedback``: M_t gains one last value, 0 after a reset, -1 after an action that
+    did nothing (Row, Desk and Row-real: action 0, "stay"), +1 after one that moved the robot;
+    the rest of M_t is the world's own."""
+    plain = make_world(world.name, **world.kwargs)
+    env = make_world(world.name, action_feedback=True, **world.kwargs)
+    assert env.observation_space["robot"].shape == (world.robot_dim + 1,)
+    obs, _ = env.reset(seed=3)
+    np.testing.assert_array_equal(obs["robot"][:-1], plain.reset(seed=3)[0]["robot"])
+    assert obs["robot"][-1] == 0.0
+    if world.robot_state is None:  # Home: tested with its walls in test_home_env.py
+        return
+    assert env.step(0)[0]["robot"][-1] == -1.0
+    for action in range(1, world.n_actions):
+        before = world.robot_state(env)
+        obs = env.step(action)[0]
+        if not np.allclose(world.robot_state(env), before):
+            assert obs["robot"][-1] == 1.0
+            break
+    else:
+        pytest.fail("no action moved the robot")
+    env.reset(seed=4)
+    assert env.robot_state()[-1] == 0.0
+
+
 def test_seeding_is_deterministic(world, make_world) -> None:
     a, b = make_world(world.name, **world.kwargs), make_world(world.name, **world.kwargs)
     oa, ia = a.reset(seed=7)

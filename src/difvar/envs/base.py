@@ -129,6 +129,13 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
         goal_sounds: ``(mfcc (K, l, m), intent ids (K,))`` to draw goal commands from instead of
             the corpus (Alg. 1: RL fine-tuning with the user's own recordings). Current sounds
             S_t still come from the corpus.
+        action_feedback: ``robot`` (M_t) ends with one more value, whether the last action did
+            anything (:attr:`last_action_effect`: +1 it changed the world, -1 it changed nothing,
+            e.g. a move into a wall or closing closed fingers; 0 at an episode's start), as
+            iTHOR's ``lastActionSuccess`` or a robot's own encoders report it. Without it, a
+            greedy policy whose action has no effect sees the same state again and repeats the
+            action to the end of the episode (docs/worlds.md). Envs that define
+            ``_effect_state`` support it.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -149,8 +156,15 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
         goal_sounds: tuple[np.ndarray, np.ndarray] | None = None,
         voices: str | None = None,
         word_bins: int = 0,
+        action_feedback: bool = False,
     ) -> None:
         super().__init__()
+        self.action_feedback = bool(action_feedback)
+        self.last_action_effect = 0.0
+        if self.action_feedback:
+            if type(self)._effect_state is CommandEnv._effect_state:
+                raise ValueError(f"{type(self).__name__} does not support action_feedback")
+            self.robot_dim = self.robot_dim + 1
         if domain not in DOMAINS:
             raise ValueError(f"domain must be one of {DOMAINS}, got {domain!r}")
         self.domain = domain
@@ -256,6 +270,20 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
     def _is_success(self) -> bool:
         """Subclass hook."""
 
+    def robot_state(self) -> np.ndarray:
+        """M_t, ``(robot_dim,)`` float32 in [-1, 1]: the env's robot state, then (with
+        ``action_feedback``) :attr:`last_action_effect`."""
+        state = self._robot_state()
+        if self.action_feedback:
+            state = np.r_[state, self.last_action_effect]
+        return state.astype(np.float32)
+
+    def _effect_state(self) -> np.ndarray:
+        """What an action can change, as numbers (``action_feedback``: an action whose
+        snapshot before and after are equal did nothing). Subclass hook; the default means the
+        env does not support ``action_feedback``."""
+        raise NotImplementedError
+
     def _current_camera(self) -> Camera:
         """The camera of the current episode (domain randomisation may change it)."""
         return self.camera
@@ -297,10 +325,15 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
         self._goal_sound = self.goal_bank.sample(self._goal, self.np_random)
         self._t = 0
         self._reset_scene(self.np_random)
+        self.last_action_effect = 0.0
         return self._observe()
 
     def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        before = self._effect_state() if self.action_feedback else None
         self._apply_action(action)
+        if before is not None:
+            same = np.array_equal(before, self._effect_state())
+            self.last_action_effect = -1.0 if same else 1.0
         self._t += 1
         obs, info = self._observe()
         truncated = self._t >= self.episode_length
@@ -323,7 +356,7 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
         sound = sound.copy()
         obs = {
             "image": self.camera_image(),
-            "robot": self._robot_state().astype(np.float32),
+            "robot": self.robot_state(),
             "goal_sound": self._goal_sound.copy(),
         }
         info = {

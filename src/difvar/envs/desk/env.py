@@ -84,6 +84,9 @@ class DeskEnv(CommandEnv):
             steps (the ``j`` of :meth:`walk_solver_path`, uniform in ``[1, min(n, this)]``, ``n``
             the path's length); the episode length = anywhere along the path.
 
+    With ``action_feedback`` (:class:`CommandEnv`) a move against the workspace's bounds or a
+    surface, opening open fingers, closing closed ones and "stay" did nothing.
+
     Attributes ``start_kind`` (``"free"``, ``"near"`` or ``"path"``) and ``start_task`` (the
     task the start was drawn for, or None) record the episode's start, for diagnostics only
     (the policy never sees them).
@@ -278,6 +281,14 @@ class DeskEnv(CommandEnv):
             raise ValueError(f"DeskEnv action must be in [0, {N_ACTIONS}), got {action!r}")
         act_on(self.mechanics, a, self.action_step)
         self._sync()
+
+    def _effect_state(self) -> np.ndarray:
+        """The mechanics' state (``action_feedback``): fingertip, opening, what is held, the
+        sliders, the button, the alarm and the pill case."""
+        m = self.mechanics
+        held = -1.0 if m.held is None else float(sorted([*m.sliders, "case"]).index(m.held))
+        sliders = [m.sliders[k].q for k in sorted(m.sliders)]
+        return np.r_[m.tip, m.opening, held, sliders, m.button_q, m.muted, m.case_xyz]
 
     def _sync(self, full: bool = False) -> None:
         """Push the logical state into PyBullet (arm by IK, joints, case pose, colours)."""

@@ -72,6 +72,10 @@ class HomeEnv(CommandEnv):
             grid as the occupancy (:meth:`local_visits`): the robot's odometry, which a real
             base has, as a memory of the places and directions it has already seen, so the
             policy need not walk in loops. ``robot`` is then ``(162,)``: occupancy, then visits.
+
+    With ``action_feedback`` (:class:`CommandEnv`) an action did something when it moved or
+    turned the robot or toggled an object; a move into a wall or furniture, or a toggle with
+    nothing to toggle in view, did nothing (iTHOR's ``lastActionSuccess``).
     """
 
     intent_names = ("floor lamp on", "floor lamp off", "TV on", "TV off", "find pillow")
@@ -301,6 +305,10 @@ class HomeEnv(CommandEnv):
         if a in (TOGGLE_ON, TOGGLE_OFF):
             self._toggle(a == TOGGLE_ON)
         self._visible_cache = None
+
+    def _effect_state(self) -> np.ndarray:
+        """The pose and the objects' states: ``(x, y, heading, lamp on, TV on)``."""
+        return np.r_[self._pos, self._heading, self._on["lamp"], self._on["tv"]].astype(float)
 
     @staticmethod
     def _cells(xy: np.ndarray) -> np.ndarray:
