@@ -135,7 +135,7 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
             iTHOR's ``lastActionSuccess`` or a robot's own encoders report it. Without it, a
             greedy policy whose action has no effect sees the same state again and repeats the
             action to the end of the episode (docs/worlds.md). Envs that define
-            ``_effect_state`` support it.
+            ``effect_state`` support it.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -162,7 +162,7 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
         self.action_feedback = bool(action_feedback)
         self.last_action_effect = 0.0
         if self.action_feedback:
-            if type(self)._effect_state is CommandEnv._effect_state:
+            if type(self).effect_state is CommandEnv.effect_state:
                 raise ValueError(f"{type(self).__name__} does not support action_feedback")
             self.robot_dim = self.robot_dim + 1
         if domain not in DOMAINS:
@@ -278,7 +278,7 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
             state = np.r_[state, self.last_action_effect]
         return state.astype(np.float32)
 
-    def _effect_state(self) -> np.ndarray:
+    def effect_state(self) -> np.ndarray:
         """What an action can change, as numbers (``action_feedback``: an action whose
         snapshot before and after are equal did nothing). Subclass hook; the default means the
         env does not support ``action_feedback``."""
@@ -329,10 +329,10 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
         return self._observe()
 
     def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
-        before = self._effect_state() if self.action_feedback else None
+        before = self.effect_state() if self.action_feedback else None
         self._apply_action(action)
         if before is not None:
-            same = np.array_equal(before, self._effect_state())
+            same = np.array_equal(before, self.effect_state())
             self.last_action_effect = -1.0 if same else 1.0
         self._t += 1
         obs, info = self._observe()

@@ -158,7 +158,7 @@ class RowEnv(CommandEnv):
             if np.all(target >= WORKSPACE_LO - 1e-9) and np.all(target <= WORKSPACE_HI + 1e-9):
                 self._move_tip(target)
 
-    def _effect_state(self) -> np.ndarray:
+    def effect_state(self) -> np.ndarray:
         """The gripper's tip (``action_feedback``): a move out of the workspace did nothing."""
         return np.asarray(self._tip, dtype=np.float64).copy()
 

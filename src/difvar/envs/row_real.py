@@ -371,7 +371,7 @@ class RowRealEnv(RowEnv):
         if self._t + 1 >= self.episode_length and self._lifted is None:
             self._grasp()
 
-    def _effect_state(self) -> np.ndarray:
+    def effect_state(self) -> np.ndarray:
         """The gripper (``action_feedback``): fingertip, yaw, and the object it lifted."""
         lifted = -1.0 if self._lifted is None else float(self._lifted)
         return np.r_[self._tip, self._yaw_index, lifted]

@@ -282,7 +282,7 @@ class DeskEnv(CommandEnv):
         act_on(self.mechanics, a, self.action_step)
         self._sync()
 
-    def _effect_state(self) -> np.ndarray:
+    def effect_state(self) -> np.ndarray:
         """The mechanics' state (``action_feedback``): fingertip, opening, what is held, the
         sliders, the button, the alarm and the pill case."""
         m = self.mechanics

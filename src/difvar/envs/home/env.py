@@ -306,7 +306,7 @@ class HomeEnv(CommandEnv):
             self._toggle(a == TOGGLE_ON)
         self._visible_cache = None
 
-    def _effect_state(self) -> np.ndarray:
+    def effect_state(self) -> np.ndarray:
         """The pose and the objects' states: ``(x, y, heading, lamp on, TV on)``."""
         return np.r_[self._pos, self._heading, self._on["lamp"], self._on["tv"]].astype(float)
 
