@@ -362,22 +362,26 @@ def evaluate(
     stochastic: Annotated[
         bool, typer.Option(help="sample actions instead of the policy's mode")
     ] = False,
+    mask_failed_actions: bool = config_option(EvalConfig, "mask_failed_actions"),
 ) -> None:
-    """Success rate per intent; writes RUN/eval-<domain>[-train-voices].json."""
+    """Success rate per intent; writes RUN/eval-<domain>[-train-voices][-masked].json."""
     from difvar.audio import ensure_corpus
     from difvar.methods import get_method
     from difvar.methods.base import eval_file_name, label_usage_of
     from difvar.utils import check_destination, describe_os_error, write_json
 
+    if stochastic and mask_failed_actions:
+        fail("--mask-failed-actions masks greedy actions: drop --stochastic or it")
     cfg = EvalConfig(
         domain=domain,
         voices=voices,
         episodes_per_intent=episodes_per_intent,
         seeds=seeds,
         deterministic=not stochastic,
+        mask_failed_actions=mask_failed_actions,
     )
     rl = check_trained_run(run)
-    dest = run / eval_file_name(domain, not stochastic, voices)
+    dest = run / eval_file_name(domain, not stochastic, voices, mask_failed_actions)
     check_destination(dest, folder=False, what="evaluation")
     ensure_corpus(rl.sounds)  # a fresh clone builds the run's sound set first (offline TTS)
     name = method or rl.method

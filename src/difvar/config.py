@@ -467,7 +467,19 @@ class EvalConfig(StrictModel):
     episodes_per_intent: int = Field(50, ge=1, description="test episodes per intent and seed")
     seeds: int = Field(3, ge=1, description="env seeds (each a fresh set of layouts)")
     deterministic: bool = True
+    mask_failed_actions: bool = Field(
+        False,
+        description="greedy actions that never repeat an action that did nothing (the env's "
+        "info['action_effect'] = -1: a move into a wall, closing closed fingers) until an "
+        "action changes the world; False = plain greedy (the paper)",
+    )
     seed: int = Field(10_000, ge=0)
+
+    @model_validator(mode="after")
+    def _mask_needs_greedy(self) -> EvalConfig:
+        if self.mask_failed_actions and not self.deterministic:
+            raise ValueError("mask_failed_actions masks greedy actions: it needs deterministic")
+        return self
 
     def env_seed(self, s: int) -> int:
         """The env seed of evaluation seed ``s`` (``0 <= s < seeds``)."""

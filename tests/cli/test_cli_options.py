@@ -131,6 +131,14 @@ def test_a_discount_out_of_range_is_refused(tmp_path: Any) -> None:
     assert "--gamma" in res.output and not out.exists()
 
 
+def test_masked_sampling_is_refused(tmp_path: Any) -> None:
+    res = runner.invoke(
+        app, ["evaluate", "--run", str(tmp_path), "--stochastic", "--mask-failed-actions"]
+    )
+    assert res.exit_code == 2 and len(res.output.strip().splitlines()) == 1, res.output
+    assert "--mask-failed-actions" in res.output and not any(tmp_path.iterdir())
+
+
 def _default(cmd: list[str], option: str) -> str:
     found = re.search(r"\[default: ([^\]]+)\]", _help_row(cmd, option))
     assert found, (cmd, option)

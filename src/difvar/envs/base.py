@@ -135,7 +135,9 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
             iTHOR's ``lastActionSuccess`` or a robot's own encoders report it. Without it, a
             greedy policy whose action has no effect sees the same state again and repeats the
             action to the end of the episode (docs/worlds.md). Envs that define
-            ``effect_state`` support it.
+            ``effect_state`` support it; they also report :attr:`last_action_effect` in every
+            step's ``info["action_effect"]`` (what the robot knows of its own action, with or
+            without this option; evaluation's failed-action mask reads it).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -161,8 +163,9 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
         super().__init__()
         self.action_feedback = bool(action_feedback)
         self.last_action_effect = 0.0
+        self.tracks_effect = type(self).effect_state is not CommandEnv.effect_state
         if self.action_feedback:
-            if type(self).effect_state is CommandEnv.effect_state:
+            if not self.tracks_effect:
                 raise ValueError(f"{type(self).__name__} does not support action_feedback")
             self.robot_dim = self.robot_dim + 1
         if domain not in DOMAINS:
@@ -329,7 +332,7 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
         return self._observe()
 
     def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
-        before = self.effect_state() if self.action_feedback else None
+        before = self.effect_state() if self.tracks_effect else None
         self._apply_action(action)
         if before is not None:
             same = np.array_equal(before, self.effect_state())
@@ -365,6 +368,7 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
             "current_sound": sound,
             "is_success": bool(self._is_success()),
             "t": self._t,
+            "action_effect": self.last_action_effect,
         }
         return obs, info
 

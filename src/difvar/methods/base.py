@@ -137,17 +137,25 @@ class Method(abc.ABC):
         run = Path(run_dir)
         result = self.evaluate_run(run, cfg, progress)
         result.setdefault("label_usage", label_usage_of(run))
-        write_json(run / eval_file_name(cfg.domain, cfg.deterministic, cfg.voices), result)
+        write_json(
+            run
+            / eval_file_name(cfg.domain, cfg.deterministic, cfg.voices, cfg.mask_failed_actions),
+            result,
+        )
         return result
 
 
-def eval_file_name(domain: str, deterministic: bool = True, voices: str = "unseen") -> str:
+def eval_file_name(
+    domain: str, deterministic: bool = True, voices: str = "unseen", masked: bool = False
+) -> str:
     """``eval-<domain>.json``: the place ``domain`` with unseen voices (the paper's test).
 
-    ``-train-voices`` is added for training speakers, ``-stochastic`` for sampled actions.
+    ``-train-voices`` is added for training speakers, ``-stochastic`` for sampled actions,
+    ``-masked`` for greedy actions with failed actions masked (``mask_failed_actions``).
     """
     voice_part = "" if voices == "unseen" else f"-{voices}-voices"
-    return f"eval-{domain}{voice_part}{'' if deterministic else '-stochastic'}.json"
+    mode = ("-masked" if masked else "") if deterministic else "-stochastic"
+    return f"eval-{domain}{voice_part}{mode}.json"
 
 
 def run_config(run_dir: Path) -> RLConfig:

@@ -14,7 +14,7 @@ from difvar.methods.finetune import finetune_difvar
 from difvar.methods.labels import difvar_labels
 from difvar.representation import load_representation
 from difvar.representation.train import REP_FILE, rep_metrics
-from difvar.rl.evaluate import evaluate_per_intent, intrinsic_eval_env, summarize
+from difvar.rl.evaluate import evaluate_per_intent, intrinsic_eval_env, ppo_logits, summarize
 from difvar.rl.ppo import POLICY_FILE, RUN_FILE
 from difvar.rl.train import train_rl
 from difvar.utils import read_json, resolve_device
@@ -70,6 +70,7 @@ class DifVarFlat(Method):
             lambda o: policy.predict(o, deterministic=cfg.deterministic)[0],
             progress=progress,
             what=f"evaluating {self.name} ({cfg.domain})",
+            scores=lambda o: ppo_logits(policy, o),
         )
         return summarize(
             per_intent,

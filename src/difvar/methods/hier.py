@@ -52,7 +52,7 @@ from difvar.methods.labels import difvar_labels
 from difvar.representation import load_representation
 from difvar.representation.model import DifVAR
 from difvar.representation.train import REP_FILE, rep_metrics
-from difvar.rl.evaluate import evaluate_per_intent, intrinsic_eval_env, summarize
+from difvar.rl.evaluate import evaluate_per_intent, intrinsic_eval_env, ppo_logits, summarize
 from difvar.rl.policy import policy_kwargs
 from difvar.rl.ppo import POLICY_FILE, RUN_FILE, continued_ppo_settings, count_parameters, run_ppo
 from difvar.rl.reward import run_reward_env
@@ -377,26 +377,33 @@ class DifVarHier(Method):
         goals = np.arange(n_intents)
         routed = {"steps": 0, "intent_ok": 0, "policy_ok": 0}
 
-        def act(obs: dict[str, np.ndarray]) -> np.ndarray:
+        def routed_outputs(obs: dict[str, np.ndarray], output: Any) -> np.ndarray:
+            """Eq. 7 picks each env's policy; ``output(policy, sub-batch)`` is stacked back."""
             y_hat = rep.classify(torch.as_tensor(obs["v_goal"], device=device)).cpu().numpy()
             j = np.where(y_hat >= 0, table[np.maximum(y_hat, 0)], 0)  # Eq. 7
             routed["steps"] += len(j)
             routed["intent_ok"] += int((y_hat == goals).sum())
             routed["policy_ok"] += int((j == table[goals]).sum())
-            actions = np.zeros(len(j), np.int64)
+            out: np.ndarray | None = None
             for k, pi in enumerate(policies):
                 idx = np.flatnonzero(j == k)
                 if len(idx):
-                    sub = {key: v[idx] for key, v in obs.items()}
-                    actions[idx] = pi.predict(sub, deterministic=cfg.deterministic)[0]
-            return actions
+                    got = np.asarray(output(pi, {key: v[idx] for key, v in obs.items()}))
+                    if out is None:
+                        out = np.zeros((len(j), *got.shape[1:]), got.dtype)
+                    out[idx] = got
+            assert out is not None
+            return out
 
         per_intent = evaluate_per_intent(
             cfg,
             lambda seed: intrinsic_eval_env(rl, rep, n_intents, cfg, seed, device),
-            act,
+            lambda o: routed_outputs(
+                o, lambda pi, sub: pi.predict(sub, deterministic=cfg.deterministic)[0]
+            ),
             progress=progress,
             what=f"evaluating {self.name} ({cfg.domain})",
+            scores=lambda o: routed_outputs(o, ppo_logits),
         )
         info = read_json_if_present(run_dir / RUN_FILE)
         n = max(1, routed["steps"])

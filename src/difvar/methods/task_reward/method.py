@@ -32,7 +32,7 @@ from difvar.methods.labels import episodes_in, task_reward_labels
 from difvar.methods.task_reward.observations import ClipIntents, IntentFn, TaskObsVecEnv
 from difvar.methods.task_reward.policy import AuxPPO, make_aux_ppo
 from difvar.rl.compat import load_ppo
-from difvar.rl.evaluate import evaluate_per_intent, summarize
+from difvar.rl.evaluate import evaluate_per_intent, ppo_logits, summarize
 from difvar.rl.ppo import POLICY_FILE, RUN_FILE, run_ppo
 from difvar.rl.vec import goal_vec_env, make_vec_env, run_env_kwargs
 from difvar.utils import read_json_if_present, resolve_device, write_json
@@ -285,6 +285,7 @@ class TaskRewardMethod(Method):
             lambda o: model.predict(o, deterministic=cfg.deterministic)[0],
             progress=progress,
             what=f"evaluating {self.name} ({cfg.domain})",
+            scores=lambda o: ppo_logits(model, o),
         )
         info = read_json_if_present(run_dir / RUN_FILE)
         extra = {"sounds": rl.sounds, "steps": int(info.get("steps", 0))}
