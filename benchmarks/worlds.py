@@ -48,6 +48,7 @@ from difvar.config import (  # noqa: E402
 )
 from difvar.experiments.finetune import finetune_experiment  # noqa: E402
 from difvar.methods import get_method  # noqa: E402
+from difvar.methods.base import eval_file_name  # noqa: E402
 from difvar.pipeline import collect, default_sounds, train_rep  # noqa: E402
 from difvar.utils import atomic_path, read_json, write_json  # noqa: E402
 
@@ -66,8 +67,16 @@ def prune_checkpoints(policy: Path) -> None:
         ck.unlink()
 
 
-def evaluate(policy: Path, domain: str, episodes: int, seeds: int = 1) -> dict[str, Any]:
-    cfg = EvalConfig(domain=domain, voices="unseen", episodes_per_intent=episodes, seeds=seeds)  # type: ignore[arg-type]
+def evaluate(
+    policy: Path, domain: str, episodes: int, seeds: int = 1, masked: bool = False
+) -> dict[str, Any]:
+    cfg = EvalConfig(
+        domain=domain,  # type: ignore[arg-type]
+        voices="unseen",
+        episodes_per_intent=episodes,
+        seeds=seeds,
+        mask_failed_actions=masked,
+    )
     return get_method(METHOD).evaluate(policy, cfg, progress=False)
 
 
@@ -306,16 +315,17 @@ def main() -> None:
 
     final: dict[str, dict[str, Any]] = {}
     steps_now = int(read_json(policy / "run.json")["steps"])
-    for domain in ("original", "unseen"):
-        path = policy / f"eval-{domain}.json"
-        ev = read_json(path) if path.is_file() else None
-        if (
-            ev is None
-            or ev.get("steps") != steps_now
-            or ev.get("episodes_per_intent") != (args.episodes_per_intent)
-        ):
-            ev = evaluate(policy, domain, args.episodes_per_intent)
-        final[domain] = ev
+    for domain in ("original", "unseen"):  # plain greedy, then with failed actions masked
+        for masked in (False, True):
+            path = policy / eval_file_name(domain, masked=masked)
+            ev = read_json(path) if path.is_file() else None
+            if (
+                ev is None
+                or ev.get("steps") != steps_now
+                or ev.get("episodes_per_intent") != (args.episodes_per_intent)
+            ):
+                ev = evaluate(policy, domain, args.episodes_per_intent, masked=masked)
+            final[domain + ("-masked" if masked else "")] = ev
 
     after: dict[str, Any] = {}
     labels = sorted({int(x) for x in args.labels.split(",") if x.strip()})
@@ -373,6 +383,8 @@ def main() -> None:
         "per_intent_original_place_unseen_voices": final["original"]["per_intent"],
         "success_unseen_place_before": final["unseen"]["success_rate"],
         "per_intent_unseen_place_before": final["unseen"]["per_intent"],
+        "success_original_place_unseen_voices_masked": final["original-masked"]["success_rate"],
+        "success_unseen_place_before_masked": final["unseen-masked"]["success_rate"],
         "success_unseen_place_after": {k: v["success_rate"] for k, v in after.items() if k != "0"},
         "finetune_cells": after,
         "finetune_rl_steps_per_budget": ft_steps,
@@ -382,7 +394,8 @@ def main() -> None:
         "run": str(run.relative_to(ROOT)) if run.is_relative_to(ROOT) else str(run),
         "machine": "2-core CPU (developer machine), shared with other jobs",
         "note": "greedy actions; eval-original = original place with unseen voices (Table 1), "
-        "eval-unseen = unseen place with unseen voices (Table 3 before)",
+        "eval-unseen = unseen place with unseen voices (Table 3 before); *_masked: greedy with "
+        "failed actions masked (EvalConfig.mask_failed_actions)",
     }
     learn = RESULTS / "learnability.json"
     if learn.is_file() and args.env in read_json(learn):

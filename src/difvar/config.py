@@ -471,7 +471,7 @@ class EvalConfig(StrictModel):
         False,
         description="greedy actions that never repeat an action that did nothing (the env's "
         "info['action_effect'] = -1: a move into a wall, closing closed fingers) until an "
-        "action changes the world; False = plain greedy (the paper)",
+        "action changes the world; 'stay' is never masked; False = plain greedy (the paper)",
     )
     seed: int = Field(10_000, ge=0)
 

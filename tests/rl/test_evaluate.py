@@ -64,3 +64,13 @@ def test_a_run_evaluates_with_the_mask_and_says_so(tiny_run: Path) -> None:
     assert res["mask_failed_actions"] is True and res["episodes"] == 4
     with pytest.raises(ValueError, match="deterministic"):
         EvalConfig(deterministic=False, mask_failed_actions=True)
+
+
+def test_stay_is_never_masked() -> None:
+    """Staying does nothing by design (holding a grasp pose until the episode ends)."""
+    mask = FailedActionMask(1, 3, stay=0)
+    failed = [{"action_effect": -1.0}]
+    mask.update(np.array([0]), np.array([False]), failed)
+    assert not mask.blocked.any()
+    mask.update(np.array([2]), np.array([False]), failed)
+    assert mask.blocked[0, 2] and mask.choose(np.array([[1.0, 0.0, 2.0]]))[0] == 0

@@ -143,6 +143,8 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
     intent_names: tuple[str, ...] = ()
     robot_dim: int = 2
+    #: the action that means "do nothing" (its effect is always none), if the world has one
+    stay_action: int | None = None
 
     def __init__(
         self,

@@ -59,6 +59,7 @@ class RowEnv(CommandEnv):
 
     intent_names = ("first block", "second block", "third block", "fourth block")
     robot_dim = 2
+    stay_action = 0
 
     def __init__(
         self,

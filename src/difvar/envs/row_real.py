@@ -176,6 +176,7 @@ class RowRealEnv(RowEnv):
 
     intent_names = ("first object", "second object", "third object", "fourth object")
     robot_dim = 3
+    stay_action = 0
 
     def __init__(
         self,

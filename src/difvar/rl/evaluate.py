@@ -39,10 +39,13 @@ class FailedActionMask:
     changed (``info["action_effect"]`` = -1): greedy decoding never repeats them from the same
     state, so a policy whose best action does nothing takes its next best instead of repeating
     it to the end of the episode. A reset, or an action with an effect, clears an env's mask; a
-    mask that would leave no action clears too."""
+    mask that would leave no action clears too. The world's ``stay`` action, which never has an
+    effect and is chosen for that (holding a grasp pose, keeping a task done), is never
+    masked."""
 
-    def __init__(self, n_envs: int, n_actions: int) -> None:
+    def __init__(self, n_envs: int, n_actions: int, stay: int | None = None) -> None:
         self.blocked = np.zeros((n_envs, n_actions), bool)
+        self.stay = stay
 
     def choose(self, scores: np.ndarray) -> np.ndarray:
         """The best unmasked action per env ``(n,)`` int64 from scores ``(n, n_actions)``."""
@@ -54,6 +57,8 @@ class FailedActionMask:
         for i, info in enumerate(infos):
             if dones[i] or info.get("action_effect", 0.0) != -1.0:
                 self.blocked[i] = False
+                continue
+            if self.stay is not None and int(actions[i]) == self.stay:
                 continue
             self.blocked[i, int(actions[i])] = True
             if self.blocked[i].all():
@@ -73,7 +78,10 @@ def run_episodes(
     """
     obs = venv.reset()
     results: list[list[bool]] = [[] for _ in range(venv.num_envs)]
-    mask = None if scores is None else FailedActionMask(venv.num_envs, int(venv.action_space.n))
+    mask = None
+    if scores is not None:
+        stay = venv.get_attr("stay_action", [0])[0]
+        mask = FailedActionMask(venv.num_envs, int(venv.action_space.n), stay)
     while min(len(r) for r in results) < episodes_per_env:
         actions = act(obs) if mask is None else mask.choose(scores(obs))
         obs, _, dones, infos = venv.step(actions)

@@ -99,6 +99,7 @@ class DeskEnv(CommandEnv):
         "pick up pill case",
     )
     robot_dim = 4
+    stay_action = 0
 
     def __init__(
         self,
