@@ -18,7 +18,6 @@ Writes ``benchmarks/results/desk_starts[_TAG].json`` and prints it.
 
 from __future__ import annotations
 
-import argparse
 import os
 import time
 from collections import defaultdict
@@ -29,6 +28,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
+from policy_probe_args import policy_probe_parser, probe_header, result_path  # noqa: E402
 from stable_baselines3 import PPO  # noqa: E402
 
 from difvar.config import EvalConfig  # noqa: E402
@@ -101,24 +101,17 @@ def probe(run: Path, voices: str, episodes: int, stochastic: bool, solver: bool)
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--run", type=Path, required=True, help="a Desk policy folder")
-    ap.add_argument("--voices", default="train", choices=("train", "unseen"))
-    ap.add_argument("--episodes", type=int, default=40, help="episodes per goal intent")
-    ap.add_argument("--stochastic", action="store_true", help="sample actions")
+    ap = policy_probe_parser(__doc__, "a Desk policy folder", episodes=40)
     ap.add_argument("--solver", action="store_true", help="the scripted solver, not the policy")
-    ap.add_argument("--tag", default="")
     args = ap.parse_args()
     t0 = time.time()
+    actions = "solver" if args.solver else ("sampled" if args.stochastic else "greedy")
     res = {
-        "run": str(args.run),
-        "voices": args.voices,
-        "episodes_per_intent": args.episodes,
-        "actions": "solver" if args.solver else ("sampled" if args.stochastic else "greedy"),
+        **probe_header(args, actions),
         "per_intent": probe(args.run, args.voices, args.episodes, args.stochastic, args.solver),
         "wall_seconds": round(time.time() - t0, 1),
     }
-    out = RESULTS / f"desk_starts{'_' + args.tag if args.tag else ''}.json"
+    out = result_path(RESULTS, "desk_starts", args.tag)
     write_json(out, res)
     for name, by_start in res["per_intent"].items():
         cells = ", ".join(

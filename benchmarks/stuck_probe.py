@@ -20,7 +20,6 @@ Writes ``benchmarks/results/stuck_probe[_TAG].json`` and prints a line per inten
 
 from __future__ import annotations
 
-import argparse
 import os
 import time
 from collections import Counter, defaultdict
@@ -31,6 +30,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
+from policy_probe_args import policy_probe_parser, probe_header, result_path  # noqa: E402
 from stable_baselines3 import PPO  # noqa: E402
 
 from difvar.config import EvalConfig  # noqa: E402
@@ -129,27 +129,19 @@ def probe(
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--run", type=Path, required=True, help="a Dif-VAR (F) policy folder")
-    ap.add_argument("--voices", default="train", choices=("train", "unseen"))
-    ap.add_argument("--episodes", type=int, default=20, help="episodes per goal intent")
-    ap.add_argument("--stochastic", action="store_true", help="sample actions")
+    ap = policy_probe_parser(__doc__, "a Dif-VAR (F) policy folder", episodes=20)
     ap.add_argument("--window", type=int, default=20, help="last steps that make 'stuck'")
-    ap.add_argument("--tag", default="")
     args = ap.parse_args()
     t0 = time.time()
     res = {
-        "run": str(args.run),
-        "voices": args.voices,
-        "episodes_per_intent": args.episodes,
-        "actions": "sampled" if args.stochastic else "greedy",
+        **probe_header(args, "sampled" if args.stochastic else "greedy"),
         "window": args.window,
         "note": "stuck: the effect state (the world's effect_state) did not change over the "
         "episode's last `window` steps; goal_seen: the goal's effect was in view at some step",
         "per_intent": probe(args.run, args.voices, args.episodes, args.stochastic, args.window),
         "wall_seconds": round(time.time() - t0, 1),
     }
-    out = RESULTS / f"stuck_probe{'_' + args.tag if args.tag else ''}.json"
+    out = result_path(RESULTS, "stuck_probe", args.tag)
     write_json(out, res)
     for name, row in res["per_intent"].items():
         fail = row.get("failures")
