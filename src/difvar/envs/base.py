@@ -110,7 +110,7 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
     """Base class: a PyBullet scene, a goal sound per episode, a sound for the current view.
 
     Subclasses define :attr:`intent_names`, ``_build_scene``, ``_reset_scene``, ``_apply_action``,
-    ``_view_intent``, ``_robot_state``, ``_task_reward`` and ``_is_success``.
+    ``_view_intent``, ``_robot_state``, ``effect_state``, ``_task_reward`` and ``_is_success``.
 
     Args:
         sounds: corpus name (``difvar sounds build NAME``) whose intents map onto the env's.
@@ -134,10 +134,10 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
             e.g. a move into a wall or closing closed fingers; 0 at an episode's start), as
             iTHOR's ``lastActionSuccess`` or a robot's own encoders report it. Without it, a
             greedy policy whose action has no effect sees the same state again and repeats the
-            action to the end of the episode (docs/worlds.md). Envs that define
-            ``effect_state`` support it; they also report :attr:`last_action_effect` in every
-            step's ``info["action_effect"]`` (what the robot knows of its own action, with or
-            without this option; evaluation's failed-action mask reads it).
+            action to the end of the episode (docs/worlds.md). Every step's
+            ``info["action_effect"]`` reports :attr:`last_action_effect` with or without this
+            option (what the robot knows of its own action; evaluation's failed-action mask
+            reads it).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -165,10 +165,7 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
         super().__init__()
         self.action_feedback = bool(action_feedback)
         self.last_action_effect = 0.0
-        self.tracks_effect = type(self).effect_state is not CommandEnv.effect_state
         if self.action_feedback:
-            if not self.tracks_effect:
-                raise ValueError(f"{type(self).__name__} does not support action_feedback")
             self.robot_dim = self.robot_dim + 1
         if domain not in DOMAINS:
             raise ValueError(f"domain must be one of {DOMAINS}, got {domain!r}")
@@ -283,11 +280,10 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
             state = np.r_[state, self.last_action_effect]
         return state.astype(np.float32)
 
+    @abc.abstractmethod
     def effect_state(self) -> np.ndarray:
-        """What an action can change, as numbers (``action_feedback``: an action whose
-        snapshot before and after are equal did nothing). Subclass hook; the default means the
-        env does not support ``action_feedback``."""
-        raise NotImplementedError
+        """What an action can change, as numbers: an action whose snapshot before and after
+        are equal did nothing (:attr:`last_action_effect`). Subclass hook."""
 
     def _current_camera(self) -> Camera:
         """The camera of the current episode (domain randomisation may change it)."""
@@ -334,11 +330,9 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
         return self._observe()
 
     def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
-        before = self.effect_state() if self.tracks_effect else None
+        before = self.effect_state()
         self._apply_action(action)
-        if before is not None:
-            same = np.array_equal(before, self.effect_state())
-            self.last_action_effect = -1.0 if same else 1.0
+        self.last_action_effect = -1.0 if np.array_equal(before, self.effect_state()) else 1.0
         self._t += 1
         obs, info = self._observe()
         truncated = self._t >= self.episode_length
