@@ -47,6 +47,7 @@ from difvar.config import (
     Voices,
 )
 from difvar.options import OneLineErrors, config_option, fail, guard_commands, one_of
+from difvar.serve.settings import ServeConfig
 
 NEEDS_REP = ("difvar-flat", "difvar-hier", "var")  # methods trained on a representation
 
@@ -520,6 +521,9 @@ def serve(
     state: Annotated[
         Path | None, typer.Option(help="jobs and fine-tuned runs (default: data/serve/<run name>)")
     ] = None,
+    mask_failed_actions: bool = config_option(
+        ServeConfig, "mask_failed_actions", "--mask-failed-actions/--no-mask-failed-actions"
+    ),
 ) -> None:
     """Web app to teach, fine-tune and try the robot in a browser, and the robot's HTTP API."""
     from difvar.serve.app import ServeSetupError
@@ -534,6 +538,7 @@ def serve(
             port,
             pairs or data_dir() / "pairs" / name,
             state or data_dir() / "serve" / name,
+            ServeConfig(mask_failed_actions=mask_failed_actions),
         )
     except ServeSetupError as exc:
         fail(str(exc))

@@ -20,6 +20,16 @@ def test_train_resume_and_evaluate(tiny_rep: Path, tmp_path: Path) -> None:
     # resume to a larger budget continues from the checkpoint
     info2 = method.train(cfg.model_copy(update={"steps": 192}), run, rep=tiny_rep, progress=False)
     assert info2["steps"] >= 192
+    # a run killed after a checkpoint (no run.json of that segment) keeps the time and curve
+    # that led to the checkpoint: they come from checkpoints/progress.json
+    progress = json.loads((run / "checkpoints" / "progress.json").read_text())
+    assert progress["steps"] == info2["steps"] and progress["wall_seconds"] > info["wall_seconds"]
+    assert progress["curve"] == info2["curve"]
+    (run / "run.json").unlink()
+    info3 = method.train(cfg.model_copy(update={"steps": 256}), run, rep=tiny_rep, progress=False)
+    assert info3["wall_seconds"] >= progress["wall_seconds"]
+    assert info3["curve"][: len(progress["curve"])] == progress["curve"]
+    assert len(info3["curve"]) > len(progress["curve"])
     res = method.evaluate(
         run, EvalConfig(domain="unseen", episodes_per_intent=2, seeds=1), progress=False
     )

@@ -138,6 +138,24 @@ def test_act_takes_any_image_size_and_refuses_bad_state(server, wordset: Path) -
         data={"goal_id": g["goal_id"], "robot": "1,2,3"},
     )
     assert bad.status_code == 422 and "2 finite numbers" in bad.json()["detail"]
+    assert http.get(base + "/api/v1/health").json()["masks_failed_actions"] is True
+    answers = []
+    for effect in ("", "nothing", "nothing"):  # the same view; the robot says nothing changed
+        r = http.post(
+            base + "/api/v1/act",
+            files={"image": ("p.jpg", photo.getvalue())},
+            data={"goal_id": g["goal_id"], "robot": "0.1,-0.2", "effect": effect},
+        )
+        answers.append(r.json()["action"])
+    # the first answer of this view tried once more above; a move that did nothing is not repeated
+    if answers[1] != 0:  # 0 = stay, never masked
+        assert answers[2] != answers[1]
+    odd = http.post(
+        base + "/api/v1/act",
+        files={"image": ("p.jpg", photo.getvalue())},
+        data={"goal_id": g["goal_id"], "effect": "maybe"},
+    )
+    assert odd.status_code == 422 and "'changed' or 'nothing'" in odd.json()["detail"]
     unknown = http.post(
         base + "/api/v1/act", files={"image": ("p.jpg", photo.getvalue())}, data={"goal_id": "x"}
     )
@@ -459,3 +477,64 @@ def test_a_policy_with_memory_acts_as_in_its_env(
             obs, _, _, _ = env.step(np.array([act.action]))
     finally:
         env.close()
+
+
+def test_a_feedback_policy_reads_the_reported_effect_and_the_mask_skips_failed_actions(
+    tiny_rep: Path, tmp_path: Path
+) -> None:
+    """A run trained with ``action_feedback`` acts, from the robot's own state and the effect it
+    reports, as SB3's predict on its training env's observation; with the mask, an action the
+    robot reported did nothing is not answered again until something changes."""
+    import torch
+
+    from difvar.config import PPOConfig, RLConfig
+    from difvar.methods import get_method
+    from difvar.representation import load_representation
+    from difvar.rl import IntrinsicRewardVecEnv, make_vec_env
+    from difvar.serve.robot import Robot
+
+    ppo = PPOConfig(extractor="features", n_steps=32, batch_size=32, n_epochs=1)
+    kwargs = {"action_feedback": True}
+    cfg = RLConfig(steps=64, n_envs=2, vec_env="dummy", ppo=ppo, env_kwargs=kwargs)
+    get_method("difvar-flat").train(cfg, tmp_path / "run", rep=tiny_rep, progress=False)
+    plain = Robot(tmp_path / "run", mask_failed_actions=False)
+    assert plain.reads_effect and plain.robot_dim == 2
+    venv = make_vec_env("row", 1, seed=7, kind="dummy", env_kwargs=kwargs)
+    env = IntrinsicRewardVecEnv(venv, load_representation(tiny_rep), "ic+", image_features=True)
+    obs, memory, effect, seen = env.reset(), plain.new_memory(), 0.0, set()
+    script = [1, 0, 2, 0, 3, 4, 0, 1]  # the env steps moves and stays (a tiny policy may not)
+    try:
+        for step in script:
+            image = venv.envs[0].camera_image()
+            state = obs["robot"][0]
+            assert state[-1] == effect  # the env's M_t ends with the effect the robot reports
+            act = plain.act(image, state[:-1], obs["v_goal"][0], memory, effect)
+            with torch.inference_mode():
+                assert act.action == int(plain.ppo.predict(obs, deterministic=True)[0][0])
+            obs, _, _, infos = env.step(np.array([step]))
+            effect = float(infos[0]["action_effect"])
+            seen.add(effect)
+        with pytest.raises(ValueError, match="report it as effect"):
+            plain.act(image, state[:-1], obs["v_goal"][0], memory)
+        with pytest.raises(ValueError, match="effect must be"):
+            plain.act(image, state[:-1], obs["v_goal"][0], memory, 0.0)
+    finally:
+        env.close()
+    assert seen == {-1.0, 1.0}, "the episode should hold actions with and without effect"
+
+    masked = Robot(tmp_path / "run")
+    goal = obs["v_goal"][0]
+    memory = masked.new_memory()
+    first = masked.act(image, state[:-1], goal, memory).action
+    answered = [first]
+    for _ in range(masked.n_actions):  # the same view, reported unchanged each time
+        answered.append(masked.act(image, state[:-1], goal, memory, -1.0).action)
+    moves = [a for a in answered if a != masked.stay]
+    if answered[0] != masked.stay:  # a move that did nothing is not answered again ...
+        assert answered[1] != answered[0]
+    # ... until every move failed (then the mask clears) or the policy chose to stay
+    assert len(set(moves[: masked.n_actions - 1])) == len(moves[: masked.n_actions - 1])
+    reference = masked.new_memory()  # the unmasked answer to the same view after an effect
+    masked.act(image, state[:-1], goal, reference)
+    want = masked.act(image, state[:-1], goal, reference, 1.0).action
+    assert masked.act(image, state[:-1], goal, memory, 1.0).action == want  # the mask cleared

@@ -411,6 +411,13 @@ def _check_fits(opts: GridOptions) -> None:
         )
 
 
+def _held(root: Path, key: str, opts: GridOptions) -> bool:
+    """Whether cell ``key`` is running now: its lock is there and not stale (a lock left by a
+    cell that was killed in an earlier run is not a running cell)."""
+    lock = CellLock(cell_file(root, key, ".lock"), opts.stale_after_s, opts.heartbeat_s)
+    return lock.path.is_file() and not lock.is_stale()
+
+
 def run_grid(
     cells: list[Cell],
     folder: PathLike,
@@ -475,7 +482,7 @@ def run_grid(
         while waiting:
             ready_refs, _ = ray.wait(list(waiting), num_returns=1, timeout=opts.report_every_s)
             if not ready_refs:
-                running = [k for k in waiting.values() if cell_file(root, k, ".lock").is_file()]
+                running = [k for k in waiting.values() if _held(root, k, opts)]
                 say(
                     f"{len(waiting)} cell(s) to go after {(time.time() - t_start) / 60:.0f} min, "
                     f"running: {', '.join(running) or 'none yet'} (logs: cells/<key>.log)"

@@ -250,13 +250,17 @@ def method_cell(
         checkpoint_every=None,  # the library's interval: about 10 per run, at most 50k steps
         device=device,
     )
-    t0 = time.time()
     try:
-        method.train(rl, run, rep=pairs if name == "var" else rep_dir, progress=False)
+        trained = method.train(rl, run, rep=pairs if name == "var" else rep_dir, progress=False)
+        t0 = time.time()
         res = method.evaluate(run, _eval_config(c, seed), progress=False)
     except MethodNotApplicable as exc:  # e.g. ANR on non-speech: the paper's "-"
         return {"seed": seed, "error": str(exc)}
-    write_json(run / "table1-cell.json", {"seconds": round(time.time() - t0, 1)})
+    # the training time of every segment of a resumed cell (run.json, from the checkpoints'
+    # progress), then the test's
+    test_s = time.time() - t0
+    timing = {"seconds": round(float(trained["wall_seconds"]) + test_s, 1)}
+    write_json(run / "table1-cell.json", {**timing, "test_seconds": round(test_s, 1)})
     return _cell(run, res, c)
 
 

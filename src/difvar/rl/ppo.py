@@ -4,9 +4,10 @@ training loop and the run's ``run.json``.
 :func:`new_ppo` builds an SB3 PPO (or a subclass) with the configured hyper-parameters;
 :func:`run_ppo` trains it on a VecEnv into a run folder: ``config.yaml``, periodic
 ``checkpoints/ppo_<steps>_steps.zip`` (written atomically every :func:`checkpoint_interval`
-env steps), ``policy.zip`` and ``run.json`` (steps, wall time, the training success curve).
+env steps, with ``checkpoints/progress.json``: the wall time and training curve that led to
+the newest one), ``policy.zip`` and ``run.json`` (steps, wall time, the training success curve).
 A second call resumes from the newest complete checkpoint (an incomplete one is named and
-skipped); ``init_policy`` continues a trained policy instead (fine-tuning). Dif-VAR's flat
+skipped), and its wall time and curve carry on from that checkpoint's, also after a kill; ``init_policy`` continues a trained policy instead (fine-tuning). Dif-VAR's flat
 policy (:func:`difvar.rl.train.train_rl`), its hierarchy and the task-reward baselines all
 train through here.
 """
@@ -199,15 +200,35 @@ def latest_checkpoint(run_dir: Path) -> Path | None:
     return None
 
 
+PROGRESS_FILE = "progress.json"  # in checkpoints/: what led to the newest checkpoint
+
+
+def checkpoint_progress(run: Path, steps: int) -> tuple[float, list[dict[str, float]]]:
+    """The wall time (s) and training curve that led to ``run``'s checkpoint at ``steps``.
+
+    From ``checkpoints/progress.json`` when it belongs to that checkpoint, else from
+    ``run.json`` (a run saved before the progress file existed, or whose newest checkpoint was
+    unreadable: the time of segments killed before it is then unknown and not counted).
+    """
+    saved = read_json_if_present(run / "checkpoints" / PROGRESS_FILE)
+    if saved.get("steps") == steps:
+        return float(saved["wall_seconds"]), list(saved["curve"])
+    prev = read_json_if_present(run / RUN_FILE)
+    return float(prev.get("wall_seconds", 0.0)), list(prev.get("curve", []))
+
+
 class AtomicCheckpoint(BaseCallback):
-    """Saves ``checkpoints/ppo_<steps>_steps.zip`` every ``every`` env steps, atomically.
+    """Saves ``checkpoints/ppo_<steps>_steps.zip`` every ``every`` env steps, atomically, then
+    ``progress()`` (wall time and curve so far) as ``checkpoints/progress.json``.
 
     SB3's ``CheckpointCallback`` writes in place, so a kill mid-write leaves a truncated zip.
     """
 
-    def __init__(self, every: int, folder: Path) -> None:
+    def __init__(
+        self, every: int, folder: Path, progress: Callable[[], dict[str, Any]] | None = None
+    ) -> None:
         super().__init__()
-        self.every, self.folder = int(every), folder
+        self.every, self.folder, self.progress = int(every), folder, progress
         self.next_at = 0
 
     def _on_training_start(self) -> None:
@@ -215,16 +236,21 @@ class AtomicCheckpoint(BaseCallback):
 
     def _on_step(self) -> bool:
         if self.num_timesteps >= self.next_at:
-            save_checkpoint(self.model, self.folder)
+            save_checkpoint(self.model, self.folder, self.progress)
             self.next_at = (self.num_timesteps // self.every + 1) * self.every
         return True
 
 
-def save_checkpoint(model: PPO, folder: Path) -> Path:
-    """Write ``folder/ppo_<num_timesteps>_steps.zip`` atomically; returns its path."""
+def save_checkpoint(
+    model: PPO, folder: Path, progress: Callable[[], dict[str, Any]] | None = None
+) -> Path:
+    """Write ``folder/ppo_<num_timesteps>_steps.zip`` atomically, then ``progress()`` as
+    ``folder/progress.json`` (its ``steps`` name the checkpoint); returns the zip's path."""
     path = folder / f"ppo_{model.num_timesteps}_steps.zip"
     with atomic_path(path, suffix=".zip") as tmp:
         model.save(tmp)
+    if progress is not None:
+        write_json(folder / PROGRESS_FILE, {**progress(), "steps": int(model.num_timesteps)})
     return path
 
 
@@ -236,20 +262,29 @@ def learn_and_save(
     resumed: bool,
     progress: bool = True,
     callbacks: list[BaseCallback] | None = None,
-) -> tuple[CurveCallback, int, float]:
+) -> tuple[list[dict[str, float]], int, float, float]:
     """Train ``model`` up to ``cfg.steps`` env steps with checkpoints, then save it.
 
     Writes ``run/policy.zip`` and a final ``checkpoints/ppo_<steps>_steps.zip`` (so a later call
-    with a larger budget resumes from here). Returns the curve, the steps trained now and the
-    wall time (s). ``callbacks`` run beside the curve and the checkpoints.
+    with a larger budget resumes from here). Returns the whole training curve (a resumed run's
+    earlier segments first), the steps trained now, the wall time of this call (s) and that of
+    the whole run (s). ``callbacks`` run beside the curve and the checkpoints.
     """
     done_steps = int(model.num_timesteps) if resumed else 0
     remaining = max(0, cfg.steps - done_steps)
+    before_s, before_curve = checkpoint_progress(run, done_steps) if resumed else (0.0, [])
     if resumed:
         _say(f"resuming from step {done_steps} of {cfg.steps} ({run / 'checkpoints'})")
     curve = CurveCallback()
-    ckpt = AtomicCheckpoint(checkpoint_interval(cfg), run / "checkpoints")
     t0 = time.time()
+
+    def progress() -> dict[str, Any]:
+        return {
+            "wall_seconds": round(before_s + time.time() - t0, 1),
+            "curve": before_curve + curve.points,
+        }
+
+    ckpt = AtomicCheckpoint(checkpoint_interval(cfg), run / "checkpoints", progress)
     if remaining:
         model.learn(
             remaining,
@@ -262,9 +297,9 @@ def learn_and_save(
     with atomic_path(run / POLICY_FILE, suffix=".zip") as tmp:
         model.save(tmp)
     final_ck = run / "checkpoints" / f"ppo_{model.num_timesteps}_steps.zip"
-    if not final_ck.is_file():
-        save_checkpoint(model, run / "checkpoints")
-    return curve, remaining, wall
+    if not final_ck.is_file() or remaining:
+        save_checkpoint(model, run / "checkpoints", progress)
+    return before_curve + curve.points, remaining, wall, before_s + wall
 
 
 def _start_model(
@@ -345,7 +380,7 @@ def run_ppo(
         model, resumed = _start_model(
             run, env, device, new_model, ppo_cls, init_policy, custom_objects, load_kwargs
         )
-        curve, remaining, wall = learn_and_save(
+        points, remaining, wall, total_s = learn_and_save(
             model,
             cfg,
             run,
@@ -356,7 +391,6 @@ def run_ppo(
     finally:
         env.close()
     prev = read_json_if_present(run / RUN_FILE)
-    points = prev.get("curve", []) + curve.points
     info = {
         "method": cfg.method,
         "env": cfg.env,
@@ -364,7 +398,7 @@ def run_ppo(
         **({"reward": reward} if reward is not None else {}),
         "domain": domain,
         "steps": int(model.num_timesteps),
-        "wall_seconds": round(prev.get("wall_seconds", 0.0) + wall, 1),
+        "wall_seconds": round(total_s, 1),
         "steps_per_second": round(remaining / wall, 1)
         if remaining and wall > 0
         else prev.get("steps_per_second"),

@@ -1,7 +1,8 @@
 """The HTTP API under ``/api/v1`` (what the pages call, and what a robot calls).
 
 Robot: ``GET /health``, ``POST /goal`` (a recording -> goal id + nearest intent),
-``POST /act`` (camera image + robot state + goal id -> action, v^I . v^S_g, empty view).
+``POST /act`` (camera image + robot state + goal id [+ what the last action did] -> action,
+v^I . v^S_g, empty view).
 Pages: ``/pairs`` (list, add, delete, files), ``/worlds`` (a simulated camera driven by
 buttons), ``/jobs`` (fine-tuning: submit, cancel, live events), ``/runs`` (which robot acts),
 ``/try/events`` (an episode towards a spoken goal, streamed frame by frame).
@@ -60,6 +61,18 @@ def _robot_state(text: str, dim: int) -> np.ndarray:
     return np.clip(arr, -1.0, 1.0)
 
 
+EFFECTS = {"changed": 1.0, "+1": 1.0, "1": 1.0, "nothing": -1.0, "-1": -1.0, "0": 0.0}
+
+
+def _effect(text: str) -> float | None:
+    """``/act``'s ``effect`` field -> +1, -1, 0 or ``None`` (not reported)."""
+    if not text.strip():
+        return None
+    if text.strip().lower() not in EFFECTS:
+        raise UploadError(422, f"effect must be 'changed' or 'nothing' (or +1 / -1), not {text!r}")
+    return EFFECTS[text.strip().lower()]
+
+
 class StepBody(BaseModel):
     action: int = Field(ge=0)
 
@@ -93,6 +106,8 @@ def build_router(state: ServeState) -> APIRouter:
             "actions": state.actions,
             "image_size": state.rl.image_size,
             "robot_dim": state.robot(ORIGINAL).robot_dim,
+            "reads_effect": state.robot(ORIGINAL).reads_effect,
+            "masks_failed_actions": cfg.mask_failed_actions,
             "pairs": len(state.store.list()),
             "running_job": running[0] if running else None,
         }
@@ -123,6 +138,15 @@ def build_router(state: ServeState) -> APIRouter:
         image: Annotated[UploadFile, File(description="camera image, any size (PNG, JPEG)")],
         goal_id: Annotated[str, Form(description="from POST /goal")],
         robot: Annotated[str, Form(description="robot state M_t, e.g. '0.1,-0.2'")] = "",
+        effect: Annotated[
+            str,
+            Form(
+                description="what the previous action of this goal did: 'changed' (+1) or "
+                "'nothing' (-1); leave out on the first call. An action that did nothing is not "
+                "answered again until something changes; a run trained with action_feedback "
+                "needs it on every call after the first"
+            ),
+        ] = "",
     ) -> JSONResponse:
         """One step: the action for this view, v^I . v^S_g, and whether the view is empty.
 
@@ -133,7 +157,10 @@ def build_router(state: ServeState) -> APIRouter:
         r = state.robot(g.run)
         img = decode_image(await image.read(limit + 1), r.image_size, cfg)
         m = _robot_state(robot, r.robot_dim) if robot else np.zeros(r.robot_dim, np.float32)
-        a = r.act(img, m, g.v, g.memory)
+        try:
+            a = r.act(img, m, g.v, g.memory, _effect(effect))
+        except ValueError as exc:
+            raise UploadError(422, str(exc)) from exc
         name = state.actions[a.action] if a.action < len(state.actions) else str(a.action)
         body = {
             "action": a.action,

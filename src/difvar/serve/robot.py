@@ -3,6 +3,10 @@
 * :class:`Robot` loads a run folder (``rep.pt`` + ``policy.zip``) and answers the robot API:
   ``goal`` (a recording's MFCC -> v^S_g and the nearest intent) and ``act`` (one camera image
   and the robot state -> the policy's action, v^I . v^S_g, and whether the view reads empty).
+  A robot that reports what its last action did (``effect``) gets greedy decoding that does not
+  repeat an action that did nothing (:class:`~difvar.rl.evaluate.FailedActionMask`, as
+  ``difvar evaluate --mask-failed-actions``), and feeds a policy trained with
+  ``action_feedback`` the M_t it was trained on.
   Image encoder and policy run as one traced TorchScript module (:class:`ActNet`; no SB3
   ``predict`` bookkeeping), one torch thread.
 * :class:`World` is one simulated scene of the run's env that a page drives with buttons; the
@@ -27,6 +31,7 @@ from torch import nn
 
 from difvar.config import RLConfig
 from difvar.envs import CommandEnv, env_class, make_env
+from difvar.rl.evaluate import FailedActionMask
 from difvar.rl.policy import IMAGE_FEATURES_KEY
 from difvar.rl.reward import PAST_ACTIONS_KEY, ActionHistory, ViewHistory
 
@@ -63,9 +68,8 @@ class ActNet(nn.Module):
 
     ``forward(image (B, 3, n, n) uint8, robot (B, k) float32, v_goal (B, d) float32,
     past_h (B, (f - 1) * hidden), past_v (B, (f - 1) * d), past_actions (B, a * A))`` returns
-    ``(action (B,) int64, v^I . v^S_g (B,) float32, non-empty (B,) float32, h^I (B, hidden),
-    v^I (B, d))``. The action is the argmax of the policy's logits (the mode that SB3's
-    deterministic ``predict`` takes). ``past_h`` and ``past_v`` are the episode's earlier views
+    ``(logits (B, A) float32, v^I . v^S_g (B,) float32, non-empty (B,) float32, h^I (B, hidden),
+    v^I (B, d))``. Their argmax is the mode that SB3's deterministic ``predict`` takes. ``past_h`` and ``past_v`` are the episode's earlier views
     for a policy that remembers f views (``PPOConfig.frame_stack``; width 0 when f = 1), newest
     first; ``past_actions`` its last a actions one-hot (``PPOConfig.action_memory``; width 0
     when a = 0).
@@ -101,17 +105,20 @@ class ActNet(nn.Module):
             obs[PAST_ACTIONS_KEY] = past_actions
         feats = self.policy.extract_features(obs, self.policy.pi_features_extractor)
         logits = self.policy.action_net(self.policy.mlp_extractor.forward_actor(feats))
-        return logits.argmax(1), (v_image * goal).sum(1), nonempty[:, 0], h, v_image
+        return logits, (v_image * goal).sum(1), nonempty[:, 0], h, v_image
 
 
 @dataclass
 class EpisodeMemory:
     """What a policy remembers of its episode so far: its last views
     (``PPOConfig.frame_stack``; the current one only when 1) and actions
-    (``PPOConfig.action_memory``; none when 0)."""
+    (``PPOConfig.action_memory``; none when 0), the action it answered last, and the actions
+    the robot reported did nothing since its world last changed (``failed``)."""
 
     views: ViewHistory
     actions: ActionHistory
+    failed: FailedActionMask
+    last_action: int | None = None
 
 
 @dataclass(frozen=True)
@@ -128,9 +135,12 @@ class Robot:
 
     Args:
         run_dir: a run folder of a Dif-VAR method (``rep.pt``, ``policy.zip``, ``config.yaml``).
+        mask_failed_actions: when the robot reports that its last action did nothing, answer
+            the best action not tried without effect since its world last changed (*stay* is
+            never masked); ``False``: plain greedy whatever the robot reports.
     """
 
-    def __init__(self, run_dir: Path) -> None:
+    def __init__(self, run_dir: Path, mask_failed_actions: bool = True) -> None:
         from stable_baselines3 import PPO
 
         from difvar.methods.base import run_config
@@ -144,7 +154,11 @@ class Robot:
         self.policy = self.ppo.policy.eval()
         cls = env_class(self.cfg.env)
         self.intent_names = list(cls.intent_names)
-        self.robot_dim = int(cls.robot_dim)
+        self.robot_dim = int(cls.robot_dim)  # what the robot sends as its state M_t
+        # a policy trained with action_feedback reads one more value: the last action's effect
+        self.reads_effect = bool(self.cfg.env_kwargs.get("action_feedback", False))
+        self.stay = cls.stay_action
+        self.mask_failed_actions = bool(mask_failed_actions)
         self.image_size = int(self.cfg.image_size)
         self.lock = threading.Lock()  # torch modules are shared by the server's threads
         self.frames = int(self.cfg.ppo.frame_stack)  # views the policy remembers
@@ -164,6 +178,7 @@ class Robot:
         return EpisodeMemory(
             ViewHistory(1, self.frames, hidden, d),
             ActionHistory(1, self.past_actions, self.n_actions),
+            FailedActionMask(1, self.n_actions, self.stay),
         )
 
     def _compile(self, net: ActNet) -> nn.Module:
@@ -171,7 +186,7 @@ class Robot:
         past = self.frames - 1
         example = (
             torch.zeros(1, 3, self.image_size, self.image_size, dtype=torch.uint8),
-            torch.zeros(1, self.robot_dim),
+            torch.zeros(1, self.robot_dim + int(self.reads_effect)),
             torch.zeros(1, int(self.rep.embed_dim)),
             torch.zeros(1, past * int(self.rep.feature_dim) if net.image_features else 0),
             torch.zeros(1, past * int(self.rep.embed_dim)),
@@ -206,23 +221,55 @@ class Robot:
         robot: np.ndarray,
         v_goal: np.ndarray,
         memory: EpisodeMemory | None = None,
+        effect: float | None = None,
     ) -> Action:
         """The policy's deterministic action for one view.
 
         Args:
             image: ``(3, n, n)`` uint8, ``n`` = the run's image size.
-            robot: ``(k,)`` float32 robot state M_t in [-1, 1].
+            robot: ``(k,)`` float32 robot state M_t in [-1, 1], ``k`` = :attr:`robot_dim`
+                (without the effect, which ``effect`` carries).
             v_goal: ``(d,)`` float32 goal embedding from :meth:`goal`.
             memory: the episode's earlier views and actions (from :meth:`new_memory`), which
-                this view and its action join; required when the policy :attr:`remembers`.
+                this view and its action join; required when the policy :attr:`remembers`
+                or :attr:`reads_effect`, and for the failed-action mask.
+            effect: what the episode's previous action did, as the robot saw it: +1 it changed
+                the world, -1 it changed nothing (``info["action_effect"]`` of the worlds);
+                ``None`` or 0 on an episode's first view. Required after the first view when
+                the policy :attr:`reads_effect`.
+
+        Raises:
+            ValueError: a memory or an effect the policy needs is missing, or ``effect`` is
+                not -1, 0 or +1 (0 only before the episode's first action).
         """
         if memory is None:
-            if self.remembers:
+            if self.remembers or self.reads_effect:
                 raise ValueError(
                     f"this run's policy remembers {self.frames} views and {self.past_actions} "
                     "actions: pass the episode's memory"
+                    if self.remembers
+                    else "this run's policy reads its last action's effect: pass the episode's "
+                    "memory"
                 )
             memory = self.new_memory()
+        first = memory.last_action is None
+        if effect is not None and effect not in ((0.0, -1.0, 1.0) if first else (-1.0, 1.0)):
+            raise ValueError(
+                "effect must be +1 (the last action changed something) or -1 (it changed "
+                "nothing)"
+                + (", or 0 before the episode's first action" if first else "")
+                + f", not {effect}"
+            )
+        if self.reads_effect:
+            if effect is None and not first:
+                raise ValueError(
+                    "this run's policy reads whether its last action changed anything "
+                    "(trained with action_feedback): report it as effect, +1 or -1"
+                )
+            robot = np.r_[np.asarray(robot, np.float32), 0.0 if effect is None else effect]
+        if effect is not None and not first and self.mask_failed_actions:
+            done = np.zeros(1, bool)
+            memory.failed.update(np.array([memory.last_action]), done, [{"action_effect": effect}])
         with self.lock, torch.inference_mode():
             img = torch.from_numpy(np.ascontiguousarray(image))[None]
             m = torch.from_numpy(np.asarray(robot, np.float32))[None]
@@ -231,10 +278,12 @@ class Robot:
             past_h = torch.from_numpy(views.h[:, :-1].reshape(1, -1))
             past_v = torch.from_numpy(views.v[:, :-1].reshape(1, -1))
             past_a = torch.from_numpy(memory.actions.one_hot())
-            a, s, ne, h, v = self.net(img, m, g, past_h, past_v, past_a)
-            action, sim, nonempty = int(a[0]), float(s[0]), bool(ne[0] > 0)
+            logits, s, ne, h, v = self.net(img, m, g, past_h, past_v, past_a)
+            action = int(memory.failed.choose(logits.numpy())[0])  # argmax when none failed
+            sim, nonempty = float(s[0]), bool(ne[0] > 0)
             views.push(h.numpy(), v.numpy())
             memory.actions.push(np.array([action]))
+            memory.last_action = action
         return Action(action, sim, not nonempty)
 
 
@@ -298,7 +347,11 @@ def try_episode(
         horizon = steps or world.env.episode_length
         yield {"t": 0, "png": png_bytes(world.display(display_size)), "action": None}
         for t in range(1, horizon + 1):
-            a = robot.act(world.obs["image"], world.obs["robot"], v_goal, memory)
+            # the world's M_t ends with the effect when it is made with action_feedback; the
+            # robot appends the effect itself, as for a real robot
+            state = world.obs["robot"][: robot.robot_dim]
+            effect = float(world.info.get("action_effect", 0.0))
+            a = robot.act(world.obs["image"], state, v_goal, memory, effect)
             world.step(a.action)
             yield {
                 "t": t,
