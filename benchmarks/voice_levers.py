@@ -41,7 +41,7 @@ LEVERS: dict[str, dict[str, object]] = {
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--sets", nargs="*", default=["wordset"])
-    ap.add_argument("--levers", nargs="*", default=list(LEVERS))
+    ap.add_argument("--levers", nargs="*", default=list(LEVERS), choices=list(LEVERS))
     ap.add_argument("--root", type=Path, default=project_root() / "data" / "sounds-bench")
     ap.add_argument(
         "--out", type=Path, default=project_root() / "benchmarks/results/voice_levers.json"
@@ -49,6 +49,12 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=BASE.steps)
     ap.add_argument("--engines", nargs="*", default=None, help="held-out engines (default all)")
     args = ap.parse_args()
+    for name in args.sets:
+        if not (args.root / name / "manifest.csv").is_file():
+            ap.error(
+                f"no built sound set {name!r} under {args.root}: pass --root data/sounds "
+                f"(where `difvar sounds build {name}` puts it)"
+            )
     torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", "2")))
     old = read_json(args.out) if args.out.is_file() else {}
     results: dict[str, dict[str, object]] = old.get("sets", {})
@@ -56,10 +62,11 @@ def main() -> None:
         for lever in args.levers:
             cfg = replace(BASE, steps=args.steps, **LEVERS[lever])  # type: ignore[arg-type]
             sc = SetClips.load(args.root / name)
+            folds = [f for f in engine_folds(sc) if not args.engines or f.name in args.engines]
+            if not folds:
+                ap.error(f"--engines {' '.join(args.engines)}: {name} has none of them")
             engines = {}
-            for fold in engine_folds(sc):
-                if args.engines and fold.name not in args.engines:
-                    continue
+            for fold in folds:
                 pred, _ = run_fold(sc, fold, cfg)
                 engines[fold.name] = accuracy_report(pred, sc.labels[fold.test], sc.intents)[
                     "accuracy"

@@ -33,6 +33,10 @@ def test_table1_tiny(wordset: Path, tmp_path: Path) -> None:
     assert rows["clip"]["sr_mean"] is None and "offline" in rows["clip"]["note"]
     md = (out / "table1.md").read_text()
     assert "| Ours (F) | 98.0 |" in md and "64 PPO env steps" in md
+    # cells trained in one go: their time is all counted (train from run.json, then the test)
+    cell = rows["difvar-flat"]["cells"][0]
+    assert cell["seconds_complete"] and cell["seconds"] >= cell["train_seconds"] > 0
+    assert "≥" not in md
     # Table 1's test: the original place, commands of unseen speakers
     test = out / "oracle" / "seed0" / "eval-original.json"
     saved = json.loads(test.read_text())

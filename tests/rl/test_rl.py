@@ -30,6 +30,12 @@ def test_train_resume_and_evaluate(tiny_rep: Path, tmp_path: Path) -> None:
     assert info3["wall_seconds"] >= progress["wall_seconds"]
     assert info3["curve"][: len(progress["curve"])] == progress["curve"]
     assert len(info3["curve"]) > len(progress["curve"])
+    assert info["wall_complete"] and info2["wall_complete"] and info3["wall_complete"]
+    # without either record of the segments before the checkpoint, the time says it is partial
+    (run / "run.json").unlink()
+    (run / "checkpoints" / "progress.json").unlink()
+    info4 = method.train(cfg.model_copy(update={"steps": 320}), run, rep=tiny_rep, progress=False)
+    assert not info4["wall_complete"] and info4["wall_seconds"] < info3["wall_seconds"]
     res = method.evaluate(
         run, EvalConfig(domain="unseen", episodes_per_intent=2, seeds=1), progress=False
     )

@@ -363,12 +363,25 @@ def _cell(run: Path, res: dict[str, Any], cfg: Table1Config) -> dict[str, Any]:
         "label_usage": (res.get("label_usage") or {}).get("total"),
         "train_seconds": info.get("wall_seconds"),
         "seconds": timing.get("seconds"),
+        # False: trained in segments of which the first were not timed (resumed before
+        # checkpoints kept their progress), so ``seconds`` is a lower bound
+        "seconds_complete": bool(info.get("wall_complete", False)),
         "run": str(run),
     }
     for key in ("asr_nlu_accuracy_unseen", "parameters", "policy_choice_accuracy"):
         if key in res and res[key] is not None:
             cell[key] = res[key]
     return cell
+
+
+def _seconds(row: dict[str, Any]) -> str:
+    """A row's cell times (s), "≥ t" where a cell's training time misses untimed segments."""
+    complete = row.get("cell_seconds_complete") or [True] * len(row["cell_seconds"])
+    return ", ".join(
+        ("" if ok else "≥ ") + _fmt(t, 0)
+        for t, ok in zip(row["cell_seconds"], complete, strict=True)
+        if t is not None
+    )
 
 
 def _fmt(x: float | None, digits: int = 1) -> str:
@@ -407,6 +420,7 @@ def _write(
                 "steps": runs[0]["steps"] if runs else None,
                 "train_seconds": [c["train_seconds"] for c in runs],
                 "cell_seconds": [c["seconds"] for c in runs],
+                "cell_seconds_complete": [bool(c.get("seconds_complete")) for c in runs],
                 "note": NOT_BUILT.get(name) or ("; ".join(sorted(set(errors)) + status) or None),
                 "failed": len(failed),
                 "missing": len(missing),
@@ -519,7 +533,7 @@ def table_markdown(cfg: Table1Config, result: dict[str, Any], folder: Path) -> s
             f"{', '.join(_fmt(x) for x in r['sr_per_seed']) or '-'} | "
             f"{r['label_usage'] if r['label_usage'] is not None else '-'} | "
             f"{r['steps'] if r['steps'] is not None else '-'} | "
-            f"{', '.join(_fmt(t, 0) for t in r['cell_seconds'] if t is not None) or '-'} |"
+            f"{_seconds(r) or '-'} |"
         )
         if r["note"]:
             notes.append(f"- {r['title']}: {r['note']}")
@@ -545,6 +559,11 @@ def table_markdown(cfg: Table1Config, result: dict[str, Any], folder: Path) -> s
     cell_seconds = [
         c["seconds"] for r in result["rows"] for c in r["cells"] if c.get("seconds") is not None
     ]
+    if any(not ok for r in result["rows"] for ok in r.get("cell_seconds_complete", [])):
+        notes.append(
+            "- ≥ s: the cell was trained in segments, the first of them before checkpoints kept "
+            "their training time (`checkpoints/progress.json`), so only the later ones are counted"
+        )
     every = [c for r in result["rows"] for c in r["cells"]]
     n_failed = sum("failed" in c for c in every)
     n_missing = sum(bool(c.get("missing")) for c in every)

@@ -315,6 +315,7 @@ class DifVarHier(Method):
             "domain": domain,
             "steps": steps,
             "wall_seconds": round(trained, 1),
+            "wall_complete": all(s.get("wall_complete", False) for s in subs),
             "steps_per_second": round(steps / trained, 1) if trained > 0 else None,
             "session_seconds": round(wall, 1),
             "groups": sizes["groups"],

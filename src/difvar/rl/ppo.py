@@ -203,18 +203,22 @@ def latest_checkpoint(run_dir: Path) -> Path | None:
 PROGRESS_FILE = "progress.json"  # in checkpoints/: what led to the newest checkpoint
 
 
-def checkpoint_progress(run: Path, steps: int) -> tuple[float, list[dict[str, float]]]:
-    """The wall time (s) and training curve that led to ``run``'s checkpoint at ``steps``.
+def checkpoint_progress(run: Path, steps: int) -> tuple[float, list[dict[str, float]], bool]:
+    """The wall time (s) and training curve that led to ``run``'s checkpoint at ``steps``, and
+    whether that time is complete.
 
     From ``checkpoints/progress.json`` when it belongs to that checkpoint, else from
     ``run.json`` (a run saved before the progress file existed, or whose newest checkpoint was
-    unreadable: the time of segments killed before it is then unknown and not counted).
+    unreadable: the time of segments killed before it is then unknown, not counted, and the
+    time is marked incomplete unless ``run.json`` was written at that very checkpoint).
     """
     saved = read_json_if_present(run / "checkpoints" / PROGRESS_FILE)
     if saved.get("steps") == steps:
-        return float(saved["wall_seconds"]), list(saved["curve"])
+        complete = bool(saved.get("wall_complete", False))
+        return float(saved["wall_seconds"]), list(saved["curve"]), complete
     prev = read_json_if_present(run / RUN_FILE)
-    return float(prev.get("wall_seconds", 0.0)), list(prev.get("curve", []))
+    complete = prev.get("steps") == steps and bool(prev.get("wall_complete", False))
+    return float(prev.get("wall_seconds", 0.0)), list(prev.get("curve", [])), complete
 
 
 class AtomicCheckpoint(BaseCallback):
@@ -262,17 +266,20 @@ def learn_and_save(
     resumed: bool,
     progress: bool = True,
     callbacks: list[BaseCallback] | None = None,
-) -> tuple[list[dict[str, float]], int, float, float]:
+) -> tuple[list[dict[str, float]], int, float, float, bool]:
     """Train ``model`` up to ``cfg.steps`` env steps with checkpoints, then save it.
 
     Writes ``run/policy.zip`` and a final ``checkpoints/ppo_<steps>_steps.zip`` (so a later call
     with a larger budget resumes from here). Returns the whole training curve (a resumed run's
-    earlier segments first), the steps trained now, the wall time of this call (s) and that of
-    the whole run (s). ``callbacks`` run beside the curve and the checkpoints.
+    earlier segments first), the steps trained now, the wall time of this call (s), that of
+    the whole run (s) and whether the latter counts every segment
+    (:func:`checkpoint_progress`). ``callbacks`` run beside the curve and the checkpoints.
     """
     done_steps = int(model.num_timesteps) if resumed else 0
     remaining = max(0, cfg.steps - done_steps)
-    before_s, before_curve = checkpoint_progress(run, done_steps) if resumed else (0.0, [])
+    before_s, before_curve, complete = (
+        checkpoint_progress(run, done_steps) if resumed else (0.0, [], True)
+    )
     if resumed:
         _say(f"resuming from step {done_steps} of {cfg.steps} ({run / 'checkpoints'})")
     curve = CurveCallback()
@@ -282,6 +289,7 @@ def learn_and_save(
         return {
             "wall_seconds": round(before_s + time.time() - t0, 1),
             "curve": before_curve + curve.points,
+            "wall_complete": complete,
         }
 
     ckpt = AtomicCheckpoint(checkpoint_interval(cfg), run / "checkpoints", progress)
@@ -299,7 +307,7 @@ def learn_and_save(
     final_ck = run / "checkpoints" / f"ppo_{model.num_timesteps}_steps.zip"
     if not final_ck.is_file() or remaining:
         save_checkpoint(model, run / "checkpoints", progress)
-    return before_curve + curve.points, remaining, wall, before_s + wall
+    return before_curve + curve.points, remaining, wall, before_s + wall, complete
 
 
 def _start_model(
@@ -380,7 +388,7 @@ def run_ppo(
         model, resumed = _start_model(
             run, env, device, new_model, ppo_cls, init_policy, custom_objects, load_kwargs
         )
-        points, remaining, wall, total_s = learn_and_save(
+        points, remaining, wall, total_s, complete = learn_and_save(
             model,
             cfg,
             run,
@@ -399,6 +407,7 @@ def run_ppo(
         "domain": domain,
         "steps": int(model.num_timesteps),
         "wall_seconds": round(total_s, 1),
+        "wall_complete": complete,  # False: a segment before a resume was not timed
         "steps_per_second": round(remaining / wall, 1)
         if remaining and wall > 0
         else prev.get("steps_per_second"),
