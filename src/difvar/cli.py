@@ -521,7 +521,7 @@ def serve(
     state: Annotated[
         Path | None, typer.Option(help="jobs and fine-tuned runs (default: data/serve/<run name>)")
     ] = None,
-    mask_failed_actions: bool = config_option(
+    mask_failed_actions: bool | None = config_option(
         ServeConfig, "mask_failed_actions", "--mask-failed-actions/--no-mask-failed-actions"
     ),
 ) -> None:

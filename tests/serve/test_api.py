@@ -522,7 +522,10 @@ def test_a_feedback_policy_reads_the_reported_effect_and_the_mask_skips_failed_a
         env.close()
     assert seen == {-1.0, 1.0}, "the episode should hold actions with and without effect"
 
-    masked = Robot(tmp_path / "run")
+    # by default a policy that reads the effect is not masked (it learnt what to do after a
+    # failed action); the mask is then the server's choice (--mask-failed-actions)
+    assert not Robot(tmp_path / "run").mask_failed_actions
+    masked = Robot(tmp_path / "run", mask_failed_actions=True)
     goal = obs["v_goal"][0]
     memory = masked.new_memory()
     first = masked.act(image, state[:-1], goal, memory).action

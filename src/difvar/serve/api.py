@@ -107,7 +107,7 @@ def build_router(state: ServeState) -> APIRouter:
             "image_size": state.rl.image_size,
             "robot_dim": state.robot(ORIGINAL).robot_dim,
             "reads_effect": state.robot(ORIGINAL).reads_effect,
-            "masks_failed_actions": cfg.mask_failed_actions,
+            "masks_failed_actions": state.robot(ORIGINAL).mask_failed_actions,
             "pairs": len(state.store.list()),
             "running_job": running[0] if running else None,
         }

@@ -137,10 +137,12 @@ class Robot:
         run_dir: a run folder of a Dif-VAR method (``rep.pt``, ``policy.zip``, ``config.yaml``).
         mask_failed_actions: when the robot reports that its last action did nothing, answer
             the best action not tried without effect since its world last changed (*stay* is
-            never masked); ``False``: plain greedy whatever the robot reports.
+            never masked); ``False``: plain greedy whatever the robot reports; ``None``: mask
+            unless the policy :attr:`reads_effect` (it learnt what to do after a failed action;
+            masking took Home's ``home-fsc-aug-fb-long`` from 77.2 to 69.6 %).
     """
 
-    def __init__(self, run_dir: Path, mask_failed_actions: bool = True) -> None:
+    def __init__(self, run_dir: Path, mask_failed_actions: bool | None = None) -> None:
         from stable_baselines3 import PPO
 
         from difvar.methods.base import run_config
@@ -158,7 +160,9 @@ class Robot:
         # a policy trained with action_feedback reads one more value: the last action's effect
         self.reads_effect = bool(self.cfg.env_kwargs.get("action_feedback", False))
         self.stay = cls.stay_action
-        self.mask_failed_actions = bool(mask_failed_actions)
+        self.mask_failed_actions = (
+            not self.reads_effect if mask_failed_actions is None else bool(mask_failed_actions)
+        )
         self.image_size = int(self.cfg.image_size)
         self.lock = threading.Lock()  # torch modules are shared by the server's threads
         self.frames = int(self.cfg.ppo.frame_stack)  # views the policy remembers

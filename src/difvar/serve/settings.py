@@ -34,11 +34,12 @@ class ServeConfig(BaseModel):
     display_size: int = Field(256, description="size (px) of the camera frames shown on the pages")
     max_worlds: int = Field(8, description="simulated worlds kept open at once (oldest closed)")
     max_goals: int = Field(10_000, description="goal ids kept for the robot API (oldest dropped)")
-    mask_failed_actions: bool = Field(
-        True,
+    mask_failed_actions: bool | None = Field(
+        None,
         description="when the robot reports that its last action did nothing (/act's effect), "
         "answer the best action not yet tried without effect since its world last changed "
-        "(stay is never masked); False: plain greedy",
+        "(stay is never masked); False: plain greedy; default: mask unless the policy reads "
+        "the effect itself (trained with action_feedback, where masking cost Home 8 points)",
     )
     try_steps: int | None = Field(None, description="steps of a Try episode (None: the env's own)")
     job_poll_seconds: float = Field(0.5, description="how often jobs and progress are checked (s)")
