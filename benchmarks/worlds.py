@@ -431,4 +431,8 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except KeyboardInterrupt:  # Ctrl-C: each stage keeps what it finished, so the same resumes
+        print("interrupted: rerun the same command to resume from the newest checkpoint")
+        raise SystemExit(130) from None
