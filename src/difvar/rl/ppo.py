@@ -7,9 +7,10 @@ training loop and the run's ``run.json``.
 env steps, with ``checkpoints/progress.json``: the wall time and training curve that led to
 the newest one), ``policy.zip`` and ``run.json`` (steps, wall time, the training success curve).
 A second call resumes from the newest complete checkpoint (an incomplete one is named and
-skipped), and its wall time and curve carry on from that checkpoint's, also after a kill; ``init_policy`` continues a trained policy instead (fine-tuning). Dif-VAR's flat
-policy (:func:`difvar.rl.train.train_rl`), its hierarchy and the task-reward baselines all
-train through here.
+skipped), and its wall time and curve carry on from that checkpoint's, also after a kill;
+``init_policy`` continues a trained policy instead (fine-tuning). Dif-VAR's flat policy
+(:func:`difvar.rl.train.train_rl`), its hierarchy and the task-reward baselines all train
+through here.
 """
 
 from __future__ import annotations

@@ -69,10 +69,10 @@ class ActNet(nn.Module):
     ``forward(image (B, 3, n, n) uint8, robot (B, k) float32, v_goal (B, d) float32,
     past_h (B, (f - 1) * hidden), past_v (B, (f - 1) * d), past_actions (B, a * A))`` returns
     ``(logits (B, A) float32, v^I . v^S_g (B,) float32, non-empty (B,) float32, h^I (B, hidden),
-    v^I (B, d))``. Their argmax is the mode that SB3's deterministic ``predict`` takes. ``past_h`` and ``past_v`` are the episode's earlier views
-    for a policy that remembers f views (``PPOConfig.frame_stack``; width 0 when f = 1), newest
-    first; ``past_actions`` its last a actions one-hot (``PPOConfig.action_memory``; width 0
-    when a = 0).
+    v^I (B, d))``. Their argmax is the mode that SB3's deterministic ``predict`` takes.
+    ``past_h`` and ``past_v`` are the episode's earlier views for a policy that remembers f
+    views (``PPOConfig.frame_stack``; width 0 when f = 1), newest first; ``past_actions`` its
+    last a actions one-hot (``PPOConfig.action_memory``; width 0 when a = 0).
     """
 
     def __init__(self, rep: nn.Module, policy: nn.Module) -> None:
