@@ -1,7 +1,7 @@
 env: row-real
 sounds: synthetic
 method: difvar-flat
-steps: 500000
+steps: 700000
 n_envs: 8
 vec_env: sharded
 reward: ic+
