@@ -259,8 +259,10 @@ def method_cell(
     # the training time of every segment of a resumed cell (run.json, from the checkpoints'
     # progress), then the test's
     test_s = time.time() - t0
-    timing = {"seconds": round(float(trained["wall_seconds"]) + test_s, 1)}
-    write_json(run / "table1-cell.json", {**timing, "test_seconds": round(test_s, 1)})
+    seconds = float(trained["wall_seconds"]) + test_s
+    write_json(
+        run / "table1-cell.json", {"seconds": round(seconds, 1), "test_seconds": round(test_s, 1)}
+    )
     return _cell(run, res, c)
 
 
@@ -376,10 +378,9 @@ def _cell(run: Path, res: dict[str, Any], cfg: Table1Config) -> dict[str, Any]:
 
 def _seconds(row: dict[str, Any]) -> str:
     """A row's cell times (s), "≥ t" where a cell's training time misses untimed segments."""
-    complete = row.get("cell_seconds_complete") or [True] * len(row["cell_seconds"])
     return ", ".join(
         ("" if ok else "≥ ") + _fmt(t, 0)
-        for t, ok in zip(row["cell_seconds"], complete, strict=True)
+        for t, ok in zip(row["cell_seconds"], row["cell_seconds_complete"], strict=True)
         if t is not None
     )
 
@@ -559,7 +560,7 @@ def table_markdown(cfg: Table1Config, result: dict[str, Any], folder: Path) -> s
     cell_seconds = [
         c["seconds"] for r in result["rows"] for c in r["cells"] if c.get("seconds") is not None
     ]
-    if any(not ok for r in result["rows"] for ok in r.get("cell_seconds_complete", [])):
+    if not all(ok for r in result["rows"] for ok in r["cell_seconds_complete"]):
         notes.append(
             "- ≥ s: the cell was trained in segments, the first of them before checkpoints kept "
             "their training time (`checkpoints/progress.json`), so only the later ones are counted"

@@ -66,11 +66,12 @@ EFFECTS = {"changed": 1.0, "+1": 1.0, "1": 1.0, "nothing": -1.0, "-1": -1.0, "0"
 
 def _effect(text: str) -> float | None:
     """``/act``'s ``effect`` field -> +1, -1, 0 or ``None`` (not reported)."""
-    if not text.strip():
+    key = text.strip().lower()
+    if not key:
         return None
-    if text.strip().lower() not in EFFECTS:
+    if key not in EFFECTS:
         raise UploadError(422, f"effect must be 'changed' or 'nothing' (or +1 / -1), not {text!r}")
-    return EFFECTS[text.strip().lower()]
+    return EFFECTS[key]
 
 
 class StepBody(BaseModel):
