@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import argparse
 import os
+import shlex
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -82,10 +84,8 @@ def main() -> None:
             write_json(
                 args.out,
                 {
-                    "command": "OMP_NUM_THREADS=1 nice -n 5 .venv/bin/python "
-                    "benchmarks/voice_levers.py --sets "
-                    + " ".join(args.sets)
-                    + (" --engines " + " ".join(args.engines) if args.engines else ""),
+                    "command": "OMP_NUM_THREADS=1 .venv/bin/python "
+                    + shlex.join(["benchmarks/voice_levers.py", *sys.argv[1:]]),
                     "steps": args.steps,
                     "note": "sound-only SupCon per leave-one-engine-out fold (train on the other "
                     "engines' training voices), nearest centroid on the held-out engine; run "

@@ -60,3 +60,32 @@ def test_build_is_deterministic(wordset: Path, tmp_path: Path) -> None:
     assert [(c.path, c.intent, c.speaker, c.extra["text"]) for c in a] == [
         (c.path, c.intent, c.speaker, c.extra["text"]) for c in b
     ]
+
+
+def test_neural_voices_speak_from_their_packages_and_split_by_person(tmp_path: Path) -> None:
+    from difvar.audio import build_corpus
+    from difvar.audio.features import load_audio
+    from difvar.audio.voices import NEURAL_VOICES, Prosody, neural_voices, synthesize
+
+    voices = {v.engine: v for v in neural_voices()}
+    assert set(voices) == set(NEURAL_VOICES)  # both are declared dependencies
+    assert voice_split(voices["piper"]) == "train" and voice_split(voices["hibari"]) == "unseen"
+    # Pitch comes from the written sample rate: a higher pitch at the same rate is not longer.
+    lengths = {}
+    for pitch in (0.8, 1.25):
+        out = tmp_path / f"joe-{pitch}.wav"
+        synthesize(voices["piper"], "three", out, Prosody(rate=1.0, pitch=pitch))
+        y = load_audio(out)
+        assert np.abs(y).max() > 0.1
+        lengths[pitch] = len(y)
+    assert 0.7 < lengths[1.25] / lengths[0.8] < 1.3
+    # A set built with them holds their clips; without, none (the default).
+    with_neural = build_corpus(
+        "wordset", tmp_path / "wn", n_espeak=2, takes=1, neural_takes=2, jobs=1, progress=False
+    )
+    clips = read_manifest(with_neural / "manifest.csv")
+    for engine in NEURAL_VOICES:  # neural_takes per intent, the others takes
+        assert sum(c.engine == engine for c in clips) == 2 * 4
+    flite = [v for v in available_voices() if v.engine == "flite"]
+    assert sum(c.engine == "flite" for c in clips) == len(flite) * 4
+    assert not {"piper", "hibari"} & {v.engine for v in available_voices()}  # opt-in only

@@ -196,3 +196,31 @@ def test_start_path_remaining_sets_how_far_short_the_start_is(make_world) -> Non
     assert free.start_kind == "free" and free.start_task is None
     with pytest.raises(ValueError, match="start_path_remaining"):
         make_world("desk", start_path_remaining=0)
+
+
+@pytest.mark.parametrize("domain", ["original", "unseen"])
+def test_a_guarded_down_stops_on_what_is_below_and_the_solver_still_succeeds(
+    make_world, domain: str
+) -> None:
+    e = make_world("desk", domain=domain, guarded_down=True)
+    e.reset(seed=5, options={"goal": D.INTENT_MUTE})
+    bx, by = e.layout.button_xy
+    e.teleport(np.array([bx, by, 0.2]), opening=0.0)
+    _, _, _, _, info = e.step(D.ACT_DOWN)  # one guarded move presses the button from 20 cm
+    assert e.muted and info["is_success"]
+    # Over the bare desk, one move down ends on the desk top; up is still one step.
+    e.reset(seed=5, options={"goal": D.INTENT_LIGHT_ON})
+    e.teleport(np.array([0.45, 0.0, 0.2]), opening=0.0)
+    e.step(D.ACT_DOWN)
+    assert e.tip_position()[2] == pytest.approx(D.GRIPPER.tip_clearance)
+    e.step(D.ACT_UP)
+    assert e.tip_position()[2] == pytest.approx(D.GRIPPER.tip_clearance + e.action_step)
+    # The scripted solver completes every task with the guarded move.
+    for goal in range(e.n_intents):
+        for seed in range(3):
+            e.reset(seed=seed, options={"goal": goal})
+            for _ in range(e.episode_length):
+                _, _, _, _, info = e.step(e.oracle_action())
+                if info["is_success"]:
+                    break
+            assert info["is_success"], (goal, seed)

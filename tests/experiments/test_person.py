@@ -42,6 +42,16 @@ def test_a_person_records_every_command(person) -> None:
         find_voice("flite:nobody")
 
 
+def test_a_neural_voice_is_a_person_no_set_has_heard(wordset: Path, tmp_path: Path) -> None:
+    from difvar.experiments.person import check_unheard
+
+    joe = find_voice("piper:en_US-joe-medium")
+    check_unheard("wordset", joe)  # the default sets leave the neural voices out
+    rec = record_person("wordset", joe, tmp_path, enrol_per_intent=1, test_per_intent=1)
+    assert len(rec.enrol) == len(rec.test) == 4
+    assert all(p.is_file() for _, p in rec.enrol + rec.test)
+
+
 def test_a_teaching_session_pairs_views_with_the_persons_recordings(
     person, wordset: Path, tmp_path: Path
 ) -> None:

@@ -78,6 +78,13 @@ def sounds_build(
     takes: Annotated[
         int | None, typer.Option(help="speech / notes: takes per speaker and intent")
     ] = None,
+    neural_takes: Annotated[
+        int | None,
+        typer.Option(
+            help="speech: takes per intent by each neural voice (Piper joe, hibari heart; "
+            "models inside their packages); 0 = none (the default)"
+        ),
+    ] = None,
     n_programs: Annotated[
         int | None, typer.Option(help="notes: GM programs per soundfont (max 112)")
     ] = None,
@@ -101,6 +108,7 @@ def sounds_build(
     size = {
         "n_espeak": n_espeak,
         "takes": takes,
+        "neural_takes": neural_takes,
         "n_programs": n_programs,
         "n_families": n_families,
         "clips_per_family": clips_per_family,

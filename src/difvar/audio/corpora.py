@@ -60,6 +60,7 @@ from difvar.audio.manifest import SPLITS, Clip, read_manifest, write_manifest
 from difvar.audio.mix import MIX_DESK, MIX_DESK_GRAMMAR, MIX_ROW, MixSpec, assemble_mix
 from difvar.audio.notes import NOTES, NoteSetSpec, render_note_set
 from difvar.audio.voices import (
+    NEURAL_VOICES,
     Prosody,
     Voice,
     select_voices,
@@ -85,6 +86,10 @@ class SpeechCorpusSpec:
         unseen_phrases: phrasings said only by unseen speakers (held-out wording).
         takes: utterances per (voice, intent).
         n_espeak: espeak-ng persons (accent + variant); all flite/festival voices are added.
+        neural_takes: utterances per intent by each neural voice (Piper's joe, hibari's heart;
+            :func:`~difvar.audio.voices.neural_voices`, models inside their packages); ``0``
+            leaves them out. Each is one person, so more takes than an espeak-ng persona's
+            give the held-out engine of the proxy enough clips to measure.
         augment: apply noise / gain / stretch / pitch / shift augmentation.
         unseen_phrase_share: chance that an unseen speaker's take uses a held-out phrasing;
             ``None`` = draw uniformly over all its phrasings (the original sets). A grammar
@@ -103,8 +108,9 @@ class SpeechCorpusSpec:
     augment: bool = True
     description: str = ""
     kind: str = "speech"
-    size_options: tuple[str, ...] = ("n_espeak", "takes")
+    size_options: tuple[str, ...] = ("n_espeak", "takes", "neural_takes")
     unseen_phrase_share: float | None = None
+    neural_takes: int = 0
 
 
 SoundSetSpec = SpeechCorpusSpec | NoteSetSpec | AmbientSetSpec | MixSpec
@@ -261,7 +267,7 @@ def _voice_jobs(
             texts += list(spec.unseen_phrases.get(intent, ()))
         own = list(spec.phrases[intent])
         held = list(spec.unseen_phrases.get(intent, ())) if split == "unseen" else []
-        for take in range(spec.takes):
+        for take in range(spec.neural_takes if voice.engine in NEURAL_VOICES else spec.takes):
             if spec.unseen_phrase_share is not None and held:
                 pool = held if rng.random() < spec.unseen_phrase_share else own
                 text = pool[int(rng.integers(len(pool)))]
@@ -349,7 +355,7 @@ def render_speech_set(
     """Speak every (voice, intent, take) of ``spec`` into ``staging``."""
     from rich.progress import Progress
 
-    voices = select_voices(spec.n_espeak, seed)
+    voices = select_voices(spec.n_espeak, seed, neural=spec.neural_takes > 0)
     args = [(spec, v, str(staging), seed, cfg) for v in voices]
     clips: list[Clip] = []
     with Progress(disable=not progress, transient=True) as bar:
@@ -366,6 +372,7 @@ def render_speech_set(
     info: dict[str, object] = {
         "n_espeak": spec.n_espeak,
         "takes": spec.takes,
+        "neural_takes": spec.neural_takes,
         "voices": len(voices),
         "phrases": {i: len(spec.phrases[i]) for i in spec.intents},
         "unseen_phrases": {i: len(spec.unseen_phrases.get(i, ())) for i in spec.intents},
@@ -391,7 +398,8 @@ def render_voice(
     """
     if takes < 1:
         raise ValueError(f"takes must be >= 1, got {takes}")
-    return _build_voice((replace(spec, takes=takes), voice, str(out), seed, cfg))
+    one = replace(spec, takes=takes, neural_takes=takes)  # a neural voice counts its own takes
+    return _build_voice((one, voice, str(out), seed, cfg))
 
 
 # --- features -----------------------------------------------------------------------------------

@@ -52,6 +52,7 @@ class MixSpec:
     size_options: tuple[str, ...] = (
         "n_espeak",
         "takes",
+        "neural_takes",
         "n_programs",
         "n_families",
         "clips_per_family",

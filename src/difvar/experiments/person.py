@@ -62,12 +62,13 @@ class PersonRecordings:
 
 
 def find_voice(voice_id: str) -> Voice:
-    """The installed voice ``engine:name`` (e.g. ``flite:awb``); ``ValueError`` lists them."""
-    voices = {v.id: v for v in available_voices()}
+    """The installed voice ``engine:name`` (e.g. ``flite:awb``, ``piper:en_US-joe-medium``);
+    ``ValueError`` lists them."""
+    voices = {v.id: v for v in available_voices(neural=True)}
     if voice_id not in voices:
         flite_fest = sorted(k for k in voices if not k.startswith("espeak-ng"))
         raise ValueError(
-            f"voice {voice_id!r} is not installed; flite/festival voices here: {flite_fest} "
+            f"voice {voice_id!r} is not installed; flite/festival/neural voices here: {flite_fest} "
             "(espeak-ng voices are espeak-ng:<accent>+<variant>)"
         )
     return voices[voice_id]

@@ -83,6 +83,9 @@ class DeskEnv(CommandEnv):
         start_path_remaining: how far short of done a start along the path may be, in solver
             steps (the ``j`` of :meth:`walk_solver_path`, uniform in ``[1, min(n, this)]``, ``n``
             the path's length); the episode length = anywhere along the path.
+        guarded_down: "down" lowers the fingers until they touch what is below them (a
+            guarded move, as an arm controller's move-until-contact), instead of one
+            ``action_step``; the other moves are unchanged.
 
     With ``action_feedback`` (:class:`CommandEnv`) a move against the workspace's bounds or a
     surface, opening open fingers, closing closed ones and "stay" did nothing.
@@ -112,6 +115,7 @@ class DeskEnv(CommandEnv):
         start_near_task: float = START_NEAR_TASK,
         start_on_path: float = START_ON_PATH,
         start_path_remaining: int = START_PATH_REMAINING,
+        guarded_down: bool = False,
         **kwargs: Any,
     ) -> None:
         if start_path_remaining < 1:
@@ -130,7 +134,8 @@ class DeskEnv(CommandEnv):
         self.action_step = float(action_step)
         self.camera = camera or DESK_CAMERA
         self.action_space = gym.spaces.Discrete(N_ACTIONS)
-        self.mechanics = DeskMechanics(self.layout)
+        self.guarded_down = bool(guarded_down)
+        self.mechanics = DeskMechanics(self.layout, guarded_down=self.guarded_down)
         super().__init__(sounds, domain, image_size, episode_length, **kwargs)
 
     # ----------------------------------------------------------------- scene

@@ -77,6 +77,8 @@ class DeskMechanics:
         opening: distance between the fingers (m), ``0`` closed to ``GRIPPER.max_opening``.
         held: what the fingers hold: ``None``, ``"case"`` or a slider's name.
         sliders: ``drawer``, ``door`` and ``switch``, by name.
+        guarded_down: whether a move down goes on until the fingers (or a held case) touch the
+            solids below, or the workspace's floor (a guarded move), rather than one step.
         button_q: how far the button cap is pressed in (m).
         muted: whether the alarm clock has been muted (its LED is red).
         case_xyz: the pill case's centre ``(3,)``; ``case_parent`` what it rests on (``desk``,
@@ -85,8 +87,9 @@ class DeskMechanics:
             ``case_offset`` fingertip z minus its bottom while held.
     """
 
-    def __init__(self, layout: DeskLayout) -> None:
+    def __init__(self, layout: DeskLayout, guarded_down: bool = False) -> None:
         self.layout = layout
+        self.guarded_down = guarded_down
         self.tip = np.zeros(3)
         self.opening = GRIPPER.max_opening
         self.held: str | None = None
@@ -306,8 +309,9 @@ class DeskMechanics:
 
     def move(self, d: np.ndarray) -> None:
         """Move the fingertip by ``d`` (m, one axis): a held knob slides along its rail only,
-        a horizontal move into a slider pushes it, a move down stops on the solids below, and
-        a move the solids block is a no-op."""
+        a horizontal move into a slider pushes it, a move down stops on the solids below (with
+        ``guarded_down`` it goes on down to them, whatever ``d``'s length), and a move the
+        solids block is a no-op."""
         axis = int(np.argmax(np.abs(d)))
         if self.held in self.sliders:
             s = self.sliders[self.held]
@@ -323,6 +327,8 @@ class DeskMechanics:
             return
         if axis == 2:
             if d[2] < 0:
+                if self.guarded_down:
+                    target[2] = WS_LO[2]
                 target[2] = max(target[2], self.lowest_z(target))
                 if target[2] >= self.tip[2] - EPS:
                     return
