@@ -75,6 +75,10 @@ def test_import_gsc_and_report_problems(tmp_path: Path) -> None:
 def test_bad_arguments_are_clear_errors(tmp_path: Path) -> None:
     res = runner.invoke(app, ["build", "nsynth", "--out", str(tmp_path / "n"), "--n-espeak", "3"])
     assert res.exit_code == 2 and "do not apply" in res.output
+    res = runner.invoke(
+        app, ["build", "wordset", "--out", str(tmp_path / "w"), "--neural-takes", "-1"]
+    )
+    assert res.exit_code == 2 and "--neural-takes must be >= 0" in res.output
     res = runner.invoke(app, ["build", "nope"])
     assert res.exit_code == 2 and "'nope' is not one of 'wordset'" in res.output
     res = runner.invoke(app, ["import", "us8k", str(tmp_path)])

@@ -105,6 +105,8 @@ def sounds_build(
     """
     from difvar.audio import build_corpus
 
+    if neural_takes is not None and neural_takes < 0:
+        fail(f"--neural-takes must be >= 0 (0 leaves the neural voices out), got {neural_takes}")
     size = {
         "n_espeak": n_espeak,
         "takes": takes,
