@@ -134,8 +134,7 @@ class DeskEnv(CommandEnv):
         self.action_step = float(action_step)
         self.camera = camera or DESK_CAMERA
         self.action_space = gym.spaces.Discrete(N_ACTIONS)
-        self.guarded_down = bool(guarded_down)
-        self.mechanics = DeskMechanics(self.layout, guarded_down=self.guarded_down)
+        self.mechanics = DeskMechanics(self.layout, guarded_down=bool(guarded_down))
         super().__init__(sounds, domain, image_size, episode_length, **kwargs)
 
     # ----------------------------------------------------------------- scene
