@@ -12,7 +12,9 @@ For each env and domain, with goals spread evenly over the intents:
   A task that random exploration never completes within an episode gives PPO nothing under a
   sparse reward.
 * ``solver``: the privileged scripted solver (``env.oracle_action()``): ``success_rate`` and
-  ``median_steps_to_success`` (first step whose ``info["is_success"]`` is true).
+  ``median_steps_to_success`` (first step whose ``info["is_success"]`` is true), and that
+  step's 90th percentile and maximum (``p90_steps_to_success``, ``max_steps_to_success``),
+  which a shorter episode (``--env-kwargs '{"episode_length": N}'``) must leave room for.
 
 Writes ``benchmarks/results/learnability[_TAG].json`` and prints it.
 """
@@ -73,6 +75,11 @@ def episode_stats(env: CommandEnv, episodes: int, policy: str, seed: int) -> dic
         out["median_steps_to_success"] = (
             float(statistics.median(first_success)) if first_success else None
         )
+        # The tail of the solver's path: a horizon shorter than it cuts tasks off.
+        out["p90_steps_to_success"] = (
+            float(np.percentile(first_success, 90)) if first_success else None
+        )
+        out["max_steps_to_success"] = max(first_success) if first_success else None
     return out
 
 
