@@ -20,6 +20,8 @@ file, which only Dif-VAR training and D_old need, lives in ``runs/worlds-<env>/`
 Writes ``benchmarks/results/worlds_<env>.json``, merges the world's entry into
 ``benchmarks/results/worlds.json`` and plots every world's curve into ``worlds.png``; with
 ``--variant NAME`` (a trial beside the shipped run) only ``worlds_<env>_<NAME>.json``.
+``--hier-run RUN [--hier-finetune-from FOLDER]`` adds a ``difvar-hier`` run's committed tests
+and fine-tuning cells as the entry's ``ours_h``, so both architectures are reported.
 Training levers: ``--goal-sampling by_failure`` (goals the policy fails on are given more
 often, :mod:`difvar.rl.goals`), ``--scale-embeddings`` (the features policy's v^I and v^S_g on
 the scale of h^I) and ``--sound-augment F`` (Dif-VAR hears a fraction F of its sounds augmented).
@@ -144,6 +146,47 @@ def finetune_from_labels(folders: list[Path], policy: Path) -> tuple[dict[str, A
     return after, steps.pop()
 
 
+def hier_entry(run: Path, labels: list[Path]) -> dict[str, Any]:
+    """Ours (H) beside the flat entry: a ``difvar-hier`` run's committed test files (both
+    settings, plain and with failed actions masked; 50 episodes per intent as the entry's) and
+    its fine-tuning cells from ``experiment labels`` folders. Nothing is retrained or re-tested:
+    a missing test file is an error that names the command which writes it."""
+    info = read_json(run / "run.json")
+    if info.get("method") != "difvar-hier":
+        raise SystemExit(f"--hier-run {run}: a {info.get('method')} run, not difvar-hier")
+    out: dict[str, Any] = {
+        "run": str(run.resolve().relative_to(ROOT))
+        if run.resolve().is_relative_to(ROOT)
+        else str(run),
+        "method": "difvar-hier",
+        "steps": int(info["steps"]),
+        "groups": info.get("groups"),
+    }
+    for domain, key in (
+        ("original", "original_place_unseen_voices"),
+        ("unseen", "unseen_place_before"),
+    ):
+        for masked in (False, True):
+            path = run / eval_file_name(domain, masked=masked)
+            if not path.is_file():
+                if masked:
+                    continue
+                raise SystemExit(
+                    f"{path} is missing: run `difvar evaluate --run {run} --domain {domain} "
+                    "--episodes-per-intent 50 --seeds 1` first"
+                )
+            ev = read_json(path)
+            name = f"success_{key}" + ("_masked" if masked else "")
+            out[name] = ev["success_rate"]
+            if not masked:
+                out[f"per_intent_{key}"] = ev["per_intent"]
+    after, ft_steps = finetune_from_labels(labels, run) if labels else ({}, None)
+    out["success_unseen_place_after"] = {k: v["success_rate"] for k, v in after.items()}
+    out["finetune_cells"] = after
+    out["finetune_rl_steps_per_budget"] = ft_steps
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -230,6 +273,20 @@ def main() -> None:
         "world's shipped run), not to worlds.json",
     )
     ap.add_argument("--run", type=Path, default=None, help="default checkpoints/<env>-<sounds>")
+    ap.add_argument(
+        "--hier-run",
+        type=Path,
+        default=None,
+        help="a trained Ours (H) run (difvar train-rl --method difvar-hier) of this world: its "
+        "test files go beside the flat entry, under 'ours_h'",
+    )
+    ap.add_argument(
+        "--hier-finetune-from",
+        type=Path,
+        action="append",
+        default=[],
+        help="folders of `difvar experiment labels` on --hier-run (its fine-tuning cells)",
+    )
     args = ap.parse_args()
     if not isinstance(args.env_kwargs, dict):
         ap.error(f"--env-kwargs must be a JSON object, got {args.env_kwargs!r}")
@@ -397,6 +454,10 @@ def main() -> None:
         "eval-unseen = unseen place with unseen voices (Table 3 before); *_masked: greedy with "
         "failed actions masked (EvalConfig.mask_failed_actions)",
     }
+    if args.hier_run is not None:
+        entry["ours_h"] = hier_entry(args.hier_run, args.hier_finetune_from)
+    elif args.hier_finetune_from:
+        ap.error("--hier-finetune-from reads the cells of --hier-run: pass --hier-run too")
     learn = RESULTS / "learnability.json"
     if learn.is_file() and args.env in read_json(learn):
         entry["learnability"] = read_json(learn)[args.env]
