@@ -28,9 +28,9 @@ from difvar.config import (
     PPOConfig,
     RewardKind,
     RLConfig,
-    Table1Config,
     Voices,
 )
+from difvar.config_methods import Table1Config
 from difvar.envs import ENVS
 from difvar.methods import METHODS
 from difvar.options import OPTION_OF_FIELD

@@ -129,7 +129,7 @@ def test_stale_lock_rule(tmp_path: Path) -> None:
 
 def test_table1_shows_a_failed_cell(wordset: Path, tmp_path: Path) -> None:
     """A method whose cell fails after its retries is in the table as failed, with its error."""
-    from difvar.config import Table1Config
+    from difvar.config_methods import Table1Config
     from difvar.experiments.table1 import run_table1
 
     broken = tmp_path / "broken-rep"

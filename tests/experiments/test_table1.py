@@ -9,7 +9,7 @@ import numpy as np
 from checks import assert_whole_fraction
 from typer.testing import CliRunner
 
-from difvar.config import Table1Config
+from difvar.config_methods import Table1Config
 from difvar.experiments.cli import app
 from difvar.experiments.table1 import run_table1
 from difvar.representation import load_pairs

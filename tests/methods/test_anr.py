@@ -12,7 +12,8 @@ from rl_budgets import tiny_rl
 
 from difvar.audio import SoundBank, load_audio
 from difvar.audio.asr import PocketSphinxASR, transcribe_clips
-from difvar.config import ANRConfig, EvalConfig, FinetuneConfig
+from difvar.config import EvalConfig, FinetuneConfig
+from difvar.config_methods import ANRConfig
 from difvar.methods.anr import ANR, IntentClassifier, speech_clips
 from difvar.representation.user_pairs import UserPairs
 

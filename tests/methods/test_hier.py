@@ -9,7 +9,8 @@ import pytest
 from checks import assert_whole_fraction
 from rl_budgets import tiny_rl
 
-from difvar.config import EvalConfig, FinetuneConfig, HierConfig
+from difvar.config import EvalConfig, FinetuneConfig
+from difvar.config_methods import HierConfig
 from difvar.methods import get_method
 from difvar.methods.hier import lookup_table, resolve_groups
 from difvar.representation.user_pairs import UserPairs

@@ -10,7 +10,8 @@ import torch
 from checks import assert_rates_add_up
 from rl_budgets import tiny_rl
 
-from difvar.config import EvalConfig, FinetuneConfig, TaskRLConfig
+from difvar.config import EvalConfig, FinetuneConfig
+from difvar.config_methods import TaskRLConfig
 from difvar.methods import get_method
 from difvar.methods.labels import task_reward_labels
 from difvar.methods.task_reward import (

@@ -9,7 +9,8 @@ import numpy as np
 import torch
 from stable_baselines3 import PPO
 
-from difvar.config import PPOConfig, RLConfig, TaskRLConfig
+from difvar.config import PPOConfig, RLConfig
+from difvar.config_methods import TaskRLConfig
 from difvar.methods.task_reward import AuxPPO, TaskObsVecEnv, make_aux_ppo, probe_env
 from difvar.rl.compat import (
     RENAMED_OBS_KEYS,

@@ -15,15 +15,8 @@ import typer
 from rich.console import Console
 
 from difvar.audio.corpora import SoundSetName
-from difvar.config import (
-    Domain,
-    EvalConfig,
-    FinetuneConfig,
-    RewardKind,
-    RLConfig,
-    Table1Config,
-    Voices,
-)
+from difvar.config import Domain, EvalConfig, FinetuneConfig, RewardKind, RLConfig, Voices
+from difvar.config_methods import Table1Config
 from difvar.envs import ENVS
 from difvar.experiments.grid import GridOptions
 from difvar.options import OneLineErrors, config_option, fail, guard_commands, one_of

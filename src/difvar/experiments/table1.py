@@ -29,15 +29,14 @@ from rich.console import Console
 
 from difvar.audio import ensure_corpus
 from difvar.config import (
-    ANRConfig,
     CollectConfig,
     EvalConfig,
     RepTrainConfig,
     RLConfig,
-    Table1Config,
     load_config,
     save_config,
 )
+from difvar.config_methods import ANRConfig, Table1Config
 from difvar.envs import ENVS
 from difvar.experiments.grid import Cell, GridOptions, read_cell, run_grid
 from difvar.methods import METHODS, Method, get_method

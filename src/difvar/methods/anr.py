@@ -31,7 +31,8 @@ import numpy as np
 from difvar.audio.asr import ASR_NAME, transcribe_clips
 from difvar.audio.manifest import Clip, read_manifest
 from difvar.audio.words import ASR_CACHE
-from difvar.config import ANRConfig, RLConfig, TaskRLConfig, load_config, save_config
+from difvar.config import RLConfig, load_config, save_config
+from difvar.config_methods import ANRConfig, TaskRLConfig
 from difvar.envs import load_bank
 from difvar.methods.base import MethodNotApplicable
 from difvar.methods.task_reward import (

@@ -33,14 +33,8 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.policies import MultiInputActorCriticPolicy
 from stable_baselines3.common.vec_env import VecEnv
 
-from difvar.config import (
-    EvalConfig,
-    HierConfig,
-    PPOConfig,
-    RLConfig,
-    load_config,
-    save_config,
-)
+from difvar.config import EvalConfig, PPOConfig, RLConfig, load_config, save_config
+from difvar.config_methods import HierConfig
 from difvar.envs import make_env
 from difvar.methods.base import FinetuneJob, Method, copy_run_files, run_config
 from difvar.methods.finetune import (

@@ -30,14 +30,8 @@ import numpy as np
 import torch
 
 from difvar.audio import SoundBank, ensure_corpus
-from difvar.config import (
-    FinetuneConfig,
-    RepTrainConfig,
-    RLConfig,
-    VARConfig,
-    load_config,
-    save_config,
-)
+from difvar.config import FinetuneConfig, RepTrainConfig, RLConfig, load_config, save_config
+from difvar.config_methods import VARConfig
 from difvar.methods.base import FinetuneJob, run_config
 from difvar.methods.difvar_flat import DifVarFlat
 from difvar.methods.finetune import (

@@ -19,13 +19,8 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import VecEnv
 
 from difvar.audio.features import mfcc_stats
-from difvar.config import (
-    EvalConfig,
-    RLConfig,
-    TaskRLConfig,
-    load_config,
-    save_config,
-)
+from difvar.config import EvalConfig, RLConfig, load_config, save_config
+from difvar.config_methods import TaskRLConfig
 from difvar.envs import make_env
 from difvar.methods.base import FinetuneJob, Method, copy_run_files, run_config
 from difvar.methods.labels import episodes_in, task_reward_labels

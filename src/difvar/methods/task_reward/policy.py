@@ -26,7 +26,8 @@ from stable_baselines3.common.vec_env import VecEnv
 from torch import nn
 
 from difvar.audio.features import is_silence
-from difvar.config import RLConfig, TaskRLConfig
+from difvar.config import RLConfig
+from difvar.config_methods import TaskRLConfig
 from difvar.methods.task_reward.observations import LABEL_PREFIX
 from difvar.representation.model import MFCCStandardisation
 from difvar.rl.ppo import head_arch, new_ppo
