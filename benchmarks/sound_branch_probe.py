@@ -37,8 +37,9 @@ import torch.nn.functional as F  # noqa: E402
 from difvar.audio.bank import SoundBank  # noqa: E402
 from difvar.audio.corpora import ensure_corpus  # noqa: E402
 from difvar.representation import load_representation  # noqa: E402
-from difvar.representation.generalisation import ProxyConfig, augment_mfcc  # noqa: E402
+from difvar.representation.generalisation import ProxyConfig  # noqa: E402
 from difvar.representation.model import DifVAR  # noqa: E402
+from difvar.representation.sound_views import augment_mfcc  # noqa: E402
 from difvar.utils import write_json  # noqa: E402
 
 RESULTS = Path(__file__).parent / "results"

@@ -40,9 +40,10 @@ import torch
 
 from difvar.audio import CORPORA, SoundBank, build_corpus, read_manifest
 from difvar.config import RepModelConfig
-from difvar.representation.generalisation import ProxyConfig, augment_mfcc, sound_proxy
+from difvar.representation.generalisation import ProxyConfig, sound_proxy
 from difvar.representation.losses import supcon_loss
 from difvar.representation.model import DifVAR
+from difvar.representation.sound_views import augment_mfcc
 from difvar.representation.train import nearest_centroid
 from difvar.utils import project_root, read_json, seed_everything, write_json
 

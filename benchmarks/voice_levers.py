@@ -37,6 +37,11 @@ LEVERS: dict[str, dict[str, object]] = {
     "telephone band p=0.3": {"band_limit_p": 0.3},
     "vtlp 0.1 + telephone p=0.3": {"vtlp": 0.1, "band_limit_p": 0.3},
     "no SpecAugment masks": {"time_mask_frames": 0, "coef_mask": 0},
+    # the waveform levers (difvar.audio.rooms): simulated rooms and a G.711 telephone line
+    "room p=0.5": {"room_p": 0.5},
+    "telephone line (G.711) p=0.3": {"phone_p": 0.3},
+    "room p=0.5 + G.711 line p=0.3": {"room_p": 0.5, "phone_p": 0.3},
+    "vtlp 0.1 + telephone p=0.3 + room p=0.5": {"vtlp": 0.1, "band_limit_p": 0.3, "room_p": 0.5},
 }
 
 

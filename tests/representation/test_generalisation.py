@@ -161,29 +161,3 @@ def test_rep_metrics_break_down_unseen_accuracy(tiny_rep: Path, wordset: Path) -
     # same model, centroids and clips as sound_intent_acc_unseen: the split must add up
     assert pooled == pytest.approx(metrics["sound_intent_acc_unseen"], abs=1e-3)
     assert "sound_proxy" not in metrics  # proxy_steps = 0 by default
-
-
-def test_spectral_view_warps_the_envelope(wordset: Path) -> None:
-    import librosa
-    import torch
-
-    from difvar.audio.features import load_audio, mfcc
-    from difvar.representation.generalisation import _dct, spectral_view
-
-    clip = next(c for c in read_manifest(wordset / "manifest.csv"))
-    y = load_audio(wordset / clip.path)
-    x = torch.as_tensor(mfcc(y)[None])
-    x[0, -10:] = 0  # padding frames (no sound) must stay zero
-    gen = torch.Generator().manual_seed(0)
-    same = spectral_view(x, gen, ProxyConfig(vtlp=1e-7))
-    assert torch.allclose(same, x, atol=1e-2 * float(x.abs().max()))
-    warped = spectral_view(x, gen, ProxyConfig(vtlp=0.2))
-    phone = spectral_view(x, gen, ProxyConfig(band_limit_p=1.0))
-    for v in (warped, phone):
-        assert not v[0, -10:].any() and float((v - x).norm() / x.norm()) > 0.05
-    d = _dct(x.shape[2], 64)
-    before, after = (x @ d)[0, :-10].numpy(), (phone @ d)[0, :-10].numpy()
-    high = librosa.mel_frequencies(64, fmax=8000) > 3400
-    floor = before.min(axis=1, keepdims=True)
-    # the high band's height above the frame's floor (dB) all but vanishes
-    assert (after[:, high] - floor).mean() < 0.1 * (before[:, high] - floor).mean()

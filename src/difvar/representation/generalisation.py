@@ -31,20 +31,19 @@ from typing import Any
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 
-from difvar.audio.features import DEFAULT_MFCC, load_features, mfcc_key
+from difvar.audio.features import DEFAULT_MFCC, load_audio, load_features, mfcc_key
 from difvar.audio.manifest import Clip, read_manifest
 from difvar.audio.words import with_set_words
 from difvar.config import RepModelConfig
 from difvar.representation.losses import supcon_loss
 from difvar.representation.model import EMBED_BATCH, DifVAR
+from difvar.representation.sound_views import AcousticVariants, augment_mfcc
 from difvar.utils import PathLike, seed_everything
 
 ESPEAK_FAMILY = "espeak-ng"
 RECORDED_FAMILY = "recorded"  # every voice built from a recorded person (flite, festival, ...)
 MIN_TEST_CLIPS = 8  # an engine / family with fewer testable clips is not a fold
-TELEPHONE_BAND_HZ = (300.0, 3400.0)
 
 
 @dataclass(frozen=True)
@@ -61,6 +60,12 @@ class ProxyConfig:
             the mel axis by a factor drawn from ``[1 - vtlp, 1 + vtlp]`` (0 = off).
         band_limit_p: probability that a clip is heard through a telephone band (300-3400 Hz;
             mel bands outside it fall to the clip's floor).
+        room_p: probability that a training clip is heard in a simulated room, its waveform
+            convolved with one of ``rooms`` impulse responses (pyroomacoustics; a reverberation
+            time of 0.2-0.8 s, the microphone 0.5-4 m away); each clip has ``room_variants``
+            of them, computed once per fold (:class:`~.sound_views.AcousticVariants`).
+        phone_p: probability that a training clip is heard down a telephone line (G.711
+            mu-law at 8 kHz, on the waveform; independent of ``room_p``).
         n_mels / sample_rate: the mel bands and rate the MFCC were made with (to undo the DCT).
         folds: phrasing folds for leave-phrasing-out.
         seed: seeds torch, numpy and the batch order.
@@ -82,94 +87,23 @@ class ProxyConfig:
     model: RepModelConfig = field(default_factory=RepModelConfig)
     vtlp: float = 0.0
     band_limit_p: float = 0.0
+    room_p: float = 0.0
+    phone_p: float = 0.0
+    room_variants: int = 2
+    rooms: int = 32
     n_mels: int = 64
     sample_rate: int = 16000
 
 
-def augment_mfcc(
-    x: torch.Tensor, mean: torch.Tensor, std: torch.Tensor, gen: torch.Generator, cfg: ProxyConfig
-) -> torch.Tensor:
-    """One random view of a batch of MFCC ``(N, l, m)`` float32: rate, shift, masks, gain, noise.
-
-    Works in standardised units (the encoder standardises again with the same statistics).
-    A hybrid input's word columns (those beyond ``mean``'s ``m``) are kept as they are.
-    """
-    m = mean.numel()
-    if x.shape[-1] > m:
-        return torch.cat([augment_mfcc(x[..., :m], mean, std, gen, cfg), x[..., m:]], dim=-1)
-    n, frames, coefs = x.shape
-    if cfg.vtlp > 0 or cfg.band_limit_p > 0:
-        x = spectral_view(x, gen, cfg)
-    z = (x - mean) / std
-    rate = float(torch.empty(1).uniform_(*cfg.stretch_range, generator=gen))
-    stretched = F.interpolate(z.transpose(1, 2), scale_factor=rate, mode="linear")
-    pad = (z[:, -1:, :].transpose(1, 2)).expand(n, coefs, max(0, frames - stretched.shape[2]))
-    z = torch.cat([stretched, pad], dim=2)[:, :, :frames].transpose(1, 2)
-    ms = cfg.max_shift_frames
-    shifts = torch.randint(-ms, ms + 1, (n,), generator=gen)
-    idx = (torch.arange(frames)[None, :] - shifts[:, None]).clamp(0, frames - 1)
-    z = torch.gather(z, 1, idx[:, :, None].expand(n, frames, coefs))
-    if cfg.time_mask_frames > 0:
-        t0 = torch.randint(0, frames - cfg.time_mask_frames, (n,), generator=gen)
-        tw = torch.randint(0, cfg.time_mask_frames + 1, (n,), generator=gen)
-        t = torch.arange(frames)[None, :]
-        z = z.masked_fill(((t >= t0[:, None]) & (t < (t0 + tw)[:, None]))[:, :, None], 0.0)
-    if cfg.coef_mask > 0:
-        c0 = torch.randint(1, coefs - cfg.coef_mask, (n,), generator=gen)
-        cw = torch.randint(0, cfg.coef_mask + 1, (n,), generator=gen)
-        c = torch.arange(coefs)[None, :]
-        z = z.masked_fill(((c >= c0[:, None]) & (c < (c0 + cw)[:, None]))[:, None, :], 0.0)
-    z[:, :, 0] += cfg.c0_gain_std * torch.randn(n, 1, generator=gen)
-    z = z + cfg.noise_std * torch.randn(z.shape, generator=gen)
-    return z * std + mean
-
-
-def _dct(n_mfcc: int, n_mels: int) -> torch.Tensor:
-    """The orthonormal DCT-II rows librosa's MFCC uses, ``(n_mfcc, n_mels)``."""
-    k = torch.arange(n_mfcc, dtype=torch.float64)[:, None]
-    m = torch.arange(n_mels, dtype=torch.float64)[None, :]
-    d = torch.cos(torch.pi * k * (2 * m + 1) / (2 * n_mels)) * (2.0 / n_mels) ** 0.5
-    d[0] /= 2**0.5
-    return d.float()
-
-
-def spectral_view(x: torch.Tensor, gen: torch.Generator, cfg: ProxyConfig) -> torch.Tensor:
-    """VTLP and telephone band-limiting of MFCC ``(N, l, m)`` through their log-mel envelope.
-
-    The MFCC are taken back to the (smoothed) log-mel envelope by the transposed DCT, warped
-    and / or band-limited there, and brought back; silent (all-zero) frames stay zero.
-    """
-    import librosa
-
-    n, _, coefs = x.shape
-    d = _dct(coefs, cfg.n_mels)
-    mel = x @ d  # (N, l, n_mels): the envelope the coefficients describe
-    if cfg.vtlp > 0:
-        alpha = 1 + cfg.vtlp * (2 * torch.rand(n, generator=gen) - 1)
-        src = torch.arange(cfg.n_mels, dtype=torch.float32)[None, :] / alpha[:, None]
-        src = src.clamp(0, cfg.n_mels - 1)
-        lo = src.floor().long()
-        hi = (lo + 1).clamp(max=cfg.n_mels - 1)
-        w = (src - lo)[:, None, :]
-        mel = (
-            torch.gather(mel, 2, lo[:, None, :].expand_as(mel)) * (1 - w)
-            + torch.gather(mel, 2, hi[:, None, :].expand_as(mel)) * w
-        )
-    if cfg.band_limit_p > 0:
-        freqs = torch.as_tensor(librosa.mel_frequencies(cfg.n_mels, fmax=cfg.sample_rate / 2))
-        outside = (freqs < TELEPHONE_BAND_HZ[0]) | (freqs > TELEPHONE_BAND_HZ[1])
-        pick = torch.rand(n, generator=gen) < cfg.band_limit_p
-        floor = mel.amin(dim=2, keepdim=True)
-        limited = torch.where(outside[None, None, :].float().bool(), floor, mel)
-        mel = torch.where(pick[:, None, None], limited, mel)
-    out = mel @ d.T
-    return torch.where((x != 0).any(dim=2, keepdim=True), out, torch.zeros_like(out))
-
-
 def train_sound_branch(
-    features: np.ndarray, labels: np.ndarray, cfg: ProxyConfig
+    features: np.ndarray,
+    labels: np.ndarray,
+    cfg: ProxyConfig,
+    variants: AcousticVariants | None = None,
 ) -> tuple[DifVAR, dict[str, float]]:
-    """Train f^S + g^S on MFCC ``(N, l, m)`` float32 with intent ids ``(N,)`` by SupCon.
+    """Train f^S + g^S on MFCC ``(N, l, m)`` float32 with intent ids ``(N,)`` by SupCon; with
+    ``variants`` (of the same N clips) a batch's clips are first swapped for their room and
+    telephone versions with ``cfg.room_p`` and ``cfg.phone_p``.
 
     Returns the model (eval mode) and ``{"final_loss", "train_seconds", "steps"}``.
     """
@@ -198,7 +132,8 @@ def train_sound_branch(
     t0 = time.time()
     for _ in range(cfg.steps):
         b = next(it)
-        _, z = model.encode_sound(augment_mfcc(x[b], mean, std, gen, cfg))
+        xb = x[b] if variants is None else variants.apply(x[b], b, gen, cfg.room_p, cfg.phone_p)
+        _, z = model.encode_sound(augment_mfcc(xb, mean, std, gen, cfg))
         loss = supcon_loss(z, z, y[b], cfg.temperature)
         opt.zero_grad(set_to_none=True)
         loss.backward()
@@ -261,7 +196,8 @@ class SetClips:
 
     Attributes:
         features: ``(N, l, m)`` float32 MFCC; ``labels``: ``(N,)`` int64 intent ids.
-        engine / family / text / split: ``(N,)`` str arrays from the manifest.
+        engine / family / text / split / path: ``(N,)`` str arrays from the manifest (a
+            path relative to ``root``, the set's folder, or absolute).
         intents: intent names (index = id).
         held_phrases: texts only unseen speakers say (the set's own held-out wordings).
     """
@@ -274,6 +210,8 @@ class SetClips:
     split: np.ndarray
     intents: list[str]
     held_phrases: set[str]
+    path: np.ndarray
+    root: Path
 
     @classmethod
     def load(cls, root: PathLike, intents: list[str] | None = None, word_bins: int = 0) -> SetClips:
@@ -313,6 +251,8 @@ class SetClips:
             split=np.array([c.split for c in clips]),
             intents=list(intents),
             held_phrases=held - {""},
+            path=np.array([c.path for c in clips]),
+            root=root,
         )
 
 
@@ -427,7 +367,17 @@ def phrasing_folds(sc: SetClips, folds: int, seed: int = 0) -> list[Fold]:
 
 def run_fold(sc: SetClips, fold: Fold, cfg: ProxyConfig) -> tuple[np.ndarray, dict[str, Any]]:
     """Train on a fold's training clips; predictions ``(len(test),)`` and the training info."""
-    model, info = train_sound_branch(sc.features[fold.train], sc.labels[fold.train], cfg)
+    variants = None
+    if cfg.room_p > 0 or cfg.phone_p > 0:  # the waveform levers: the fold's clips, once
+        variants = AcousticVariants.build(
+            [load_audio(sc.root / p, DEFAULT_MFCC.sample_rate) for p in sc.path[fold.train]],
+            rooms=cfg.room_p > 0,
+            phone=cfg.phone_p > 0,
+            variants=cfg.room_variants,
+            n_rooms=cfg.rooms,
+            seed=cfg.seed,
+        )
+    model, info = train_sound_branch(sc.features[fold.train], sc.labels[fold.train], cfg, variants)
     z_train = embed_sounds(model, sc.features[fold.train])
     y_train = sc.labels[fold.train]
     cents = np.stack([z_train[y_train == i].mean(0) for i in range(len(sc.intents))])

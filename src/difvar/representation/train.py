@@ -25,11 +25,12 @@ import numpy as np
 import torch
 
 from difvar.config import RepModelConfig, RepTrainConfig, save_config
-from difvar.representation.generalisation import ProxyConfig, augment_mfcc, rep_generalisation
+from difvar.representation.generalisation import ProxyConfig, rep_generalisation
 from difvar.representation.image_views import augment_images
 from difvar.representation.losses import empty_bce_loss, ssc_loss, supcon_loss
 from difvar.representation.model import EMBED_BATCH, DifVAR
 from difvar.representation.pairs import PairData
+from difvar.representation.sound_views import augment_mfcc
 from difvar.utils import (
     PathLike,
     atomic_path,
