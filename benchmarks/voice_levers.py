@@ -55,6 +55,11 @@ def main() -> None:
     )
     ap.add_argument("--steps", type=int, default=BASE.steps)
     ap.add_argument("--engines", nargs="*", default=None, help="held-out engines (default all)")
+    ap.add_argument(
+        "--test-in-rooms",
+        action="store_true",
+        help="hear the held-out engine's clips in simulated rooms (ProxyConfig.test_in_rooms)",
+    )
     args = ap.parse_args()
     for name in args.sets:
         if not (args.root / name / "manifest.csv").is_file():
@@ -67,7 +72,9 @@ def main() -> None:
     results: dict[str, dict[str, object]] = old.get("sets", {})
     for name in args.sets:
         for lever in args.levers:
-            cfg = replace(BASE, steps=args.steps, **LEVERS[lever])  # type: ignore[arg-type]
+            cfg = replace(  # type: ignore[arg-type]
+                BASE, steps=args.steps, test_in_rooms=args.test_in_rooms, **LEVERS[lever]
+            )
             sc = SetClips.load(args.root / name)
             folds = [f for f in engine_folds(sc) if not args.engines or f.name in args.engines]
             if not folds:
@@ -92,6 +99,7 @@ def main() -> None:
                     "command": "OMP_NUM_THREADS=1 .venv/bin/python "
                     + shlex.join(["benchmarks/voice_levers.py", *sys.argv[1:]]),
                     "steps": args.steps,
+                    "test_in_rooms": args.test_in_rooms,
                     "note": "sound-only SupCon per leave-one-engine-out fold (train on the other "
                     "engines' training voices), nearest centroid on the held-out engine; run "
                     "beside other jobs on a 2-core machine (timings not comparable)",

@@ -3,6 +3,7 @@ acoustic variants swap a clip for its room and telephone versions."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -67,7 +68,12 @@ def test_acoustic_variants_swap_a_clip_for_its_room_and_line_versions(wordset: P
 
 def test_the_proxy_trains_on_rooms_and_lines(wordset: Path) -> None:
     small = RepModelConfig(sound_channels=(8, 16), hidden_dim=32, proj_hidden=32, embed_dim=8)
-    cfg = ProxyConfig(steps=4, batch=16, model=small, room_p=0.5, phone_p=0.3, rooms=2)
-    out = sound_proxy(wordset, cfg, kinds=("engine",))["leave_one_engine_out"]
-    assert set(out) == {"espeak-ng", "flite", "festival", "worst"}
-    assert all(0.0 <= out[e]["accuracy"] <= 1.0 for e in ("espeak-ng", "flite", "festival"))
+    cfg = ProxyConfig(steps=30, batch=16, model=small, room_p=0.5, phone_p=0.3, rooms=2)
+    dry = sound_proxy(wordset, cfg, kinds=("engine",))["leave_one_engine_out"]
+    wet = sound_proxy(wordset, replace(cfg, test_in_rooms=True), kinds=("engine",))
+    wet = wet["leave_one_engine_out"]
+    engines = ("espeak-ng", "flite", "festival")
+    assert set(dry) == set(wet) == {*engines, "worst"}
+    assert all(0.0 <= r[e]["accuracy"] <= 1.0 for r in (dry, wet) for e in engines)
+    # the same model (same seed and steps) hears the test clips in rooms: other predictions
+    assert any(dry[e]["per_intent"] != wet[e]["per_intent"] for e in engines)

@@ -43,6 +43,7 @@ from difvar.utils import PathLike, seed_everything
 
 ESPEAK_FAMILY = "espeak-ng"
 RECORDED_FAMILY = "recorded"  # every voice built from a recorded person (flite, festival, ...)
+TEST_ROOMS_SEED_OFFSET = 104_729  # the test's rooms are never the training rooms
 MIN_TEST_CLIPS = 8  # an engine / family with fewer testable clips is not a fold
 
 
@@ -66,6 +67,9 @@ class ProxyConfig:
             of them, computed once per fold (:class:`~.sound_views.AcousticVariants`).
         phone_p: probability that a training clip is heard down a telephone line (G.711
             mu-law at 8 kHz, on the waveform; independent of ``room_p``).
+        test_in_rooms: the test clips are heard in rooms too, each in one of ``rooms`` other
+            rooms (drawn with another seed than the training rooms): how a command said
+            across a real room is understood.
         n_mels / sample_rate: the mel bands and rate the MFCC were made with (to undo the DCT).
         folds: phrasing folds for leave-phrasing-out.
         seed: seeds torch, numpy and the batch order.
@@ -91,6 +95,7 @@ class ProxyConfig:
     phone_p: float = 0.0
     room_variants: int = 2
     rooms: int = 32
+    test_in_rooms: bool = False
     n_mels: int = 64
     sample_rate: int = 16000
 
@@ -378,10 +383,22 @@ def run_fold(sc: SetClips, fold: Fold, cfg: ProxyConfig) -> tuple[np.ndarray, di
             seed=cfg.seed,
         )
     model, info = train_sound_branch(sc.features[fold.train], sc.labels[fold.train], cfg, variants)
+    test = sc.features[fold.test]
+    if cfg.test_in_rooms:
+        heard = AcousticVariants.build(
+            [load_audio(sc.root / p, DEFAULT_MFCC.sample_rate) for p in sc.path[fold.test]],
+            rooms=True,
+            phone=False,
+            variants=1,
+            n_rooms=cfg.rooms,
+            seed=cfg.seed + TEST_ROOMS_SEED_OFFSET,
+        )
+        assert heard.room is not None
+        test = np.concatenate([heard.room[:, 0], test[..., heard.room.shape[-1] :]], axis=-1)
     z_train = embed_sounds(model, sc.features[fold.train])
     y_train = sc.labels[fold.train]
     cents = np.stack([z_train[y_train == i].mean(0) for i in range(len(sc.intents))])
-    pred = nearest(embed_sounds(model, sc.features[fold.test]), cents)
+    pred = nearest(embed_sounds(model, test), cents)
     return pred, info
 
 
