@@ -137,6 +137,10 @@ class AcousticVariants:
         """From the clips' waveforms ``(n_samples,)`` float32 at ``mfcc_cfg.sample_rate``:
         ``n_rooms`` rooms are simulated once (seeded), and each clip is heard in ``variants``
         of them drawn at random."""
+        if rooms and (n_rooms < 1 or variants < 1):
+            raise ValueError(
+                f"rooms need n_rooms >= 1 and variants >= 1, got {n_rooms}, {variants}"
+            )
         sr = mfcc_cfg.sample_rate
         rirs = room_impulse_responses(n_rooms, sr, seed) if rooms else []
         rng = np.random.default_rng(seed)
@@ -167,6 +171,8 @@ class AcousticVariants:
         room with probability ``room_p`` and down the line with ``phone_p`` (independently);
         columns beyond the MFCC (a hybrid input's words) are kept."""
         n = len(idx)
+        if self.room is None and self.phone is None:
+            return x
         in_room = torch.rand(n, generator=gen) < room_p if self.room is not None else None
         on_line = torch.rand(n, generator=gen) < phone_p if self.phone is not None else None
         pick = torch.randint(
