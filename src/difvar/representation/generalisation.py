@@ -260,6 +260,10 @@ class SetClips:
             root=root,
         )
 
+    def waves(self, idx: np.ndarray) -> list[np.ndarray]:
+        """The waveforms ``(n_samples,)`` float32 of clips ``idx``, at the MFCC's rate."""
+        return [load_audio(self.root / p, DEFAULT_MFCC.sample_rate) for p in self.path[idx]]
+
 
 def _spec_unseen_phrases(root: Path) -> set[str] | None:
     """The registered set's ``unseen_phrases`` (by ``corpus.json``'s name), if it has any.
@@ -375,7 +379,7 @@ def run_fold(sc: SetClips, fold: Fold, cfg: ProxyConfig) -> tuple[np.ndarray, di
     variants = None
     if cfg.room_p > 0 or cfg.phone_p > 0:  # the waveform levers: the fold's clips, once
         variants = AcousticVariants.build(
-            [load_audio(sc.root / p, DEFAULT_MFCC.sample_rate) for p in sc.path[fold.train]],
+            sc.waves(fold.train),
             rooms=cfg.room_p > 0,
             phone=cfg.phone_p > 0,
             variants=cfg.room_variants,
@@ -386,7 +390,7 @@ def run_fold(sc: SetClips, fold: Fold, cfg: ProxyConfig) -> tuple[np.ndarray, di
     test = sc.features[fold.test]
     if cfg.test_in_rooms:
         heard = AcousticVariants.build(
-            [load_audio(sc.root / p, DEFAULT_MFCC.sample_rate) for p in sc.path[fold.test]],
+            sc.waves(fold.test),
             rooms=True,
             phone=False,
             variants=1,
