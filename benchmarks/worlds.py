@@ -47,6 +47,7 @@ from difvar.config import (  # noqa: E402
     PPOConfig,
     RepTrainConfig,
     RLConfig,
+    StartCurriculumConfig,
 )
 from difvar.experiments.finetune import finetune_experiment  # noqa: E402
 from difvar.methods import get_method  # noqa: E402
@@ -254,6 +255,14 @@ def main() -> None:
         "--gae-lambda", type=float, default=PPOConfig().gae_lambda, help="PPO's GAE lambda"
     )
     ap.add_argument(
+        "--start-curriculum",
+        type=float,
+        default=StartCurriculumConfig().share,
+        help="share of training episodes started along the solver's path of the goal's own "
+        "task, as far out as each goal's success allows (difvar.rl.curriculum; desk); "
+        "evaluation keeps the world's starts; 0 = off",
+    )
+    ap.add_argument(
         "--word-bins",
         type=int,
         default=0,
@@ -344,6 +353,7 @@ def main() -> None:
         ),
         checkpoint_every=args.eval_every,
         goal_sampling=args.goal_sampling,
+        start_curriculum=StartCurriculumConfig(share=args.start_curriculum),
         env_kwargs=env_kwargs,
     )  # type: ignore[arg-type]
     target = args.eval_every
@@ -417,6 +427,7 @@ def main() -> None:
         "extractor": args.extractor,
         "scale_embeddings": args.scale_embeddings,
         "goal_sampling": args.goal_sampling,
+        "start_curriculum": args.start_curriculum,
         "frame_stack": args.frame_stack,
         "action_memory": args.action_memory,
         "env_kwargs": env_kwargs,

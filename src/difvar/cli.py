@@ -29,6 +29,7 @@ from difvar.cli_checks import (
     world_options,
 )
 from difvar.config import (
+    CURRICULUM_ENVS,
     CollectConfig,
     DemoBudget,
     Domain,
@@ -44,6 +45,7 @@ from difvar.config import (
     RepTrainConfig,
     RewardKind,
     RLConfig,
+    StartCurriculumConfig,
     Voices,
 )
 from difvar.options import OneLineErrors, config_option, fail, guard_commands, one_of
@@ -244,6 +246,12 @@ def train_rl(
     device: str = config_option(RLConfig, "device"),
     checkpoint_every: int | None = config_option(RLConfig, "checkpoint_every"),
     goal_sampling: GoalSamplingKind = config_option(RLConfig, "goal_sampling"),
+    start_curriculum: float = config_option(
+        StartCurriculumConfig,
+        "share",
+        help="share of training episodes that start along the solver's path of the goal's own "
+        "task, as far out as each goal's success allows (difvar.rl.curriculum; desk); 0 = off",
+    ),
     extractor: Extractor = config_option(PPOConfig, "extractor"),
     scale_embeddings: bool = config_option(PPOConfig, "scale_embeddings"),
     frame_stack: int = config_option(PPOConfig, "frame_stack"),
@@ -279,6 +287,11 @@ def train_rl(
             f"--ent-coef-final needs --ent-anneal-end (now {ent_anneal_end}) after "
             f"--ent-anneal-start (now {ent_anneal_start}): the env steps of the annealing"
         )
+    if start_curriculum > 0 and env not in CURRICULUM_ENVS:
+        fail(
+            f"--start-curriculum needs a world whose starts follow a solver's path "
+            f"(--env {' or '.join(CURRICULUM_ENVS)}), not --env {env}"
+        )
     sounds = sounds or default_sounds(env)
     env_kwargs = world_options(env, env_option or [])
     cfg = RLConfig(
@@ -292,6 +305,7 @@ def train_rl(
         device=device,
         checkpoint_every=checkpoint_every,
         goal_sampling=goal_sampling,
+        start_curriculum=StartCurriculumConfig(share=start_curriculum),
         ppo=PPOConfig(
             extractor=extractor,
             scale_embeddings=scale_embeddings,

@@ -332,6 +332,45 @@ class PPOConfig(StrictModel):
         return self
 
 
+CURRICULUM_ENVS = ("desk",)  # worlds whose envs can start along their solver's path
+
+
+class StartCurriculumConfig(StrictModel):
+    """An adaptive reverse curriculum over training starts (``difvar.rl.curriculum``).
+
+    A share of training episodes starts ``j`` scripted-solver steps short of the goal's own
+    task done, ``j`` uniform in ``[1, reach]``; each goal's reach grows by ``growth`` when
+    those episodes succeed at least ``raise_at`` of the time and shrinks when they succeed less
+    than ``lower_at``. Only the training envs change: evaluation draws the world's own starts.
+    The reward stays Dif-VAR's.
+    """
+
+    share: float = Field(
+        0.0,
+        ge=0,
+        le=1,
+        description="share of training episodes started by the curriculum (0 = off, the paper)",
+    )
+    first_reach: int = Field(4, ge=1, description="each goal's reach at the start (solver steps)")
+    max_reach: int = Field(100, ge=1, description="the reach never grows past this")
+    growth: float = Field(1.5, gt=1, description="factor on the reach when it grows or shrinks")
+    raise_at: float = Field(0.5, gt=0, le=1, description="success rate that grows the reach")
+    lower_at: float = Field(
+        0.1, ge=0, lt=1, description="success rate below which the reach shrinks"
+    )
+    window: int = Field(
+        20, ge=1, description="curriculum episodes of a goal that decide each change"
+    )
+
+    @model_validator(mode="after")
+    def _bounds_ordered(self) -> StartCurriculumConfig:
+        if self.lower_at >= self.raise_at:
+            raise ValueError(f"lower_at {self.lower_at} must be below raise_at {self.raise_at}")
+        if self.first_reach > self.max_reach:
+            raise ValueError(f"first_reach {self.first_reach} exceeds max_reach {self.max_reach}")
+        return self
+
+
 class RLConfig(StrictModel):
     """RL with the intrinsic reward of a trained representation (Sec. 3.2)."""
 
@@ -375,6 +414,16 @@ class RLConfig(StrictModel):
     goal_sampling_min_episodes: int = Field(
         10, ge=1, description="by_failure: episodes of an intent before its rate counts"
     )
+    start_curriculum: StartCurriculumConfig = StartCurriculumConfig()
+
+    @model_validator(mode="after")
+    def _curriculum_has_a_solver(self) -> RLConfig:
+        if self.start_curriculum.share > 0 and self.env not in CURRICULUM_ENVS:
+            raise ValueError(
+                f"start_curriculum needs a world whose starts can follow a solver's path "
+                f"({', '.join(CURRICULUM_ENVS)}), not {self.env!r}"
+            )
+        return self
 
     @property
     def word_bins(self) -> int:

@@ -122,6 +122,15 @@ def test_an_entropy_annealing_without_its_span_is_refused(tmp_path: Any) -> None
     assert "--ent-anneal-end" in res.output and not out.exists()
 
 
+def test_a_start_curriculum_needs_a_world_with_a_solver_path(tmp_path: Any) -> None:
+    out = tmp_path / "r"
+    args = ["train-rl", "--out", str(out), "--method", "oracle", "--env", "row"]
+    for extra in (["--start-curriculum", "0.5"], ["--start-curriculum", "1.5"]):
+        res = runner.invoke(app, [*args, *extra])
+        assert res.exit_code == 2 and len(res.output.strip().splitlines()) == 1, res.output
+        assert "--start-curriculum" in res.output and not out.exists()
+
+
 def test_a_discount_out_of_range_is_refused(tmp_path: Any) -> None:
     out = tmp_path / "r"
     res = runner.invoke(

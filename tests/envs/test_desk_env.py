@@ -224,3 +224,31 @@ def test_a_guarded_down_stops_on_what_is_below_and_the_solver_still_succeeds(
                 if info["is_success"]:
                     break
             assert info["is_success"], (goal, seed)
+
+
+def test_the_training_curriculum_starts_on_the_goals_own_path(make_world) -> None:
+    """set_start_curriculum (training only): with share 1 and reach 1 every start is one solver
+    step short of the *goal's own* task, and every step's info says so; share 0 (the default,
+    and every evaluation env) never starts that way."""
+    e = make_world("desk")
+    for ep in range(8):
+        _, info = e.reset(seed=1000 + ep, options={"goal": ep % 4})
+        assert info["start_kind"] != "curriculum"
+    e.set_start_curriculum(1.0, [1, 1, 1, 1])
+    for ep in range(8):
+        goal = ep % 4
+        _, info = e.reset(seed=1000 + ep, options={"goal": goal})
+        assert info["start_kind"] == "curriculum" and e.start_task == goal
+        assert not info["is_success"]
+        _, _, _, _, info = e.step(e.oracle_action())
+        assert info["is_success"] and info["start_kind"] == "curriculum", ep
+    e.set_start_curriculum(1.0, [100, 100, 100, 100])  # anywhere along the goal's path
+    e.reset(seed=5, options={"goal": D.INTENT_MUTE})
+    for _ in range(e.episode_length):
+        _, _, _, _, info = e.step(e.oracle_action())
+    assert info["is_success"]
+    e.set_start_curriculum(0.0, [1, 1, 1, 1])
+    assert e.reset(seed=3)[1]["start_kind"] != "curriculum"
+    for share, reaches in ((1.5, [1] * 4), (0.5, [1] * 3), (0.5, [0, 1, 1, 1])):
+        with pytest.raises(ValueError, match="curriculum"):
+            e.set_start_curriculum(share, reaches)

@@ -37,6 +37,7 @@ from difvar.config import (
     save_config,
 )
 from difvar.rl.compat import load_ppo
+from difvar.rl.curriculum import StartCurriculum
 from difvar.rl.goals import GoalSampling
 from difvar.utils import (
     atomic_path,
@@ -374,7 +375,9 @@ def run_ppo(
         callbacks: more SB3 callbacks for ``learn``. Every run also gets
             :class:`difvar.rl.goals.GoalSampling` (per-intent training success in TensorBoard;
             goals drawn by failure when ``cfg.goal_sampling`` says so), and
-            :class:`EntropyAnneal` when ``cfg.ppo.ent_coef_final`` is set.
+            :class:`EntropyAnneal` when ``cfg.ppo.ent_coef_final`` is set, and
+            :class:`difvar.rl.curriculum.StartCurriculum` when ``cfg.start_curriculum.share``
+            is above 0.
     """
     run = Path(run_dir)
     run.mkdir(parents=True, exist_ok=True)
@@ -383,8 +386,13 @@ def run_ppo(
     torch.set_num_threads(cfg.torch_threads)
     device = resolve_device(cfg.device)
     env = VecMonitor(venv(device) if callable(venv) else venv)
-    goals = GoalSampling(cfg, int(env.get_attr("n_intents", [0])[0]))
-    anneal = [EntropyAnneal(cfg.ppo)] if cfg.ppo.ent_coef_final is not None else []
+    n_intents = int(env.get_attr("n_intents", [0])[0])
+    goals = GoalSampling(cfg, n_intents)
+    schedules: list[BaseCallback] = (
+        [EntropyAnneal(cfg.ppo)] if cfg.ppo.ent_coef_final is not None else []
+    )
+    if cfg.start_curriculum.share > 0:
+        schedules.append(StartCurriculum(cfg.start_curriculum, n_intents, run))
     try:
         model, resumed = _start_model(
             run, env, device, new_model, ppo_cls, init_policy, custom_objects, load_kwargs
@@ -395,7 +403,7 @@ def run_ppo(
             run,
             resumed=resumed,
             progress=progress,
-            callbacks=[goals, *anneal, *(callbacks or [])],
+            callbacks=[goals, *schedules, *(callbacks or [])],
         )
     finally:
         env.close()

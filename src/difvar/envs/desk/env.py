@@ -90,9 +90,14 @@ class DeskEnv(CommandEnv):
     With ``action_feedback`` (:class:`CommandEnv`) a move against the workspace's bounds or a
     surface, opening open fingers, closing closed ones and "stay" did nothing.
 
-    Attributes ``start_kind`` (``"free"``, ``"near"`` or ``"path"``) and ``start_task`` (the
-    task the start was drawn for, or None) record the episode's start, for diagnostics only
-    (the policy never sees them).
+    Attributes ``start_kind`` (``"free"``, ``"near"``, ``"path"`` or ``"curriculum"``) and
+    ``start_task`` (the task the start was drawn for, or None) record the episode's start, for
+    diagnostics and the training curriculum only (the policy never sees them; every step's
+    info carries ``start_kind``).
+
+    Training only, :meth:`set_start_curriculum` (:class:`difvar.rl.curriculum.StartCurriculum`)
+    adds an adaptive reverse curriculum: a share of episodes starts along the solver's path of
+    the *goal's own* task, at most a per-goal reach short of done. Evaluation envs never get it.
     """
 
     intent_names = (
@@ -128,6 +133,8 @@ class DeskEnv(CommandEnv):
                 raise ValueError(f"{name} must be in [0, 1], got {p_}")
         self.start_near_task = float(start_near_task)
         self.start_on_path = float(start_on_path)
+        self.curriculum_share = 0.0
+        self.curriculum_reaches: list[int] = []
         if domain not in LAYOUTS:
             raise ValueError(f"domain must be one of {tuple(LAYOUTS)}, got {domain!r}")
         self.layout = LAYOUTS[domain]
@@ -233,7 +240,10 @@ class DeskEnv(CommandEnv):
         m.place_case(in_drawer, rng)
         m.tip = m.free_start(rng)
         self.start_kind, self.start_task = "free", None
-        if self.start_on_path > 0 and rng.random() < self.start_on_path:
+        if self.curriculum_share > 0 and rng.random() < self.curriculum_share:
+            self.start_kind, self.start_task = "curriculum", goal
+            self.walk_solver_path(goal, rng, self.curriculum_reaches[goal])
+        elif self.start_on_path > 0 and rng.random() < self.start_on_path:
             self.start_kind, self.start_task = "path", int(rng.integers(self.n_intents))
             self.walk_solver_path(self.start_task, rng)
         elif rng.random() < self.start_near_task:
@@ -241,13 +251,16 @@ class DeskEnv(CommandEnv):
             m.tip = self.start_near(self.start_task, rng)
         self._sync(full=True)
 
-    def walk_solver_path(self, task: int, rng: np.random.Generator) -> int:
+    def walk_solver_path(
+        self, task: int, rng: np.random.Generator, remaining: int | None = None
+    ) -> int:
         """Move the mechanics ``k`` solver steps towards ``task`` (drawn independently of the
-        goal): ``k = n - j``, ``n`` the steps the solver needs from here (at most the episode
-        length), ``j`` uniform in ``[1, min(n, start_path_remaining)]`` (``k >= 0``), so the
-        start is ``j`` steps short of the task done (with ``start_path_remaining >= n``
-        anywhere along the path, from the free start on). The light task becomes the one that
-        toggles the bulb. Returns ``k``."""
+        goal, except in the training curriculum): ``k = n - j``, ``n`` the steps the solver
+        needs from here (at most the episode length), ``j`` uniform in ``[1, min(n, r)]``
+        (``k >= 0``), ``r`` = ``remaining`` or ``start_path_remaining``, so the start is ``j``
+        steps short of the task done (with ``r >= n`` anywhere along the path, from the free
+        start on). The light task becomes the one that toggles the bulb. Returns ``k``."""
+        reach = self.start_path_remaining if remaining is None else int(remaining)
         m = self.mechanics
         if task in (INTENT_LIGHT_ON, INTENT_LIGHT_OFF):
             task = INTENT_LIGHT_OFF if m.bulb_on else INTENT_LIGHT_ON
@@ -256,7 +269,7 @@ class DeskEnv(CommandEnv):
         while n < self.episode_length and not trial.goal_done(task):
             act_on(trial, solver.oracle_action(trial, task, self.action_step), self.action_step)
             n += 1
-        k = max(0, n - int(rng.integers(1, max(1, min(n, self.start_path_remaining)) + 1)))
+        k = max(0, n - int(rng.integers(1, max(1, min(n, reach)) + 1)))
         for _ in range(k):
             act_on(m, solver.oracle_action(m, task, self.action_step), self.action_step)
         return k
@@ -278,6 +291,25 @@ class DeskEnv(CommandEnv):
             m.opening = 0.0
         tip = np.clip(target + offset * self.action_step, WS_LO, WS_HI)
         return m.free_start(rng, tip, tip)
+
+    def set_start_curriculum(self, share: float, reaches: Any) -> None:
+        """Training only: later episodes start, with probability ``share``, ``j`` solver steps
+        short of the goal's own task done, ``j`` uniform in ``[1, reaches[goal]]`` (``reaches``:
+        ``(n_intents,)`` ints >= 1, solver steps); ``share`` 0 turns the curriculum off. The
+        other episodes draw the start as evaluation does."""
+        r = [int(x) for x in np.asarray(reaches).reshape(-1)]
+        if not 0.0 <= share <= 1.0:
+            raise ValueError(f"curriculum share must be in [0, 1], got {share}")
+        if len(r) != self.n_intents or min(r) < 1:
+            raise ValueError(
+                f"curriculum reaches must be {self.n_intents} ints >= 1, got {reaches}"
+            )
+        self.curriculum_share, self.curriculum_reaches = float(share), r
+
+    def _observe(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        obs, info = super()._observe()
+        info["start_kind"] = self.start_kind
+        return obs, info
 
     # ----------------------------------------------------------------- dynamics
     def _apply_action(self, action: Any) -> None:
