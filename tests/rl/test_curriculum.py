@@ -10,7 +10,7 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 
 from difvar.config import StartCurriculumConfig
 from difvar.methods import get_method
-from difvar.rl.curriculum import CURRICULUM_FILE, next_reach
+from difvar.rl.curriculum import CURRICULUM_FILE, StartCurriculum, next_reach
 from difvar.utils import read_json, write_json
 
 
@@ -74,3 +74,14 @@ def test_training_moves_each_goals_reach_by_its_own_episodes(tmp_path: Path) -> 
     logged = _last_scalars(tmp_path, "curriculum/reach_")
     assert [logged[f"curriculum/reach_{g}"] for g in range(4)] == saved["reaches"]
     assert _last_scalars(tmp_path, "curriculum/success_")
+
+
+def test_a_continued_run_starts_from_the_reaches_of_the_run_it_continues(tmp_path: Path) -> None:
+    cfg = StartCurriculumConfig(share=0.5, first_reach=4, max_reach=50)
+    trained, tuned = tmp_path / "trained", tmp_path / "tuned"
+    write_json(trained / CURRICULUM_FILE, {"reaches": [9, 4, 72, 6], "history": []})
+    assert StartCurriculum(cfg, 4, tuned, continued_from=trained).reaches == [9, 4, 50, 6]
+    assert StartCurriculum(cfg, 4, tuned).reaches == [4, 4, 4, 4]  # a new run: the first reach
+    write_json(tuned / CURRICULUM_FILE, {"reaches": [5, 5, 5, 5], "history": []})
+    assert StartCurriculum(cfg, 4, tuned, continued_from=trained).reaches == [5] * 4  # its own
+    assert StartCurriculum(cfg, 3, tmp_path / "other", continued_from=trained).reaches == [4] * 3

@@ -15,7 +15,8 @@ moves each goal's reach from the success of its last ``window`` curriculum episo
 start as the world's evaluation does; evaluation (:mod:`difvar.rl.evaluate`) makes its own
 envs, which never start by the curriculum. The reaches and their history are written to
 ``start_curriculum.json`` in the run folder after every change, and a resumed run starts from
-them (they may be a little ahead of the checkpoint it resumes from).
+them (they may be a little ahead of the checkpoint it resumes from); a run that continues
+another's policy (fine-tuning) starts from that run's reaches.
 """
 
 from __future__ import annotations
@@ -53,11 +54,23 @@ class StartCurriculum(BaseCallback):
     ``["is_success"]`` of every finished episode. Logs ``curriculum/reach_<g>`` and
     ``curriculum/success_<g>`` to TensorBoard."""
 
-    def __init__(self, cfg: StartCurriculumConfig, n_intents: int, run_dir: Path) -> None:
+    def __init__(
+        self,
+        cfg: StartCurriculumConfig,
+        n_intents: int,
+        run_dir: Path,
+        continued_from: Path | None = None,
+    ) -> None:
+        """``continued_from``: the folder of the policy this run continues (its
+        ``start_curriculum.json`` gives the first reaches when this run has none yet)."""
         super().__init__()
         self.cfg = cfg
         self.path = Path(run_dir) / CURRICULUM_FILE
         saved = read_json_if_present(self.path)
+        if not saved and continued_from is not None:
+            saved = {
+                "reaches": read_json_if_present(continued_from / CURRICULUM_FILE).get("reaches")
+            }
         reaches = saved.get("reaches")
         if not (isinstance(reaches, list) and len(reaches) == n_intents):
             reaches = [cfg.first_reach] * n_intents

@@ -392,7 +392,14 @@ def run_ppo(
         [EntropyAnneal(cfg.ppo)] if cfg.ppo.ent_coef_final is not None else []
     )
     if cfg.start_curriculum.share > 0:
-        schedules.append(StartCurriculum(cfg.start_curriculum, n_intents, run))
+        schedules.append(
+            StartCurriculum(
+                cfg.start_curriculum,
+                n_intents,
+                run,
+                Path(init_policy).parent if init_policy is not None else None,
+            )
+        )
     try:
         model, resumed = _start_model(
             run, env, device, new_model, ppo_cls, init_policy, custom_objects, load_kwargs
