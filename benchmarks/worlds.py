@@ -263,6 +263,13 @@ def main() -> None:
         "evaluation keeps the world's starts; 0 = off",
     )
     ap.add_argument(
+        "--curriculum-frontier",
+        type=float,
+        default=StartCurriculumConfig().frontier,
+        help="share of the curriculum's starts in the band [reach / growth, reach], which "
+        "decide each goal's reach (difvar.rl.curriculum); 0 = all uniform in [1, reach]",
+    )
+    ap.add_argument(
         "--word-bins",
         type=int,
         default=0,
@@ -353,7 +360,9 @@ def main() -> None:
         ),
         checkpoint_every=args.eval_every,
         goal_sampling=args.goal_sampling,
-        start_curriculum=StartCurriculumConfig(share=args.start_curriculum),
+        start_curriculum=StartCurriculumConfig(
+            share=args.start_curriculum, frontier=args.curriculum_frontier
+        ),
         env_kwargs=env_kwargs,
     )  # type: ignore[arg-type]
     target = args.eval_every
@@ -428,6 +437,7 @@ def main() -> None:
         "scale_embeddings": args.scale_embeddings,
         "goal_sampling": args.goal_sampling,
         "start_curriculum": args.start_curriculum,
+        "curriculum_frontier": args.curriculum_frontier,
         "frame_stack": args.frame_stack,
         "action_memory": args.action_memory,
         "env_kwargs": env_kwargs,

@@ -252,6 +252,7 @@ def train_rl(
         help="share of training episodes that start along the solver's path of the goal's own "
         "task, as far out as each goal's success allows (difvar.rl.curriculum; desk); 0 = off",
     ),
+    curriculum_frontier: float = config_option(StartCurriculumConfig, "frontier"),
     extractor: Extractor = config_option(PPOConfig, "extractor"),
     scale_embeddings: bool = config_option(PPOConfig, "scale_embeddings"),
     frame_stack: int = config_option(PPOConfig, "frame_stack"),
@@ -305,7 +306,9 @@ def train_rl(
         device=device,
         checkpoint_every=checkpoint_every,
         goal_sampling=goal_sampling,
-        start_curriculum=StartCurriculumConfig(share=start_curriculum),
+        start_curriculum=StartCurriculumConfig(
+            share=start_curriculum, frontier=curriculum_frontier
+        ),
         ppo=PPOConfig(
             extractor=extractor,
             scale_embeddings=scale_embeddings,

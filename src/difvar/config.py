@@ -339,9 +339,11 @@ class StartCurriculumConfig(StrictModel):
     """An adaptive reverse curriculum over training starts (``difvar.rl.curriculum``).
 
     A share of training episodes starts ``j`` scripted-solver steps short of the goal's own
-    task done, ``j`` uniform in ``[1, reach]``; each goal's reach grows by ``growth`` when
-    those episodes succeed at least ``raise_at`` of the time and shrinks when they succeed less
-    than ``lower_at``. Only the training envs change: evaluation draws the world's own starts.
+    task done, ``j`` uniform in ``[1, reach]``, or, for a ``frontier`` share of them, in the
+    band ``[ceil(reach / growth), reach]`` (the farthest starts; at a reach past the path's
+    length, the free start). Each goal's reach grows by ``growth`` when those episodes (the
+    frontier's, when there is one) succeed at least ``raise_at`` of the time and shrinks when
+    they succeed less than ``lower_at``. Only the training envs change: evaluation draws the world's own starts.
     The reward stays Dif-VAR's.
     """
 
@@ -350,6 +352,13 @@ class StartCurriculumConfig(StrictModel):
         ge=0,
         le=1,
         description="share of training episodes started by the curriculum (0 = off, the paper)",
+    )
+    frontier: float = Field(
+        0.0,
+        ge=0,
+        le=1,
+        description="share of the curriculum's episodes that start in the band "
+        "[reach / growth, reach] (and decide the reach); 0 = all uniform in [1, reach]",
     )
     first_reach: int = Field(4, ge=1, description="each goal's reach at the start (solver steps)")
     max_reach: int = Field(100, ge=1, description="the reach never grows past this")

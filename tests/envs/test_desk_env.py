@@ -247,8 +247,20 @@ def test_the_training_curriculum_starts_on_the_goals_own_path(make_world) -> Non
     for _ in range(e.episode_length):
         _, _, _, _, info = e.step(e.oracle_action())
     assert info["is_success"]
+    e.set_start_curriculum(1.0, [100] * 4, frontier=1.0, lows=[100] * 4)  # past the path
+    for ep in range(4):
+        _, info = e.reset(seed=1100 + ep, options={"goal": ep})
+        assert info["start_kind"] == "frontier"
+        assert e.walk_solver_path(ep, np.random.default_rng(ep), 100, nearest=100) == 0
+    e.set_start_curriculum(1.0, [1] * 4, frontier=1.0, lows=[1] * 4)  # the band [1, 1]
+    _, info = e.reset(seed=7, options={"goal": D.INTENT_MUTE})
+    assert e.step(e.oracle_action())[4]["is_success"] and info["start_kind"] == "frontier"
     e.set_start_curriculum(0.0, [1, 1, 1, 1])
-    assert e.reset(seed=3)[1]["start_kind"] != "curriculum"
+    assert e.reset(seed=3)[1]["start_kind"] not in ("curriculum", "frontier")
     for share, reaches in ((1.5, [1] * 4), (0.5, [1] * 3), (0.5, [0, 1, 1, 1])):
         with pytest.raises(ValueError, match="curriculum"):
             e.set_start_curriculum(share, reaches)
+    with pytest.raises(ValueError, match="curriculum lows"):
+        e.set_start_curriculum(0.5, [4] * 4, frontier=0.5, lows=[5, 1, 1, 1])
+    with pytest.raises(ValueError, match="curriculum frontier"):
+        e.set_start_curriculum(0.5, [4] * 4, frontier=2.0)

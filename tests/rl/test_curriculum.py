@@ -47,10 +47,18 @@ def _last_scalars(run: Path, prefix: str) -> dict[str, float]:
 
 def test_training_moves_each_goals_reach_by_its_own_episodes(tmp_path: Path) -> None:
     """A real PPO on Desk (the Oracle: no representation to train), every episode started by
-    the curriculum, resumed from saved reaches of 6 that an untrained policy cannot keep: each
-    goal's reach shrinks by the rule to the first reach, and the changes are logged and saved."""
+    the curriculum in its frontier band, resumed from saved
+    reaches of 6 that an untrained policy cannot keep: each goal's reach shrinks by the rule,
+    and the changes are logged and saved."""
     curriculum = StartCurriculumConfig(
-        share=1.0, first_reach=1, max_reach=6, growth=2.0, raise_at=0.9, lower_at=0.6, window=2
+        share=1.0,
+        frontier=1.0,
+        first_reach=1,
+        max_reach=6,
+        growth=2.0,
+        raise_at=0.9,
+        lower_at=0.6,
+        window=2,
     )
     write_json(tmp_path / CURRICULUM_FILE, {"reaches": [6, 6, 6, 6], "history": []})
     cfg = tiny_rl(
@@ -70,7 +78,7 @@ def test_training_moves_each_goals_reach_by_its_own_episodes(tmp_path: Path) -> 
         assert change["reach"] == next_reach(last[g], change["rate"], curriculum), change
         last[g] = change["reach"]
     assert list(last.values()) == saved["reaches"]
-    assert sum(r < 6 for r in saved["reaches"]) >= 3, saved  # 8 episodes per goal: it moved
+    assert sum(r < 6 for r in saved["reaches"]) >= 3, saved  # 8 frontier episodes per goal
     logged = _last_scalars(tmp_path, "curriculum/reach_")
     assert [logged[f"curriculum/reach_{g}"] for g in range(4)] == saved["reaches"]
     assert _last_scalars(tmp_path, "curriculum/success_")
@@ -85,3 +93,10 @@ def test_a_continued_run_starts_from_the_reaches_of_the_run_it_continues(tmp_pat
     write_json(tuned / CURRICULUM_FILE, {"reaches": [5, 5, 5, 5], "history": []})
     assert StartCurriculum(cfg, 4, tuned, continued_from=trained).reaches == [5] * 4  # its own
     assert StartCurriculum(cfg, 3, tmp_path / "other", continued_from=trained).reaches == [4] * 3
+
+
+def test_the_frontier_band_starts_at_reach_over_growth() -> None:
+    cfg = StartCurriculumConfig(share=0.5, frontier=0.5, first_reach=1, growth=1.5)
+    c = StartCurriculum(cfg, 4, Path("/nonexistent-run"))
+    c.reaches = [1, 4, 9, 100]
+    assert c.lows() == [1, 3, 6, 67]

@@ -5,8 +5,11 @@ Desk's policies learn the last few steps of a task and not the approach before t
 because a fixed start distribution puts too few starts just beyond what the policy can do.
 :class:`StartCurriculum` (after Florensa et al. 2017, "Reverse curriculum generation") starts a
 share of the *training* episodes (``StartCurriculumConfig.share``) ``j`` scripted-solver steps
-short of the goal's own task done, ``j`` uniform in ``[1, reach_g]``, and after every rollout
-moves each goal's reach from the success of its last ``window`` curriculum episodes:
+short of the goal's own task done, ``j`` uniform in ``[1, reach_g]``, or for a ``frontier``
+share of them in the band ``[ceil(reach_g / growth), reach_g]``, so that a reach past the
+path's length trains from the free start itself; after every rollout it moves each goal's
+reach from the success of its last ``window`` curriculum episodes (the frontier's, when
+``frontier`` > 0):
 
     rate >= raise_at:  reach_g <- min(max_reach, ceil(reach_g * growth))
     rate <  lower_at:  reach_g <- max(first_reach, floor(reach_g / growth))
@@ -35,7 +38,8 @@ from difvar.utils import read_json_if_present, write_json
 __all__ = ["CURRICULUM_FILE", "StartCurriculum", "next_reach"]
 
 CURRICULUM_FILE = "start_curriculum.json"
-CURRICULUM_START = "curriculum"  # DeskEnv.start_kind of an episode the curriculum started
+CURRICULUM_START = "curriculum"  # DeskEnv.start_kind: started by the curriculum in [1, reach]
+FRONTIER_START = "frontier"  # ... in the band [ceil(reach / growth), reach]
 
 
 def next_reach(reach: int, rate: float, cfg: StartCurriculumConfig) -> int:
@@ -78,8 +82,14 @@ class StartCurriculum(BaseCallback):
         self.history: list[dict[str, Any]] = list(saved.get("history", []))
         self.outcomes: list[deque[bool]] = [deque(maxlen=cfg.window) for _ in range(n_intents)]
 
+    def lows(self) -> list[int]:
+        """Each goal's nearest frontier start ``ceil(reach / growth)`` (solver steps)."""
+        return [min(r, max(1, math.ceil(r / self.cfg.growth))) for r in self.reaches]
+
     def _send(self) -> None:
-        self.training_env.env_method("set_start_curriculum", self.cfg.share, self.reaches)
+        self.training_env.env_method(
+            "set_start_curriculum", self.cfg.share, self.reaches, self.cfg.frontier, self.lows()
+        )
 
     def _on_training_start(self) -> None:
         self._send()
@@ -87,8 +97,9 @@ class StartCurriculum(BaseCallback):
     def _on_step(self) -> bool:
         dones: np.ndarray = self.locals["dones"]
         infos: list[dict[str, Any]] = self.locals["infos"]
+        counted = FRONTIER_START if self.cfg.frontier > 0 else CURRICULUM_START
         for k in np.flatnonzero(dones):
-            if infos[k].get("start_kind") == CURRICULUM_START:
+            if infos[k].get("start_kind") == counted:
                 goal = int(infos[k]["goal"])
                 self.outcomes[goal].append(bool(infos[k].get("is_success", False)))
         return True

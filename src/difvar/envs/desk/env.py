@@ -90,7 +90,8 @@ class DeskEnv(CommandEnv):
     With ``action_feedback`` (:class:`CommandEnv`) a move against the workspace's bounds or a
     surface, opening open fingers, closing closed ones and "stay" did nothing.
 
-    Attributes ``start_kind`` (``"free"``, ``"near"``, ``"path"`` or ``"curriculum"``) and
+    Attributes ``start_kind`` (``"free"``, ``"near"``, ``"path"``, ``"curriculum"`` or
+    ``"frontier"``) and
     ``start_task`` (the task the start was drawn for, or None) record the episode's start, for
     diagnostics and the training curriculum only (the policy never sees them; every step's
     info carries ``start_kind``).
@@ -135,6 +136,8 @@ class DeskEnv(CommandEnv):
         self.start_on_path = float(start_on_path)
         self.curriculum_share = 0.0
         self.curriculum_reaches: list[int] = []
+        self.curriculum_frontier = 0.0
+        self.curriculum_lows: list[int] = []
         if domain not in LAYOUTS:
             raise ValueError(f"domain must be one of {tuple(LAYOUTS)}, got {domain!r}")
         self.layout = LAYOUTS[domain]
@@ -241,8 +244,10 @@ class DeskEnv(CommandEnv):
         m.tip = m.free_start(rng)
         self.start_kind, self.start_task = "free", None
         if self.curriculum_share > 0 and rng.random() < self.curriculum_share:
-            self.start_kind, self.start_task = "curriculum", goal
-            self.walk_solver_path(goal, rng, self.curriculum_reaches[goal])
+            frontier = self.curriculum_frontier > 0 and rng.random() < self.curriculum_frontier
+            self.start_kind, self.start_task = ("frontier" if frontier else "curriculum"), goal
+            low = self.curriculum_lows[goal] if frontier else 1
+            self.walk_solver_path(goal, rng, self.curriculum_reaches[goal], nearest=low)
         elif self.start_on_path > 0 and rng.random() < self.start_on_path:
             self.start_kind, self.start_task = "path", int(rng.integers(self.n_intents))
             self.walk_solver_path(self.start_task, rng)
@@ -252,14 +257,20 @@ class DeskEnv(CommandEnv):
         self._sync(full=True)
 
     def walk_solver_path(
-        self, task: int, rng: np.random.Generator, remaining: int | None = None
+        self,
+        task: int,
+        rng: np.random.Generator,
+        remaining: int | None = None,
+        nearest: int = 1,
     ) -> int:
         """Move the mechanics ``k`` solver steps towards ``task`` (drawn independently of the
         goal, except in the training curriculum): ``k = n - j``, ``n`` the steps the solver
-        needs from here (at most the episode length), ``j`` uniform in ``[1, min(n, r)]``
-        (``k >= 0``), ``r`` = ``remaining`` or ``start_path_remaining``, so the start is ``j``
-        steps short of the task done (with ``r >= n`` anywhere along the path, from the free
-        start on). The light task becomes the one that toggles the bulb. Returns ``k``."""
+        needs from here (at most the episode length), ``j`` uniform in
+        ``[min(n, nearest), min(n, r)]`` (``k >= 0``), ``r`` = ``remaining`` or
+        ``start_path_remaining``, so the start is ``j`` steps short of the task done (with
+        ``r >= n`` anywhere along the path, from the free start on; with ``nearest >= n``
+        the free start itself). The light task becomes the one that toggles the bulb.
+        Returns ``k``."""
         reach = self.start_path_remaining if remaining is None else int(remaining)
         m = self.mechanics
         if task in (INTENT_LIGHT_ON, INTENT_LIGHT_OFF):
@@ -269,7 +280,8 @@ class DeskEnv(CommandEnv):
         while n < self.episode_length and not trial.goal_done(task):
             act_on(trial, solver.oracle_action(trial, task, self.action_step), self.action_step)
             n += 1
-        k = max(0, n - int(rng.integers(1, max(1, min(n, reach)) + 1)))
+        hi = max(1, min(n, reach))
+        k = max(0, n - int(rng.integers(min(hi, max(1, nearest)), hi + 1)))
         for _ in range(k):
             act_on(m, solver.oracle_action(m, task, self.action_step), self.action_step)
         return k
@@ -292,19 +304,28 @@ class DeskEnv(CommandEnv):
         tip = np.clip(target + offset * self.action_step, WS_LO, WS_HI)
         return m.free_start(rng, tip, tip)
 
-    def set_start_curriculum(self, share: float, reaches: Any) -> None:
+    def set_start_curriculum(
+        self, share: float, reaches: Any, frontier: float = 0.0, lows: Any = None
+    ) -> None:
         """Training only: later episodes start, with probability ``share``, ``j`` solver steps
-        short of the goal's own task done, ``j`` uniform in ``[1, reaches[goal]]`` (``reaches``:
-        ``(n_intents,)`` ints >= 1, solver steps); ``share`` 0 turns the curriculum off. The
-        other episodes draw the start as evaluation does."""
+        short of the goal's own task done, ``j`` uniform in ``[1, reaches[goal]]``
+        (``start_kind`` "curriculum"), or, for a ``frontier`` share of them, in
+        ``[lows[goal], reaches[goal]]`` ("frontier"): ``reaches`` and ``lows`` are
+        ``(n_intents,)`` ints >= 1 (solver steps; ``lows`` default 1). ``share`` 0 turns the
+        curriculum off. The other episodes draw the start as evaluation does."""
         r = [int(x) for x in np.asarray(reaches).reshape(-1)]
-        if not 0.0 <= share <= 1.0:
-            raise ValueError(f"curriculum share must be in [0, 1], got {share}")
+        lo = [1] * len(r) if lows is None else [int(x) for x in np.asarray(lows).reshape(-1)]
+        for name, p_ in (("share", share), ("frontier", frontier)):
+            if not 0.0 <= p_ <= 1.0:
+                raise ValueError(f"curriculum {name} must be in [0, 1], got {p_}")
         if len(r) != self.n_intents or min(r) < 1:
             raise ValueError(
                 f"curriculum reaches must be {self.n_intents} ints >= 1, got {reaches}"
             )
+        if len(lo) != len(r) or any(not 1 <= a <= b for a, b in zip(lo, r, strict=True)):
+            raise ValueError(f"curriculum lows must be {len(r)} ints in [1, reach], got {lows}")
         self.curriculum_share, self.curriculum_reaches = float(share), r
+        self.curriculum_frontier, self.curriculum_lows = float(frontier), lo
 
     def _observe(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         obs, info = super()._observe()
