@@ -33,13 +33,12 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 from difvar.config import StartCurriculumConfig
+from difvar.envs.desk.env import CURRICULUM_START, FRONTIER_START
 from difvar.utils import read_json_if_present, write_json
 
 __all__ = ["CURRICULUM_FILE", "StartCurriculum", "next_reach"]
 
 CURRICULUM_FILE = "start_curriculum.json"
-CURRICULUM_START = "curriculum"  # DeskEnv.start_kind: started by the curriculum in [1, reach]
-FRONTIER_START = "frontier"  # ... in the band [ceil(reach / growth), reach]
 
 
 def next_reach(reach: int, rate: float, cfg: StartCurriculumConfig) -> int:

@@ -52,6 +52,8 @@ from difvar.envs.desk.layout import (
 from difvar.envs.desk.mechanics import DeskMechanics
 from difvar.envs.desk.scene import desk_urdf, pill_case_urdf
 
+CURRICULUM_START = "curriculum"  # start_kind: the training curriculum, j in [1, reach]
+FRONTIER_START = "frontier"  # ... its frontier band, j in [low, reach]
 DESK_CAMERA = Camera(eye=(0.25, -1.30, 0.95), target=(0.50, 0.02, -0.05), fov=35.0, far=4.0)
 
 
@@ -90,11 +92,10 @@ class DeskEnv(CommandEnv):
     With ``action_feedback`` (:class:`CommandEnv`) a move against the workspace's bounds or a
     surface, opening open fingers, closing closed ones and "stay" did nothing.
 
-    Attributes ``start_kind`` (``"free"``, ``"near"``, ``"path"``, ``"curriculum"`` or
-    ``"frontier"``) and
-    ``start_task`` (the task the start was drawn for, or None) record the episode's start, for
-    diagnostics and the training curriculum only (the policy never sees them; every step's
-    info carries ``start_kind``).
+    Attributes ``start_kind`` (``"free"``, ``"near"``, ``"path"``, ``CURRICULUM_START`` or
+    ``FRONTIER_START``) and ``start_task`` (the task the start was drawn for, or None) record
+    the episode's start, for diagnostics and the training curriculum only (the policy never
+    sees them; every step's info carries ``start_kind``).
 
     Training only, :meth:`set_start_curriculum` (:class:`difvar.rl.curriculum.StartCurriculum`)
     adds an adaptive reverse curriculum: a share of episodes starts along the solver's path of
@@ -245,7 +246,8 @@ class DeskEnv(CommandEnv):
         self.start_kind, self.start_task = "free", None
         if self.curriculum_share > 0 and rng.random() < self.curriculum_share:
             frontier = self.curriculum_frontier > 0 and rng.random() < self.curriculum_frontier
-            self.start_kind, self.start_task = ("frontier" if frontier else "curriculum"), goal
+            self.start_kind = FRONTIER_START if frontier else CURRICULUM_START
+            self.start_task = goal
             low = self.curriculum_lows[goal] if frontier else 1
             self.walk_solver_path(goal, rng, self.curriculum_reaches[goal], nearest=low)
         elif self.start_on_path > 0 and rng.random() < self.start_on_path:
