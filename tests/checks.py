@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 import pytest
 import torch
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 
 def assert_rates_add_up(res: dict[str, Any]) -> None:
@@ -38,3 +39,16 @@ def nearest_centroid_accuracy(rep: Path, features: np.ndarray, labels: np.ndarra
         z = model.encode_sound(torch.as_tensor(features))[1]
     c = torch.nn.functional.normalize(model.centroids, dim=1)
     return float((torch.argmax(z @ c.T, dim=1).numpy() == labels).mean())
+
+
+def last_scalars(run: Path, prefix: str) -> dict[str, float]:
+    """The last value of every TensorBoard scalar under ``prefix`` in ``run/tb`` (what a
+    training run logged, to check it against what it wrote elsewhere)."""
+    out: dict[str, float] = {}
+    for events in sorted((run / "tb").rglob("events.out.tfevents.*")):
+        acc = EventAccumulator(str(events))
+        acc.Reload()
+        for tag in acc.Tags()["scalars"]:
+            if tag.startswith(prefix):
+                out[tag] = acc.Scalars(tag)[-1].value
+    return out

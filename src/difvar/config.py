@@ -343,8 +343,8 @@ class StartCurriculumConfig(StrictModel):
     band ``[ceil(reach / growth), reach]`` (the farthest starts; at a reach past the path's
     length, the free start). Each goal's reach grows by ``growth`` when those episodes (the
     frontier's, when there is one) succeed at least ``raise_at`` of the time and shrinks when
-    they succeed less than ``lower_at``. Only the training envs change: evaluation draws the world's own starts.
-    The reward stays Dif-VAR's.
+    they succeed less than ``lower_at``. Only the training envs change: evaluation draws the
+    world's own starts. The reward stays Dif-VAR's.
     """
 
     share: float = Field(

@@ -5,8 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from checks import last_scalars
 from rl_budgets import tiny_rl
-from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from difvar.config import StartCurriculumConfig
 from difvar.methods import get_method
@@ -32,17 +32,6 @@ def test_the_curriculum_config_refuses_what_cannot_work() -> None:
         StartCurriculumConfig(first_reach=8, max_reach=4)
     with pytest.raises(ValueError, match="start_curriculum"):
         tiny_rl(env="row", start_curriculum=StartCurriculumConfig(share=0.5))
-
-
-def _last_scalars(run: Path, prefix: str) -> dict[str, float]:
-    out: dict[str, float] = {}
-    for events in sorted((run / "tb").rglob("events.out.tfevents.*")):
-        acc = EventAccumulator(str(events))
-        acc.Reload()
-        for tag in acc.Tags()["scalars"]:
-            if tag.startswith(prefix):
-                out[tag] = acc.Scalars(tag)[-1].value
-    return out
 
 
 def test_training_moves_each_goals_reach_by_its_own_episodes(tmp_path: Path) -> None:
@@ -79,9 +68,9 @@ def test_training_moves_each_goals_reach_by_its_own_episodes(tmp_path: Path) -> 
         last[g] = change["reach"]
     assert list(last.values()) == saved["reaches"]
     assert sum(r < 6 for r in saved["reaches"]) >= 3, saved  # 8 frontier episodes per goal
-    logged = _last_scalars(tmp_path, "curriculum/reach_")
+    logged = last_scalars(tmp_path, "curriculum/reach_")
     assert [logged[f"curriculum/reach_{g}"] for g in range(4)] == saved["reaches"]
-    assert _last_scalars(tmp_path, "curriculum/success_")
+    assert last_scalars(tmp_path, "curriculum/success_")
 
 
 def test_a_continued_run_starts_from_the_reaches_of_the_run_it_continues(tmp_path: Path) -> None:

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from checks import last_scalars
 from rl_budgets import tiny_rl
-from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from difvar.envs import make_env
 from difvar.methods import get_method
@@ -40,18 +40,6 @@ def test_env_draws_goals_by_its_weights(wordset: Path) -> None:
         env.close()
 
 
-def _scalars(run: Path, prefix: str) -> dict[str, float]:
-    """The last value of every TensorBoard scalar under ``prefix`` in ``run/tb``."""
-    out: dict[str, float] = {}
-    for events in sorted((run / "tb").rglob("events.out.tfevents.*")):
-        acc = EventAccumulator(str(events))
-        acc.Reload()
-        for tag in acc.Tags()["scalars"]:
-            if tag.startswith(prefix):
-                out[tag] = acc.Scalars(tag)[-1].value
-    return out
-
-
 def test_training_by_failure_logs_success_and_sets_weights(tiny_rep: Path, tmp_path: Path) -> None:
     cfg = tiny_rl(
         steps=192,
@@ -60,8 +48,8 @@ def test_training_by_failure_logs_success_and_sets_weights(tiny_rep: Path, tmp_p
         env_kwargs={"episode_length": 6},
     )
     get_method("difvar-flat").train(cfg, tmp_path, rep=tiny_rep, progress=False)
-    success = _scalars(tmp_path, "goals/success_")
-    weights = _scalars(tmp_path, "goals/weight_")
+    success = last_scalars(tmp_path, "goals/success_")
+    weights = last_scalars(tmp_path, "goals/weight_")
     assert len(weights) == 4 and success  # 32 episodes: every intent drawn
     assert sum(weights.values()) == pytest.approx(1.0, abs=1e-5)
     rates = [success.get(f"goals/success_{i}") for i in range(4)]
@@ -80,7 +68,7 @@ def test_every_method_that_draws_goals_samples_them_by_failure(tmp_path: Path) -
         env_kwargs={"episode_length": 6},
     )
     get_method("oracle").train(cfg, tmp_path, progress=False)
-    weights = _scalars(tmp_path, "goals/weight_")
+    weights = last_scalars(tmp_path, "goals/weight_")
     assert len(weights) == 4 and sum(weights.values()) == pytest.approx(1.0, abs=1e-5)
 
 
