@@ -381,15 +381,21 @@ def evaluate(
         bool, typer.Option(help="sample actions instead of the policy's mode")
     ] = False,
     mask_failed_actions: bool = config_option(EvalConfig, "mask_failed_actions"),
+    mask_tried_actions: bool = config_option(EvalConfig, "mask_tried_actions"),
+    revisit_tolerance: float = config_option(EvalConfig, "revisit_tolerance"),
 ) -> None:
-    """Success rate per intent; writes RUN/eval-<domain>[-train-voices][-masked].json."""
+    """Success rate per intent; writes RUN/eval-<domain>[-train-voices][-masked][-tried].json."""
     from difvar.audio import ensure_corpus
     from difvar.methods import get_method
-    from difvar.methods.base import eval_file_name, label_usage_of
+    from difvar.methods.base import eval_cfg_file_name, label_usage_of
     from difvar.utils import check_destination, describe_os_error, write_json
 
-    if stochastic and mask_failed_actions:
-        fail("--mask-failed-actions masks greedy actions: drop --stochastic or it")
+    for flag, on in (
+        ("--mask-failed-actions", mask_failed_actions),
+        ("--mask-tried-actions", mask_tried_actions),
+    ):
+        if stochastic and on:
+            fail(f"{flag} masks greedy actions: drop --stochastic or it")
     cfg = EvalConfig(
         domain=domain,
         voices=voices,
@@ -397,9 +403,11 @@ def evaluate(
         seeds=seeds,
         deterministic=not stochastic,
         mask_failed_actions=mask_failed_actions,
+        mask_tried_actions=mask_tried_actions,
+        revisit_tolerance=revisit_tolerance,
     )
     rl = check_trained_run(run)
-    dest = run / eval_file_name(domain, not stochastic, voices, mask_failed_actions)
+    dest = run / eval_cfg_file_name(cfg)
     check_destination(dest, folder=False, what="evaluation")
     ensure_corpus(rl.sounds)  # a fresh clone builds the run's sound set first (offline TTS)
     name = method or rl.method
@@ -541,6 +549,7 @@ def serve(
     mask_failed_actions: bool | None = config_option(
         ServeConfig, "mask_failed_actions", "--mask-failed-actions/--no-mask-failed-actions"
     ),
+    mask_tried_actions: bool = config_option(ServeConfig, "mask_tried_actions"),
 ) -> None:
     """Web app to teach, fine-tune and try the robot in a browser, and the robot's HTTP API."""
     from difvar.serve.app import ServeSetupError
@@ -555,7 +564,9 @@ def serve(
             port,
             pairs or data_dir() / "pairs" / name,
             state or data_dir() / "serve" / name,
-            ServeConfig(mask_failed_actions=mask_failed_actions),
+            ServeConfig(
+                mask_failed_actions=mask_failed_actions, mask_tried_actions=mask_tried_actions
+            ),
         )
     except ServeSetupError as exc:
         fail(str(exc))

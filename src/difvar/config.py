@@ -511,6 +511,12 @@ class FinetuneConfig(StrictModel):
         return kw
 
 
+#: greedy decoding with tried actions masked: a view within this relative L2 distance of a
+#: remembered one is that view again (the worlds' views repeat exactly; a real camera's noise
+#: needs more)
+REVISIT_TOLERANCE = 1e-3
+
+
 class EvalConfig(StrictModel):
     """Evaluation: success rate per intent and per domain."""
 
@@ -531,12 +537,26 @@ class EvalConfig(StrictModel):
         "info['action_effect'] = -1: a move into a wall, closing closed fingers) until an "
         "action changes the world; 'stay' is never masked; False = plain greedy (the paper)",
     )
+    mask_tried_actions: bool = Field(
+        False,
+        description="greedy actions with a memory of the episode: from a view the robot has "
+        "already acted from, the best action not yet taken from it (breaks the loops of a "
+        "policy that sees only the present); 'stay' is never masked; False = plain greedy",
+    )
+    revisit_tolerance: float = Field(
+        REVISIT_TOLERANCE,
+        gt=0.0,
+        lt=1.0,
+        description="mask_tried_actions: a view within this relative L2 distance of a "
+        "remembered one (the policy's observation without the goal) counts as seen",
+    )
     seed: int = Field(10_000, ge=0)
 
     @model_validator(mode="after")
     def _mask_needs_greedy(self) -> EvalConfig:
-        if self.mask_failed_actions and not self.deterministic:
-            raise ValueError("mask_failed_actions masks greedy actions: it needs deterministic")
+        for name in ("mask_failed_actions", "mask_tried_actions"):
+            if getattr(self, name) and not self.deterministic:
+                raise ValueError(f"{name} masks greedy actions: it needs deterministic")
         return self
 
     def env_seed(self, s: int) -> int:

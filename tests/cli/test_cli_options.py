@@ -140,12 +140,20 @@ def test_a_discount_out_of_range_is_refused(tmp_path: Any) -> None:
     assert "--gamma" in res.output and not out.exists()
 
 
-def test_masked_sampling_is_refused(tmp_path: Any) -> None:
+@pytest.mark.parametrize("flag", ["--mask-failed-actions", "--mask-tried-actions"])
+def test_masked_sampling_is_refused(tmp_path: Any, flag: str) -> None:
+    res = runner.invoke(app, ["evaluate", "--run", str(tmp_path), "--stochastic", flag])
+    assert res.exit_code == 2 and len(res.output.strip().splitlines()) == 1, res.output
+    assert flag in res.output and not any(tmp_path.iterdir())
+
+
+def test_a_revisit_tolerance_out_of_range_is_one_line(tmp_path: Any) -> None:
     res = runner.invoke(
-        app, ["evaluate", "--run", str(tmp_path), "--stochastic", "--mask-failed-actions"]
+        app,
+        ["evaluate", "--run", str(tmp_path), "--mask-tried-actions", "--revisit-tolerance", "2"],
     )
     assert res.exit_code == 2 and len(res.output.strip().splitlines()) == 1, res.output
-    assert "--mask-failed-actions" in res.output and not any(tmp_path.iterdir())
+    assert "--revisit-tolerance" in res.output and not any(tmp_path.iterdir())
 
 
 def _default(cmd: list[str], option: str) -> str:

@@ -541,3 +541,32 @@ def test_a_feedback_policy_reads_the_reported_effect_and_the_mask_skips_failed_a
     masked.act(image, state[:-1], goal, reference)
     want = masked.act(image, state[:-1], goal, reference, 1.0).action
     assert masked.act(image, state[:-1], goal, memory, 1.0).action == want  # the mask cleared
+
+
+def test_the_tried_action_mask_answers_a_new_move_from_a_view_seen_again(tiny_run: Path) -> None:
+    """``mask_tried_actions``: the same view sent again gets the best move not yet answered
+    from it, where plain greedy answers the same move every time; a new memory forgets."""
+    from difvar.envs import make_env
+    from difvar.serve.robot import Robot
+
+    plain, tried = Robot(tiny_run), Robot(tiny_run, mask_tried_actions=True)
+    d = int(plain.rep.embed_dim)
+    goal = np.full(d, 1.0 / np.sqrt(d), np.float32)
+    env = make_env("row", goal_intent=0)
+    try:
+        for seed in range(20):  # a view from which the tiny policy moves (not stays)
+            env.reset(seed=seed)
+            image, state = env.camera_image(), env.robot_state()
+            first = plain.act(image, state, goal, plain.new_memory()).action
+            if first != plain.stay:
+                break
+        assert first != plain.stay, "no view of 20 where the tiny policy moves"
+    finally:
+        env.close()
+    memory = tried.new_memory()
+    answers = [tried.act(image, state, goal, memory).action for _ in range(tried.n_actions - 1)]
+    moves = [a for a in answers if a != tried.stay]
+    assert answers[0] == first and len(set(moves)) == len(moves) > 1
+    assert tried.act(image, state, goal, tried.new_memory()).action == first
+    with pytest.raises(ValueError, match="tried-action mask"):
+        tried.act(image, state, goal)

@@ -137,25 +137,35 @@ class Method(abc.ABC):
         run = Path(run_dir)
         result = self.evaluate_run(run, cfg, progress)
         result.setdefault("label_usage", label_usage_of(run))
-        write_json(
-            run
-            / eval_file_name(cfg.domain, cfg.deterministic, cfg.voices, cfg.mask_failed_actions),
-            result,
-        )
+        write_json(run / eval_cfg_file_name(cfg), result)
         return result
 
 
 def eval_file_name(
-    domain: str, deterministic: bool = True, voices: str = "unseen", masked: bool = False
+    domain: str,
+    deterministic: bool = True,
+    voices: str = "unseen",
+    masked: bool = False,
+    tried: bool = False,
 ) -> str:
     """``eval-<domain>.json``: the place ``domain`` with unseen voices (the paper's test).
 
     ``-train-voices`` is added for training speakers, ``-stochastic`` for sampled actions,
-    ``-masked`` for greedy actions with failed actions masked (``mask_failed_actions``).
+    ``-masked`` for greedy actions with failed actions masked (``mask_failed_actions``),
+    ``-tried`` for greedy actions that avoid the actions already tried from a view
+    (``mask_tried_actions``).
     """
     voice_part = "" if voices == "unseen" else f"-{voices}-voices"
-    mode = ("-masked" if masked else "") if deterministic else "-stochastic"
+    greedy = ("-masked" if masked else "") + ("-tried" if tried else "")
+    mode = greedy if deterministic else "-stochastic"
     return f"eval-{domain}{voice_part}{mode}.json"
+
+
+def eval_cfg_file_name(cfg: EvalConfig) -> str:
+    """:func:`eval_file_name` of an evaluation config."""
+    return eval_file_name(
+        cfg.domain, cfg.deterministic, cfg.voices, cfg.mask_failed_actions, cfg.mask_tried_actions
+    )
 
 
 def run_config(run_dir: Path) -> RLConfig:

@@ -16,8 +16,9 @@ import torch
 from rich.progress import Progress
 from stable_baselines3.common.vec_env import VecEnv
 
-from difvar.config import EvalConfig, RLConfig
+from difvar.config import REVISIT_TOLERANCE, EvalConfig, RLConfig
 from difvar.representation import RewardModel
+from difvar.rl.policy import IMAGE_FEATURES_KEY
 from difvar.rl.reward import IntrinsicRewardVecEnv, run_reward_env
 from difvar.rl.vec import goal_vec_env, run_env_kwargs
 
@@ -49,8 +50,7 @@ class FailedActionMask:
 
     def choose(self, scores: np.ndarray) -> np.ndarray:
         """The best unmasked action per env ``(n,)`` int64 from scores ``(n, n_actions)``."""
-        masked = np.where(self.blocked, -np.inf, np.asarray(scores, dtype=np.float64))
-        return masked.argmax(axis=1).astype(np.int64)
+        return greedy_choice(scores, self.blocked)
 
     def update(self, actions: np.ndarray, dones: np.ndarray, infos: list[dict[str, Any]]) -> None:
         """After a step: mask an action that did nothing, clear after an effect or a reset."""
@@ -65,28 +65,148 @@ class FailedActionMask:
                 self.blocked[i] = False
 
 
+#: observation entries that are the camera's view: the image, or Dif-VAR's features h^I of it,
+#: and v^I. Not M_t, whose sensors may be noisy (Home's occupancy grid) and whose pose the
+#: camera shows, nor the goal or the policy's memory of its actions.
+VIEW_KEYS = frozenset({"image", IMAGE_FEATURES_KEY, "v_image"})
+
+
+def view_parts(obs: dict[str, np.ndarray]) -> list[np.ndarray]:
+    """The camera's view in a (policy) observation: its :data:`VIEW_KEYS` entries as ``(n, k)``
+    float64 per env, in key order."""
+    keys = sorted(k for k in obs if k in VIEW_KEYS)
+    if not keys:
+        raise ValueError(f"an observation without a view ({sorted(obs)}): nothing to remember")
+    return [np.asarray(obs[k], np.float64).reshape(len(obs[k]), -1) for k in keys]
+
+
+class TriedActionMask:
+    """Greedy decoding with a memory of the episode: from a view it has already acted from, the
+    robot takes the best action it has not taken from that view yet.
+
+    A greedy policy without memory acts the same whenever it sees the same thing, so once a
+    sequence of actions brings it back to a view it has seen, it repeats the sequence to the end
+    of the episode (a loop that :class:`FailedActionMask` breaks only when it has length one).
+    Here each env remembers the camera's views of its episode with the actions taken from each.
+    A view is one seen before when every entry of :func:`view_parts` (the image or its features
+    h^I, and v^I) is within ``tolerance`` of the remembered one's, as relative L2 distance; the
+    actions tried from it are masked. The world's ``stay`` action is never masked; a view from which every
+    other action was tried forgets them (the greedy action again); a reset forgets the episode.
+    """
+
+    def __init__(
+        self,
+        n_envs: int,
+        n_actions: int,
+        stay: int | None = None,
+        tolerance: float = REVISIT_TOLERANCE,
+    ) -> None:
+        self.n_actions = n_actions
+        self.stay = stay
+        self.tolerance = tolerance
+        self.views: list[list[list[np.ndarray]]] = [[] for _ in range(n_envs)]  # env, view, part
+        self.tried: list[list[np.ndarray]] = [[] for _ in range(n_envs)]
+        self._current: list[int] = [-1] * n_envs  # this step's view, an index into the memory
+
+    def blocked(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        """Which actions ``(n, n_actions)`` bool each env has tried from its current view; a
+        view not seen before joins the memory."""
+        parts = view_parts(obs)
+        out = np.zeros((len(self.views), self.n_actions), bool)
+        maskable = np.ones(self.n_actions, bool)
+        if self.stay is not None:
+            maskable[self.stay] = False
+        for i in range(len(self.views)):
+            view = [p[i] for p in parts]
+            seen = self._match(i, view)
+            if seen < 0:
+                self.views[i].append(view)
+                self.tried[i].append(np.zeros(self.n_actions, bool))
+                seen = len(self.views[i]) - 1
+            self._current[i] = seen
+            tried = self.tried[i][seen]
+            tried &= maskable
+            if tried[maskable].all():
+                tried[:] = False
+            out[i] = tried
+        return out
+
+    def _match(self, i: int, view: list[np.ndarray]) -> int:
+        """The index of env ``i``'s remembered view closest to ``view`` among those within
+        tolerance in every part, or -1."""
+        if not self.views[i]:
+            return -1
+        close = np.ones(len(self.views[i]), bool)
+        dist = np.zeros(len(self.views[i]))
+        for j, x in enumerate(view):
+            seen = np.stack([v[j] for v in self.views[i]])
+            d = np.linalg.norm(seen - x, axis=1)
+            scale = np.maximum(np.linalg.norm(seen, axis=1), 1e-12)
+            close &= d <= self.tolerance * scale
+            dist += d / scale
+        hits = np.flatnonzero(close)
+        return int(hits[np.argmin(dist[hits])]) if len(hits) else -1
+
+    def update(self, actions: np.ndarray, dones: np.ndarray) -> None:
+        """After a step: each action joins its view's tried set; a reset forgets the episode."""
+        for i, a in enumerate(np.asarray(actions).reshape(-1)):
+            if dones[i]:
+                self.views[i], self.tried[i] = [], []
+            elif self._current[i] >= 0:
+                self.tried[i][self._current[i]][int(a)] = True
+            self._current[i] = -1
+
+
+def greedy_choice(scores: np.ndarray, blocked: np.ndarray) -> np.ndarray:
+    """The best action per env ``(n,)`` int64 outside ``blocked`` ``(n, n_actions)`` bool;
+    an env whose every action is blocked takes its best one."""
+    blocked = blocked & ~blocked.all(axis=1, keepdims=True)
+    masked = np.where(blocked, -np.inf, np.asarray(scores, dtype=np.float64))
+    return masked.argmax(axis=1).astype(np.int64)
+
+
 def run_episodes(
     venv: VecEnv,
     act: Act,
     episodes_per_env: int,
     scores: Scores | None = None,
+    *,
+    mask_failed: bool = True,
+    mask_tried: bool = False,
+    tolerance: float = REVISIT_TOLERANCE,
 ) -> list[list[bool]]:
     """Step ``venv`` with ``act`` until every env has finished ``episodes_per_env`` episodes;
-    with ``scores``, act greedily on them through a :class:`FailedActionMask` instead.
+    with ``scores``, act greedily on them instead, through a :class:`FailedActionMask`
+    (``mask_failed``) and a :class:`TriedActionMask` (``mask_tried``, views within
+    ``tolerance``), the actions either blocks masked.
 
     Returns per env the success flags of its first ``episodes_per_env`` episodes.
     """
     obs = venv.reset()
     results: list[list[bool]] = [[] for _ in range(venv.num_envs)]
-    mask = None
-    if scores is not None:
-        stay = venv.get_attr("stay_action", [0])[0]
-        mask = FailedActionMask(venv.num_envs, int(venv.action_space.n), stay)
+    n, n_actions = venv.num_envs, int(venv.action_space.n) if scores is not None else 0
+    stay = venv.get_attr("stay_action", [0])[0] if scores is not None else None
+    failed = FailedActionMask(n, n_actions, stay) if scores is not None and mask_failed else None
+    tried = (
+        TriedActionMask(n, n_actions, stay, tolerance)
+        if scores is not None and mask_tried
+        else None
+    )
     while min(len(r) for r in results) < episodes_per_env:
-        actions = act(obs) if mask is None else mask.choose(scores(obs))
+        if scores is None:
+            actions = act(obs)
+        else:
+            blocked = np.zeros((n, n_actions), bool)
+            if failed is not None:
+                blocked |= failed.blocked
+            if tried is not None:
+                blocked |= tried.blocked(obs)
+            actions = greedy_choice(scores(obs), blocked)
         obs, _, dones, infos = venv.step(actions)
-        if mask is not None:
-            mask.update(actions, dones, infos)
+        if failed is not None:
+            failed.update(actions, dones, infos)
+        if tried is not None:
+            tried.update(actions, dones)
         for i in np.flatnonzero(dones):
             if len(results[i]) < episodes_per_env:
                 results[i].append(bool(infos[i].get("is_success", False)))
@@ -108,11 +228,13 @@ def evaluate_per_intent(
         make_venv: env seed -> a VecEnv of one env per intent (env i has goal intent i) in the
             policy's observation space; closed here.
         act: policy observations -> actions, without gradients.
-        scores: policy observations -> action scores, for ``cfg.mask_failed_actions``; a
-            method without them cannot be evaluated so (ValueError).
+        scores: policy observations -> action scores, for ``cfg.mask_failed_actions`` and
+            ``cfg.mask_tried_actions``; a method without them cannot be evaluated so
+            (ValueError).
     """
-    if cfg.mask_failed_actions and scores is None:
-        raise ValueError(f"{what}: this method has no action scores to mask failed actions with")
+    masked = cfg.mask_failed_actions or cfg.mask_tried_actions
+    if masked and scores is None:
+        raise ValueError(f"{what}: this method has no action scores to mask actions with")
     per_intent: dict[str, list[bool]] = {}
     with Progress(disable=not progress, transient=True) as bar:
         task = bar.add_task(what, total=cfg.seeds)
@@ -121,7 +243,13 @@ def evaluate_per_intent(
             names = list(venv.get_attr("intent_names", [0])[0])
             with torch.inference_mode():
                 res = run_episodes(
-                    venv, act, cfg.episodes_per_intent, scores if cfg.mask_failed_actions else None
+                    venv,
+                    act,
+                    cfg.episodes_per_intent,
+                    scores if masked else None,
+                    mask_failed=cfg.mask_failed_actions,
+                    mask_tried=cfg.mask_tried_actions,
+                    tolerance=cfg.revisit_tolerance,
                 )
             venv.close()
             for i, flags in enumerate(res):
@@ -174,5 +302,7 @@ def summarize(
         "method": method,
         "deterministic": cfg.deterministic,
         "mask_failed_actions": cfg.mask_failed_actions,
+        "mask_tried_actions": cfg.mask_tried_actions,
+        **({"revisit_tolerance": cfg.revisit_tolerance} if cfg.mask_tried_actions else {}),
         **(extra or {}),
     }

@@ -109,6 +109,7 @@ def build_router(state: ServeState) -> APIRouter:
             "robot_dim": state.robot(ORIGINAL).robot_dim,
             "reads_effect": state.robot(ORIGINAL).reads_effect,
             "masks_failed_actions": state.robot(ORIGINAL).mask_failed_actions,
+            "masks_tried_actions": state.robot(ORIGINAL).mask_tried_actions,
             "pairs": len(state.store.list()),
             "running_job": running[0] if running else None,
         }

@@ -31,7 +31,7 @@ from torch import nn
 
 from difvar.config import RLConfig
 from difvar.envs import CommandEnv, env_class, make_env
-from difvar.rl.evaluate import FailedActionMask
+from difvar.rl.evaluate import FailedActionMask, TriedActionMask, greedy_choice
 from difvar.rl.policy import IMAGE_FEATURES_KEY
 from difvar.rl.reward import PAST_ACTIONS_KEY, ActionHistory, ViewHistory
 
@@ -113,11 +113,13 @@ class EpisodeMemory:
     """What a policy remembers of its episode so far: its last views
     (``PPOConfig.frame_stack``; the current one only when 1) and actions
     (``PPOConfig.action_memory``; none when 0), the action it answered last, and the actions
-    the robot reported did nothing since its world last changed (``failed``)."""
+    the robot reported did nothing since its world last changed (``failed``), and the views it
+    acted from with the actions it answered from each (``tried``)."""
 
     views: ViewHistory
     actions: ActionHistory
     failed: FailedActionMask
+    tried: TriedActionMask
     last_action: int | None = None
 
 
@@ -140,9 +142,18 @@ class Robot:
             never masked); ``False``: plain greedy whatever the robot reports; ``None``: mask
             unless the policy :attr:`reads_effect` (it learnt what to do after a failed action;
             masking took Home's ``home-fsc-aug-fb-long`` from 77.2 to 69.6 %).
+        mask_tried_actions: from a view the episode has already acted from (its features h^I
+            and v^I within :data:`~difvar.config.REVISIT_TOLERANCE`), answer the best
+            action not yet answered from it (:class:`~difvar.rl.evaluate.TriedActionMask`;
+            *stay* is never masked); needs the episode's memory.
     """
 
-    def __init__(self, run_dir: Path, mask_failed_actions: bool | None = None) -> None:
+    def __init__(
+        self,
+        run_dir: Path,
+        mask_failed_actions: bool | None = None,
+        mask_tried_actions: bool = False,
+    ) -> None:
         from stable_baselines3 import PPO
 
         from difvar.methods.base import run_config
@@ -163,6 +174,7 @@ class Robot:
         self.mask_failed_actions = (
             not self.reads_effect if mask_failed_actions is None else bool(mask_failed_actions)
         )
+        self.mask_tried_actions = bool(mask_tried_actions)
         self.image_size = int(self.cfg.image_size)
         self.lock = threading.Lock()  # torch modules are shared by the server's threads
         self.frames = int(self.cfg.ppo.frame_stack)  # views the policy remembers
@@ -183,6 +195,7 @@ class Robot:
             ViewHistory(1, self.frames, hidden, d),
             ActionHistory(1, self.past_actions, self.n_actions),
             FailedActionMask(1, self.n_actions, self.stay),
+            TriedActionMask(1, self.n_actions, self.stay),
         )
 
     def _compile(self, net: ActNet) -> nn.Module:
@@ -236,7 +249,7 @@ class Robot:
             v_goal: ``(d,)`` float32 goal embedding from :meth:`goal`.
             memory: the episode's earlier views and actions (from :meth:`new_memory`), which
                 this view and its action join; required when the policy :attr:`remembers`
-                or :attr:`reads_effect`, and for the failed-action mask.
+                or :attr:`reads_effect`, and for the failed- and tried-action masks.
             effect: what the episode's previous action did, as the robot saw it: +1 it changed
                 the world, -1 it changed nothing (``info["action_effect"]`` of the worlds);
                 ``None`` or 0 on an episode's first view. Required after the first view when
@@ -247,13 +260,16 @@ class Robot:
                 not -1, 0 or +1 (0 only before the episode's first action).
         """
         if memory is None:
-            if self.remembers or self.reads_effect:
+            if self.remembers or self.reads_effect or self.mask_tried_actions:
                 raise ValueError(
                     f"this run's policy remembers {self.frames} views and {self.past_actions} "
                     "actions: pass the episode's memory"
                     if self.remembers
                     else "this run's policy reads its last action's effect: pass the episode's "
                     "memory"
+                    if self.reads_effect
+                    else "the tried-action mask remembers the episode's views: pass the "
+                    "episode's memory"
                 )
             memory = self.new_memory()
         first = memory.last_action is None
@@ -283,7 +299,13 @@ class Robot:
             past_v = torch.from_numpy(views.v[:, :-1].reshape(1, -1))
             past_a = torch.from_numpy(memory.actions.one_hot())
             logits, s, ne, h, v = self.net(img, m, g, past_h, past_v, past_a)
-            action = int(memory.failed.choose(logits.numpy())[0])  # argmax when none failed
+            blocked = memory.failed.blocked.copy()
+            if self.mask_tried_actions:
+                view = {"h_image": h.numpy(), "v_image": v.numpy()}
+                blocked |= memory.tried.blocked(view)
+            action = int(greedy_choice(logits.numpy(), blocked)[0])  # argmax when none masked
+            if self.mask_tried_actions:
+                memory.tried.update(np.array([action]), np.zeros(1, bool))
             sim, nonempty = float(s[0]), bool(ne[0] > 0)
             views.push(h.numpy(), v.numpy())
             memory.actions.push(np.array([action]))

@@ -41,6 +41,12 @@ class ServeConfig(BaseModel):
         "(stay is never masked); False: plain greedy; default: mask unless the policy reads "
         "the effect itself (trained with action_feedback, where masking cost Home 8 points)",
     )
+    mask_tried_actions: bool = Field(
+        False,
+        description="remember the views of each goal's episode: from a view the robot has "
+        "already acted from, answer the best action not yet answered from it (stay is never "
+        "masked; `difvar evaluate --mask-tried-actions`); False: plain greedy",
+    )
     try_steps: int | None = Field(None, description="steps of a Try episode (None: the env's own)")
     job_poll_seconds: float = Field(0.5, description="how often jobs and progress are checked (s)")
 

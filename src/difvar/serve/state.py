@@ -110,7 +110,9 @@ class ServeState:
             if run_id in self._robots:
                 self._robots.move_to_end(run_id)
                 return self._robots[run_id]
-            r = Robot(self.run_path(run_id), self.cfg.mask_failed_actions)
+            r = Robot(
+                self.run_path(run_id), self.cfg.mask_failed_actions, self.cfg.mask_tried_actions
+            )
             self._robots[run_id] = r
             while len(self._robots) > MAX_ROBOTS:
                 self._robots.popitem(last=False)
