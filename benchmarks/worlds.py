@@ -40,6 +40,7 @@ import yaml
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
+from difvar.audio import ensure_corpus  # noqa: E402
 from difvar.config import (  # noqa: E402
     CollectConfig,
     EvalConfig,
@@ -70,8 +71,18 @@ def prune_checkpoints(policy: Path) -> None:
         ck.unlink()
 
 
+#: the greedy decodings a world is tested with: (entry suffix, failed actions masked, tried
+#: actions masked); plain greedy is the paper's
+DECODINGS = (("", False, False), ("_masked", True, False), ("_tried", False, True))
+
+
 def evaluate(
-    policy: Path, domain: str, episodes: int, seeds: int = 1, masked: bool = False
+    policy: Path,
+    domain: str,
+    episodes: int,
+    seeds: int = 1,
+    masked: bool = False,
+    tried: bool = False,
 ) -> dict[str, Any]:
     cfg = EvalConfig(
         domain=domain,  # type: ignore[arg-type]
@@ -79,6 +90,7 @@ def evaluate(
         episodes_per_intent=episodes,
         seeds=seeds,
         mask_failed_actions=masked,
+        mask_tried_actions=tried,
     )
     return get_method(METHOD).evaluate(policy, cfg, progress=False)
 
@@ -167,19 +179,18 @@ def hier_entry(run: Path, labels: list[Path]) -> dict[str, Any]:
         ("original", "original_place_unseen_voices"),
         ("unseen", "unseen_place_before"),
     ):
-        for masked in (False, True):
-            path = run / eval_file_name(domain, masked=masked)
+        for suffix, masked, tried in DECODINGS:
+            path = run / eval_file_name(domain, masked=masked, tried=tried)
             if not path.is_file():
-                if masked:
+                if suffix:
                     continue
                 raise SystemExit(
                     f"{path} is missing: run `difvar evaluate --run {run} --domain {domain} "
                     "--episodes-per-intent 50 --seeds 1` first"
                 )
             ev = read_json(path)
-            name = f"success_{key}" + ("_masked" if masked else "")
-            out[name] = ev["success_rate"]
-            if not masked:
+            out[f"success_{key}{suffix}"] = ev["success_rate"]
+            if not suffix:
                 out[f"per_intent_{key}"] = ev["per_intent"]
     after, ft_steps = finetune_from_labels(labels, run) if labels else ({}, None)
     out["success_unseen_place_after"] = {k: v["success_rate"] for k, v in after.items()}
@@ -310,6 +321,7 @@ def main() -> None:
     if args.word_bins:
         env_kwargs["word_bins"] = args.word_bins
     sounds = default_sounds(args.env)
+    ensure_corpus(sounds)  # a fresh clone builds the world's sound set first (offline TTS)
     run = args.run or ROOT / "checkpoints" / f"{args.env}-{sounds}"
     work = ROOT / "runs" / f"worlds-{args.env}"
     work.mkdir(parents=True, exist_ok=True)
@@ -391,17 +403,17 @@ def main() -> None:
 
     final: dict[str, dict[str, Any]] = {}
     steps_now = int(read_json(policy / "run.json")["steps"])
-    for domain in ("original", "unseen"):  # plain greedy, then with failed actions masked
-        for masked in (False, True):
-            path = policy / eval_file_name(domain, masked=masked)
+    for domain in ("original", "unseen"):  # plain greedy, then the masked decodings
+        for suffix, masked, tried in DECODINGS:
+            path = policy / eval_file_name(domain, masked=masked, tried=tried)
             ev = read_json(path) if path.is_file() else None
             if (
                 ev is None
                 or ev.get("steps") != steps_now
                 or ev.get("episodes_per_intent") != (args.episodes_per_intent)
             ):
-                ev = evaluate(policy, domain, args.episodes_per_intent, masked=masked)
-            final[domain + ("-masked" if masked else "")] = ev
+                ev = evaluate(policy, domain, args.episodes_per_intent, masked=masked, tried=tried)
+            final[domain + suffix] = ev
 
     after: dict[str, Any] = {}
     labels = sorted({int(x) for x in args.labels.split(",") if x.strip()})
@@ -461,8 +473,10 @@ def main() -> None:
         "per_intent_original_place_unseen_voices": final["original"]["per_intent"],
         "success_unseen_place_before": final["unseen"]["success_rate"],
         "per_intent_unseen_place_before": final["unseen"]["per_intent"],
-        "success_original_place_unseen_voices_masked": final["original-masked"]["success_rate"],
-        "success_unseen_place_before_masked": final["unseen-masked"]["success_rate"],
+        "success_original_place_unseen_voices_masked": final["original_masked"]["success_rate"],
+        "success_unseen_place_before_masked": final["unseen_masked"]["success_rate"],
+        "success_original_place_unseen_voices_tried": final["original_tried"]["success_rate"],
+        "success_unseen_place_before_tried": final["unseen_tried"]["success_rate"],
         "success_unseen_place_after": {k: v["success_rate"] for k, v in after.items() if k != "0"},
         "finetune_cells": after,
         "finetune_rl_steps_per_budget": ft_steps,
@@ -473,7 +487,8 @@ def main() -> None:
         "machine": "2-core CPU (developer machine), shared with other jobs",
         "note": "greedy actions; eval-original = original place with unseen voices (Table 1), "
         "eval-unseen = unseen place with unseen voices (Table 3 before); *_masked: greedy with "
-        "failed actions masked (EvalConfig.mask_failed_actions)",
+        "failed actions masked (EvalConfig.mask_failed_actions); *_tried: greedy with the actions "
+        "already taken from a view seen again masked (EvalConfig.mask_tried_actions)",
     }
     if args.hier_run is not None:
         entry["ours_h"] = hier_entry(args.hier_run, args.hier_finetune_from)
