@@ -550,6 +550,7 @@ def serve(
         ServeConfig, "mask_failed_actions", "--mask-failed-actions/--no-mask-failed-actions"
     ),
     mask_tried_actions: bool = config_option(ServeConfig, "mask_tried_actions"),
+    revisit_tolerance: float = config_option(ServeConfig, "revisit_tolerance"),
 ) -> None:
     """Web app to teach, fine-tune and try the robot in a browser, and the robot's HTTP API."""
     from difvar.serve.app import ServeSetupError
@@ -565,7 +566,9 @@ def serve(
             pairs or data_dir() / "pairs" / name,
             state or data_dir() / "serve" / name,
             ServeConfig(
-                mask_failed_actions=mask_failed_actions, mask_tried_actions=mask_tried_actions
+                mask_failed_actions=mask_failed_actions,
+                mask_tried_actions=mask_tried_actions,
+                revisit_tolerance=revisit_tolerance,
             ),
         )
     except ServeSetupError as exc:

@@ -570,3 +570,16 @@ def test_the_tried_action_mask_answers_a_new_move_from_a_view_seen_again(tiny_ru
     assert tried.act(image, state, goal, tried.new_memory()).action == first
     with pytest.raises(ValueError, match="tried-action mask"):
         tried.act(image, state, goal)
+    # one pixel's lowest bit changed: the same view within the default tolerance, a new one
+    # within a tolerance of (almost) zero, where the greedy move is answered again
+    nudged = image.copy()
+    nudged[0, 0, 0] ^= 1
+    for tolerance, again in ((None, False), (1e-300, True)):
+        robot = (
+            tried
+            if tolerance is None
+            else Robot(tiny_run, mask_tried_actions=True, revisit_tolerance=tolerance)
+        )
+        memory = robot.new_memory()
+        assert robot.act(image, state, goal, memory).action == first
+        assert (robot.act(nudged, state, goal, memory).action == first) is again

@@ -29,7 +29,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from difvar.config import RLConfig
+from difvar.config import REVISIT_TOLERANCE, RLConfig
 from difvar.envs import CommandEnv, env_class, make_env
 from difvar.rl.evaluate import FailedActionMask, TriedActionMask, greedy_choice
 from difvar.rl.policy import IMAGE_FEATURES_KEY
@@ -143,9 +143,9 @@ class Robot:
             unless the policy :attr:`reads_effect` (it learnt what to do after a failed action;
             masking took Home's ``home-fsc-aug-fb-long`` from 77.2 to 69.6 %).
         mask_tried_actions: from a view the episode has already acted from (its features h^I
-            and v^I within :data:`~difvar.config.REVISIT_TOLERANCE`), answer the best
-            action not yet answered from it (:class:`~difvar.rl.evaluate.TriedActionMask`;
-            *stay* is never masked); needs the episode's memory.
+            and v^I within ``revisit_tolerance``), answer the best action not yet answered
+            from it (:class:`~difvar.rl.evaluate.TriedActionMask`; *stay* is never masked);
+            needs the episode's memory.
     """
 
     def __init__(
@@ -153,6 +153,7 @@ class Robot:
         run_dir: Path,
         mask_failed_actions: bool | None = None,
         mask_tried_actions: bool = False,
+        revisit_tolerance: float = REVISIT_TOLERANCE,
     ) -> None:
         from stable_baselines3 import PPO
 
@@ -175,6 +176,7 @@ class Robot:
             not self.reads_effect if mask_failed_actions is None else bool(mask_failed_actions)
         )
         self.mask_tried_actions = bool(mask_tried_actions)
+        self.revisit_tolerance = float(revisit_tolerance)
         self.image_size = int(self.cfg.image_size)
         self.lock = threading.Lock()  # torch modules are shared by the server's threads
         self.frames = int(self.cfg.ppo.frame_stack)  # views the policy remembers
@@ -195,7 +197,7 @@ class Robot:
             ViewHistory(1, self.frames, hidden, d),
             ActionHistory(1, self.past_actions, self.n_actions),
             FailedActionMask(1, self.n_actions, self.stay),
-            TriedActionMask(1, self.n_actions, self.stay),
+            TriedActionMask(1, self.n_actions, self.stay, self.revisit_tolerance),
         )
 
     def _compile(self, net: ActNet) -> nn.Module:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from difvar.config import REVISIT_TOLERANCE
+
 
 class ServeConfig(BaseModel):
     """What the server allows and keeps (named limits, no magic numbers in the code)."""
@@ -46,6 +48,13 @@ class ServeConfig(BaseModel):
         description="remember the views of each goal's episode: from a view the robot has "
         "already acted from, answer the best action not yet answered from it (stay is never "
         "masked; `difvar evaluate --mask-tried-actions`); False: plain greedy",
+    )
+    revisit_tolerance: float = Field(
+        REVISIT_TOLERANCE,
+        gt=0.0,
+        lt=1.0,
+        description="mask_tried_actions: a view within this relative L2 distance of a "
+        "remembered one counts as seen (a real camera's noise may need more)",
     )
     try_steps: int | None = Field(None, description="steps of a Try episode (None: the env's own)")
     job_poll_seconds: float = Field(0.5, description="how often jobs and progress are checked (s)")

@@ -111,7 +111,10 @@ class ServeState:
                 self._robots.move_to_end(run_id)
                 return self._robots[run_id]
             r = Robot(
-                self.run_path(run_id), self.cfg.mask_failed_actions, self.cfg.mask_tried_actions
+                self.run_path(run_id),
+                self.cfg.mask_failed_actions,
+                self.cfg.mask_tried_actions,
+                self.cfg.revisit_tolerance,
             )
             self._robots[run_id] = r
             while len(self._robots) > MAX_ROBOTS:
