@@ -60,12 +60,15 @@ def test_masked_greedy_turns_back_from_the_workspace_edge(wordset: Path) -> None
         venv.close()
 
 
-def test_a_run_evaluates_with_the_mask_and_says_so(tiny_run: Path) -> None:
-    cfg = EvalConfig(domain="original", episodes_per_intent=1, seeds=1, mask_failed_actions=True)
+@pytest.mark.parametrize("mask", ["mask_failed_actions", "mask_tried_actions"])
+def test_a_run_evaluates_with_a_mask_and_says_so(tiny_run: Path, mask: str) -> None:
+    cfg = EvalConfig(domain="original", episodes_per_intent=1, seeds=1, **{mask: True})
     res = get_method("difvar-flat").evaluate_run(tiny_run, cfg, progress=False)
-    assert res["mask_failed_actions"] is True and res["episodes"] == 4
+    other = ({"mask_failed_actions", "mask_tried_actions"} - {mask}).pop()
+    assert res[mask] is True and res[other] is False and res["episodes"] == 4
+    assert ("revisit_tolerance" in res) is (mask == "mask_tried_actions")
     with pytest.raises(ValueError, match="deterministic"):
-        EvalConfig(deterministic=False, mask_failed_actions=True)
+        EvalConfig(deterministic=False, **{mask: True})
 
 
 def test_stay_is_never_masked() -> None:
@@ -160,12 +163,3 @@ def test_a_two_step_loop_is_broken(wordset: Path, seed: int) -> None:
         assert len(flags[0]) == 2
     finally:
         venv.close()
-
-
-def test_a_run_evaluates_with_tried_actions_masked_and_says_so(tiny_run: Path) -> None:
-    cfg = EvalConfig(domain="original", episodes_per_intent=1, seeds=1, mask_tried_actions=True)
-    res = get_method("difvar-flat").evaluate_run(tiny_run, cfg, progress=False)
-    assert res["mask_tried_actions"] is True and res["revisit_tolerance"] == 1e-3
-    assert res["mask_failed_actions"] is False and res["episodes"] == 4
-    with pytest.raises(ValueError, match="deterministic"):
-        EvalConfig(deterministic=False, mask_tried_actions=True)
