@@ -13,6 +13,11 @@ episode's intrinsic return (the run's reward, ``ic+``): a policy that only succe
 starts has learned the last steps of a task, not to reach it. ``--solver`` drives the scripted
 solver instead, to check that the reward pays for every task.
 
+``--steps-short J,...`` instead starts every episode exactly J solver steps short of the goal's
+own task done (the training curriculum's frontier starts, ``DeskEnv.set_start_curriculum``) and
+records, per goal and J, success and the action a failed episode repeats over its last 10
+steps (if one does): where along its path a task stops being learnt, and how it fails there.
+
 Writes ``benchmarks/results/desk_starts[_TAG].json`` and prints it.
 """
 
@@ -33,7 +38,7 @@ from stable_baselines3 import PPO  # noqa: E402
 
 from difvar.config import EvalConfig  # noqa: E402
 from difvar.envs import env_class  # noqa: E402
-from difvar.envs.desk import INTENT_LIGHT_OFF, INTENT_LIGHT_ON  # noqa: E402
+from difvar.envs.desk import ACTION_NAMES, INTENT_LIGHT_OFF, INTENT_LIGHT_ON  # noqa: E402
 from difvar.methods.base import run_config  # noqa: E402
 from difvar.representation import load_representation  # noqa: E402
 from difvar.representation.train import REP_FILE  # noqa: E402
@@ -100,22 +105,89 @@ def probe(run: Path, voices: str, episodes: int, stochastic: bool, solver: bool)
     return out
 
 
+LAST_STEPS = 10  # a failed episode "repeats" an action when its last steps are all that one
+
+
+def probe_steps_short(
+    run: Path, voices: str, episodes: int, stochastic: bool, steps_short: list[int]
+) -> dict[str, Any]:
+    """Per goal intent name and J: episodes started J solver steps short of the goal's own
+    task, success, and how often each action is the one a failure repeats at its end."""
+    rl = run_config(run)
+    if rl.env != "desk":
+        raise SystemExit(f"--run {run}: a {rl.env} run; this probe is for Desk runs")
+    torch.set_num_threads(1)
+    rep = load_representation(run / REP_FILE, "cpu")
+    policy = PPO.load(run / POLICY_FILE, device="cpu")
+    names = env_class("desk").intent_names
+    cfg = EvalConfig(domain="original", voices=voices, episodes_per_intent=episodes, seeds=1)
+    out: dict[str, Any] = {}
+    for j in steps_short:
+        venv = intrinsic_eval_env(rl, rep, len(names), cfg, PROBE_SEED + j, "cpu")
+        venv.env_method("set_start_curriculum", 1.0, [j] * len(names), 1.0, [j] * len(names))
+        obs, done = venv.reset(), np.zeros(venv.num_envs, int)
+        recent: list[list[int]] = [[] for _ in range(venv.num_envs)]
+        wins: dict[int, list[bool]] = defaultdict(list)
+        repeated: dict[int, dict[int, int]] = defaultdict(lambda: defaultdict(int))
+        with torch.inference_mode():
+            while done.min() < episodes:
+                act = policy.predict(obs, deterministic=not stochastic)[0]
+                obs, _, dones, infos = venv.step(act)
+                for i, a in enumerate(act):
+                    recent[i] = [*recent[i][-(LAST_STEPS - 1) :], int(a)]
+                for i in np.flatnonzero(dones):
+                    if done[i] < episodes:
+                        ok = bool(infos[i].get("is_success"))
+                        wins[i].append(ok)
+                        if not ok and len(set(recent[i])) == 1:
+                            repeated[i][recent[i][0]] += 1
+                        done[i] += 1
+                    recent[i] = []
+        venv.close()
+        for i, name in enumerate(names):
+            out.setdefault(name, {})[str(j)] = {
+                "episodes": len(wins[i]),
+                "success_rate": float(np.mean(wins[i])),
+                "failures_repeating": {ACTION_NAMES[a]: n for a, n in sorted(repeated[i].items())},
+            }
+    return out
+
+
 def main() -> None:
     ap = policy_probe_parser(__doc__, "a Desk policy folder", episodes=40)
     ap.add_argument("--solver", action="store_true", help="the scripted solver, not the policy")
+    ap.add_argument(
+        "--steps-short",
+        default="",
+        help="comma-separated J: start J solver steps short of the goal's own task instead",
+    )
     args = ap.parse_args()
     t0 = time.time()
     actions = "solver" if args.solver else ("sampled" if args.stochastic else "greedy")
+    short = [int(x) for x in args.steps_short.split(",") if x.strip()]
+    if short and (args.solver or min(short) < 1):
+        ap.error("--steps-short: J >= 1, and for the policy (not with --solver)")
+    per_intent = (
+        probe_steps_short(args.run, args.voices, args.episodes, args.stochastic, short)
+        if short
+        else probe(args.run, args.voices, args.episodes, args.stochastic, args.solver)
+    )
     res = {
         **probe_header(args, actions),
-        "per_intent": probe(args.run, args.voices, args.episodes, args.stochastic, args.solver),
+        **({"steps_short": short} if short else {}),
+        "per_intent": per_intent,
         "wall_seconds": round(time.time() - t0, 1),
     }
     out = result_path(RESULTS, "desk_starts", args.tag)
     write_json(out, res)
     for name, by_start in res["per_intent"].items():
         cells = ", ".join(
-            f"{k} {v['success_rate']:.0%} of {v['episodes']} (return {v['mean_return']:.1f})"
+            f"{k} {v['success_rate']:.0%} of {v['episodes']}"
+            + (
+                f" (return {v['mean_return']:.1f})"
+                if "mean_return" in v
+                else f" (failures repeating {v['failures_repeating']})"
+            )
             for k, v in by_start.items()
         )
         print(f"{name}: {cells}")
