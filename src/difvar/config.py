@@ -547,8 +547,8 @@ class EvalConfig(StrictModel):
         REVISIT_TOLERANCE,
         gt=0.0,
         lt=1.0,
-        description="mask_tried_actions: a view within this relative L2 distance of a "
-        "remembered one (the policy's observation without the goal) counts as seen",
+        description="mask_tried_actions: a camera view within this relative L2 distance of a "
+        "remembered one (image or h^I, and v^I) counts as seen",
     )
     seed: int = Field(10_000, ge=0)
 

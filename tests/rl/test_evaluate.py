@@ -106,7 +106,7 @@ def test_a_view_seen_again_masks_the_actions_tried_from_it() -> None:
     mask.update(np.array([1]), np.array([False]))
     assert not mask.blocked(_views([1.01, 0.0])).any()  # 1 % away: a new view
     mask.update(np.array([0]), np.array([True]))  # a reset forgets the episode
-    assert not mask.blocked(_views(a)).any() and len(mask.views[0]) == 1
+    assert not mask.blocked(_views(a)).any() and len(mask.tried[0]) == 1
 
 
 def test_stay_is_never_masked_from_a_seen_view() -> None:

@@ -90,8 +90,9 @@ class TriedActionMask:
     Here each env remembers the camera's views of its episode with the actions taken from each.
     A view is one seen before when every entry of :func:`view_parts` (the image or its features
     h^I, and v^I) is within ``tolerance`` of the remembered one's, as relative L2 distance; the
-    actions tried from it are masked. The world's ``stay`` action is never masked; a view from which every
-    other action was tried forgets them (the greedy action again); a reset forgets the episode.
+    actions tried from it are masked. The world's ``stay`` action is never masked; a view from
+    which every other action was tried forgets them (the greedy action again); a reset forgets
+    the episode.
     """
 
     def __init__(
@@ -102,46 +103,57 @@ class TriedActionMask:
         tolerance: float = REVISIT_TOLERANCE,
     ) -> None:
         self.n_actions = n_actions
-        self.stay = stay
         self.tolerance = tolerance
-        self.views: list[list[list[np.ndarray]]] = [[] for _ in range(n_envs)]  # env, view, part
+        self.maskable = np.ones(n_actions, bool)
+        if stay is not None:
+            self.maskable[stay] = False
+        # per env: each view part's remembered rows (m, k) with their norms (m,), and per
+        # remembered view the actions tried from it
+        self._parts: list[list[np.ndarray]] = [[] for _ in range(n_envs)]
+        self._norms: list[list[np.ndarray]] = [[] for _ in range(n_envs)]
         self.tried: list[list[np.ndarray]] = [[] for _ in range(n_envs)]
-        self._current: list[int] = [-1] * n_envs  # this step's view, an index into the memory
+        self._current: list[int] = [-1] * n_envs  # this step's view, an index into tried
 
     def blocked(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         """Which actions ``(n, n_actions)`` bool each env has tried from its current view; a
         view not seen before joins the memory."""
         parts = view_parts(obs)
-        out = np.zeros((len(self.views), self.n_actions), bool)
-        maskable = np.ones(self.n_actions, bool)
-        if self.stay is not None:
-            maskable[self.stay] = False
-        for i in range(len(self.views)):
+        out = np.zeros((len(self.tried), self.n_actions), bool)
+        for i in range(len(self.tried)):
             view = [p[i] for p in parts]
             seen = self._match(i, view)
             if seen < 0:
-                self.views[i].append(view)
-                self.tried[i].append(np.zeros(self.n_actions, bool))
-                seen = len(self.views[i]) - 1
+                self._remember(i, view)
+                seen = len(self.tried[i]) - 1
             self._current[i] = seen
             tried = self.tried[i][seen]
-            tried &= maskable
-            if tried[maskable].all():
+            tried &= self.maskable
+            if tried[self.maskable].all():
                 tried[:] = False
             out[i] = tried
         return out
 
+    def _remember(self, i: int, view: list[np.ndarray]) -> None:
+        """Add ``view`` to env ``i``'s memory, with nothing tried from it yet."""
+        norms = [np.linalg.norm(x) for x in view]
+        if not self.tried[i]:
+            self._parts[i] = [x[None] for x in view]
+            self._norms[i] = [np.array([n]) for n in norms]
+        else:
+            self._parts[i] = [np.vstack([p, x]) for p, x in zip(self._parts[i], view, strict=True)]
+            self._norms[i] = [np.r_[m, n] for m, n in zip(self._norms[i], norms, strict=True)]
+        self.tried[i].append(np.zeros(self.n_actions, bool))
+
     def _match(self, i: int, view: list[np.ndarray]) -> int:
         """The index of env ``i``'s remembered view closest to ``view`` among those within
         tolerance in every part, or -1."""
-        if not self.views[i]:
+        if not self.tried[i]:
             return -1
-        close = np.ones(len(self.views[i]), bool)
-        dist = np.zeros(len(self.views[i]))
-        for j, x in enumerate(view):
-            seen = np.stack([v[j] for v in self.views[i]])
+        close = np.ones(len(self.tried[i]), bool)
+        dist = np.zeros(len(self.tried[i]))
+        for seen, norms, x in zip(self._parts[i], self._norms[i], view, strict=True):
             d = np.linalg.norm(seen - x, axis=1)
-            scale = np.maximum(np.linalg.norm(seen, axis=1), 1e-12)
+            scale = np.maximum(norms, 1e-12)
             close &= d <= self.tolerance * scale
             dist += d / scale
         hits = np.flatnonzero(close)
@@ -151,7 +163,7 @@ class TriedActionMask:
         """After a step: each action joins its view's tried set; a reset forgets the episode."""
         for i, a in enumerate(np.asarray(actions).reshape(-1)):
             if dones[i]:
-                self.views[i], self.tried[i] = [], []
+                self._parts[i], self._norms[i], self.tried[i] = [], [], []
             elif self._current[i] >= 0:
                 self.tried[i][self._current[i]][int(a)] = True
             self._current[i] = -1

@@ -303,7 +303,7 @@ class Robot:
             logits, s, ne, h, v = self.net(img, m, g, past_h, past_v, past_a)
             blocked = memory.failed.blocked.copy()
             if self.mask_tried_actions:
-                view = {"h_image": h.numpy(), "v_image": v.numpy()}
+                view = {IMAGE_FEATURES_KEY: h.numpy(), "v_image": v.numpy()}
                 blocked |= memory.tried.blocked(view)
             action = int(greedy_choice(logits.numpy(), blocked)[0])  # argmax when none masked
             if self.mask_tried_actions:
