@@ -21,7 +21,9 @@ from difvar.representation.generalisation import (
 SR = 16000
 ROOM_SNR_DB = 25.0  # room noise this far below the speech's RMS
 MAX_LAG_FRAMES = 5  # MFCC compared up to a few frames of shift (training shifts by up to 8)
-DECISIVE_MARGIN = 0.1  # cosine gap between a clip's best and second-best intent centroid
+PREPARED_SIMILARITY = 0.9  # least cosine between a prepared clip's embedding and the clean one's
+SIMILARITY_GAIN = 0.2  # how much nearer (median cosine) prepared clips are than padded ones
+PREPARED_AGREEMENT = 0.75  # least share of prepared clips heard as the same intent as clean
 
 
 def room_noise(n: int, level: float, rng: np.random.Generator) -> np.ndarray:
@@ -49,6 +51,13 @@ def shift_distance(a: np.ndarray, b: np.ndarray) -> float:
     )
 
 
+def _own_similarity(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cosine similarity of each row of ``a`` ``(n, d)`` with the same row of ``b``: ``(n,)``."""
+    a = a / np.linalg.norm(a, axis=1, keepdims=True)
+    b = b / np.linalg.norm(b, axis=1, keepdims=True)
+    return (a * b).sum(axis=1)
+
+
 def _clips(root: Path, split: str) -> list[tuple[np.ndarray, str]]:
     return [
         (load_audio(root / c.path, SR), c.intent)
@@ -74,13 +83,18 @@ def test_padded_clip_is_heard_as_the_clip(wordset: Path) -> None:
     prepared = np.stack([mfcc(prepare_recording(m)) for m in messy])
     raw = np.stack([mfcc(m) for m in messy])
     z_clean = embed_sounds(model, clean)
-    same = nearest(embed_sounds(model, prepared), cents) == nearest(z_clean, cents)
-    # a clip the classifier hears decisively must be heard the same once padded and trimmed;
-    # where its two best intents are nearly tied, any change of the MFCC may flip it
-    cos = np.sort(z_clean @ (cents / np.linalg.norm(cents, axis=1, keepdims=True)).T, axis=1)
-    decisive = cos[:, -1] - cos[:, -2] >= DECISIVE_MARGIN
-    assert decisive.mean() >= 0.5, "the classifier is undecided on most clips: train it longer"
-    assert same[decisive].all(), f"padded clips heard differently: {np.flatnonzero(~same)}"
+    z_prep, z_raw = embed_sounds(model, prepared), embed_sounds(model, raw)
+    # a prepared clip must sound to the sound branch like the clip itself: its embedding
+    # next to the clean one's, and far nearer than the padded recording's. (Which intent a
+    # 60-step classifier names is no test of this: where its two best intents are nearly
+    # tied, a rounding difference between CPUs flips it.)
+    own_prep, own_raw = _own_similarity(z_prep, z_clean), _own_similarity(z_raw, z_clean)
+    assert own_prep.min() >= PREPARED_SIMILARITY, np.round(own_prep, 2)
+    assert np.median(own_prep) - np.median(own_raw) >= SIMILARITY_GAIN, (own_prep, own_raw)
+    heard = nearest(z_clean, cents)
+    agree_prep = (nearest(z_prep, cents) == heard).mean()
+    agree_raw = (nearest(z_raw, cents) == heard).mean()
+    assert agree_prep >= PREPARED_AGREEMENT and agree_prep > agree_raw, (agree_prep, agree_raw)
     d_prep = np.array([shift_distance(c, p) for c, p in zip(clean, prepared, strict=True)])
     d_raw = np.array([shift_distance(c, r) for c, r in zip(clean, raw, strict=True)])
     d_other = np.median(

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 from pathlib import Path
 
 import gymnasium as gym
@@ -13,28 +14,52 @@ from gymnasium.utils.env_checker import check_env
 
 from difvar.envs import GYM_IDS
 
-# sha256 (first 16 hex digits) of a short trajectory per world and domain: images, robot
-# states, labels, rewards, which clips were drawn and the final RNG state (see
-# ``trajectory_digest``). Recorded before the worlds became packages; a refactor must keep them.
-# home/original changed when Home's episodes stopped ending at success (with
-# ``end_at_success=True`` it is still the old 0f74c517cac30482); desk/* when Desk began to
-# start along the solver's path (with ``start_on_path=0``: still 25f16568..., f3a2094d...).
+# A short trajectory per world and domain (see ``record_trajectory``), pinned in two parts:
+# - what is discrete (labels, which clips were drawn, terminated/truncated, the final RNG
+#   state) as a sha256 digest (first 16 hex digits), which must match exactly;
+# - what is floating point (robot states, rewards, each camera image as 8x8-pixel block means)
+#   in ``REFERENCE``, which must match within the tolerances below. Physics, inverse kinematics
+#   and numpy's vectorised math round differently on different CPUs (an AVX-512 Intel machine
+#   and an AVX2 AMD one give images a few pixels apart), so exact hashes of them cannot pin a
+#   world across the machines CI runs on; a refactor that changes a world still moves these.
+# Rerecord (after a deliberate change of a world, saying why in the commit):
+#   DIFVAR_RECORD_TRAJECTORIES=1 pytest tests/envs/test_worlds.py -k pinned
+# History of the digests: home/original changed when Home's episodes stopped ending at
+# success; desk/* when Desk began to start along the solver's path; all when the floating
+# point parts moved out of the digest into ``REFERENCE`` (session 19).
 PINNED = {
-    "row/original": "e8b9ae04e7aaaec3",
-    "row/unseen": "efb96b7f6b314580",
-    "desk/original": "be18c50237e3ec51",
-    "desk/unseen": "48ae252c8313adbd",
-    "home/original": "ba19c50efc3c7e90",
-    "home/unseen": "8f6fd3ae9a1410e9",
-    "row-real/original": "d1b74bb5b99424d5",
-    "row-real/unseen": "eaf5330e7896a83a",
+    "row/original": "6fa1657df2468eb8",
+    "row/unseen": "3bc53596a443dcc0",
+    "desk/original": "ae88b7f318af9f24",
+    "desk/unseen": "93d8be585e4724b1",
+    "home/original": "137b9c8fe65df9f2",
+    "home/unseen": "c642105f4babeb8a",
+    "row-real/original": "b032dadf17033613",
+    "row-real/unseen": "b8040bd6afa9cfe8",
 }
+REFERENCE = Path(__file__).parent / "data" / "trajectories.npz"
+IMAGE_BLOCK = 8  # pixels per side of the blocks whose mean intensity is pinned
+IMAGE_ATOL = 6.0  # intensity levels (of 255) a block mean may move
+ROBOT_ATOL = 1e-3  # robot state units (m, rad, gripper opening) a state may move
+REWARD_ATOL = 1e-4
 
 
-def trajectory_digest(env, clip_index) -> str:
+def _blocks(image: np.ndarray) -> np.ndarray:
+    """``(3, 64, 64)`` uint8 -> ``(3, 8, 8)`` float32 block means."""
+    c, h, w = image.shape
+    b = IMAGE_BLOCK
+    return image.reshape(c, h // b, b, w // b, b).mean(axis=(2, 4)).astype(np.float32)
+
+
+def record_trajectory(env, clip_index) -> tuple[str, dict[str, np.ndarray]]:
     """Three resets (intent 0, a drawn one, the last), 10 steps each (solver and random moves
-    alternating) and 3 exploration steps after each, hashed."""
+    alternating) and 3 exploration steps after each: the digest of its discrete part and its
+    floating point arrays ``images (n, 3, 8, 8)``, ``robot (n, robot_dim)``, ``reward (n,)``
+    (NaN where an observation came from a reset or an exploration step)."""
     h = hashlib.sha256()
+    images: list[np.ndarray] = []
+    robot: list[np.ndarray] = []
+    rewards: list[float] = []
 
     def feed(obs, info, outcome=None) -> None:
         goal = clip_index(env.goal_bank, obs["goal_sound"])
@@ -43,10 +68,12 @@ def trajectory_digest(env, clip_index) -> str:
             None if k is None else b.paths[k]
             for k, b in ((goal, env.goal_bank), (current, env.bank))
         )
-        h.update(np.ascontiguousarray(obs["image"]).tobytes())
-        h.update(np.asarray(obs["robot"], np.float32).tobytes())
+        images.append(_blocks(np.asarray(obs["image"])))
+        robot.append(np.asarray(obs["robot"], np.float32))
+        rewards.append(np.nan if outcome is None else float(outcome[0]))
         labels = (int(info["view_intent"]), int(info["goal"]), bool(info["is_success"]))
-        h.update(repr((*labels, *(n or "silence" for n in names), outcome)).encode())
+        ends = None if outcome is None else outcome[1:]
+        h.update(repr((*labels, *(n or "silence" for n in names), ends)).encode())
 
     env.action_space.seed(0)
     rng = np.random.default_rng(0)
@@ -56,17 +83,39 @@ def trajectory_digest(env, clip_index) -> str:
         for t in range(10):
             a = env.oracle_action() if t % 2 == 0 else env.action_space.sample()
             obs, reward, terminated, truncated, info = env.step(a)
-            feed(obs, info, (repr(reward), terminated, truncated))
+            feed(obs, info, (reward, terminated, truncated))
         for _ in range(3):
             feed(*env.exploration_step(rng))
     h.update(json.dumps(env.np_random.bit_generator.state, sort_keys=True).encode())
-    return h.hexdigest()[:16]
+    arrays = {"images": np.stack(images), "robot": np.stack(robot), "reward": np.array(rewards)}
+    return h.hexdigest()[:16], arrays
+
+
+def _record(key: str, arrays: dict[str, np.ndarray]) -> None:
+    """Adds ``key``'s arrays to ``REFERENCE`` (atomically, keeping the other worlds')."""
+    kept = dict(np.load(REFERENCE)) if REFERENCE.is_file() else {}
+    kept.update({f"{key}:{name}": a for name, a in arrays.items()})
+    REFERENCE.parent.mkdir(parents=True, exist_ok=True)
+    tmp = REFERENCE.with_suffix(".tmp.npz")
+    np.savez_compressed(tmp, **kept)
+    tmp.replace(REFERENCE)
 
 
 @pytest.mark.parametrize("domain", ["original", "unseen"])
 def test_trajectories_are_pinned(world, domain: str, make_world, clip_index) -> None:
-    env = make_world(world.name, domain=domain)
-    assert trajectory_digest(env, clip_index) == PINNED[f"{world.name}/{domain}"]
+    key = f"{world.name}/{domain}"
+    digest, arrays = record_trajectory(make_world(world.name, domain=domain), clip_index)
+    if os.environ.get("DIFVAR_RECORD_TRAJECTORIES") == "1":
+        _record(key, arrays)
+        pytest.skip(f"recorded {key}: digest {digest}")
+    assert digest == PINNED[key], "labels, clips or episode ends changed"
+    with np.load(REFERENCE) as ref:
+        images, robot, reward = (ref[f"{key}:{n}"] for n in ("images", "robot", "reward"))
+    assert arrays["images"].shape == images.shape
+    moved = np.abs(arrays["images"] - images)
+    assert moved.max() <= IMAGE_ATOL, f"camera images moved by up to {moved.max():.1f} levels"
+    np.testing.assert_allclose(arrays["robot"], robot, rtol=0, atol=ROBOT_ATOL)
+    np.testing.assert_allclose(arrays["reward"], reward, rtol=0, atol=REWARD_ATOL)
 
 
 def test_check_env(world, make_world) -> None:
