@@ -17,6 +17,8 @@ solver instead, to check that the reward pays for every task.
 own task done (the training curriculum's frontier starts, ``DeskEnv.set_start_curriculum``) and
 records, per goal and J, success and the action a failed episode repeats over its last 10
 steps (if one does): where along its path a task stops being learnt, and how it fails there.
+With ``--domain unseen`` those starts are in the unseen place (its desk, with every object
+somewhere else): whether a fine-tuned policy can finish a task there at all.
 
 Writes ``benchmarks/results/desk_starts[_TAG].json`` and prints it.
 """
@@ -109,10 +111,16 @@ LAST_STEPS = 10  # a failed episode "repeats" an action when its last steps are 
 
 
 def probe_steps_short(
-    run: Path, voices: str, episodes: int, stochastic: bool, steps_short: list[int]
+    run: Path,
+    voices: str,
+    episodes: int,
+    stochastic: bool,
+    steps_short: list[int],
+    domain: str = "original",
 ) -> dict[str, Any]:
     """Per goal intent name and J: episodes started J solver steps short of the goal's own
-    task, success, and how often each action is the one a failure repeats at its end."""
+    task in ``domain``'s place, success, and how often each action is the one a failure
+    repeats at its end."""
     rl = run_config(run)
     if rl.env != "desk":
         raise SystemExit(f"--run {run}: a {rl.env} run; this probe is for Desk runs")
@@ -120,7 +128,7 @@ def probe_steps_short(
     rep = load_representation(run / REP_FILE, "cpu")
     policy = PPO.load(run / POLICY_FILE, device="cpu")
     names = env_class("desk").intent_names
-    cfg = EvalConfig(domain="original", voices=voices, episodes_per_intent=episodes, seeds=1)
+    cfg = EvalConfig(domain=domain, voices=voices, episodes_per_intent=episodes, seeds=1)
     out: dict[str, Any] = {}
     for j in steps_short:
         venv = intrinsic_eval_env(rl, rep, len(names), cfg, PROBE_SEED + j, "cpu")
@@ -161,20 +169,28 @@ def main() -> None:
         default="",
         help="comma-separated J: start J solver steps short of the goal's own task instead",
     )
+    ap.add_argument(
+        "--domain",
+        default="original",
+        choices=("original", "unseen"),
+        help="the place of --steps-short's episodes (the other probes use the original place)",
+    )
     args = ap.parse_args()
     t0 = time.time()
     actions = "solver" if args.solver else ("sampled" if args.stochastic else "greedy")
     short = [int(x) for x in args.steps_short.split(",") if x.strip()]
     if short and (args.solver or min(short) < 1):
         ap.error("--steps-short: J >= 1, and for the policy (not with --solver)")
+    if args.domain != "original" and not short:
+        ap.error("--domain unseen: only with --steps-short")
     per_intent = (
-        probe_steps_short(args.run, args.voices, args.episodes, args.stochastic, short)
+        probe_steps_short(args.run, args.voices, args.episodes, args.stochastic, short, args.domain)
         if short
         else probe(args.run, args.voices, args.episodes, args.stochastic, args.solver)
     )
     res = {
         **probe_header(args, actions),
-        **({"steps_short": short} if short else {}),
+        **({"steps_short": short, "domain": args.domain} if short else {}),
         "per_intent": per_intent,
         "wall_seconds": round(time.time() - t0, 1),
     }
