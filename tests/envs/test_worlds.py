@@ -39,7 +39,12 @@ PINNED = {
 }
 REFERENCE = Path(__file__).parent / "data" / "trajectories.npz"
 IMAGE_BLOCK = 8  # pixels per side of the blocks whose mean intensity is pinned
-IMAGE_ATOL = 6.0  # intensity levels (of 255) a block mean may move
+# How far a frame's block means may move (intensity levels of 255). Rounding between CPUs flips
+# a few pixels on an edge: few blocks move, and none by more than half a block of pixels at full
+# contrast. A changed world moves many blocks a little (a colour) or some blocks far (a pose).
+BLOCK_MOVED = 0.5  # levels: a block "moved"
+IMAGE_MOVED_SHARE = 0.05  # of a frame's 3 x 8 x 8 blocks, at most this share may move
+IMAGE_MAX_ATOL = 32.0  # levels: no block may move more
 ROBOT_ATOL = 1e-3  # robot state units (m, rad, gripper opening) a state may move
 REWARD_ATOL = 1e-4
 
@@ -112,8 +117,10 @@ def test_trajectories_are_pinned(world, domain: str, make_world, clip_index) -> 
     with np.load(REFERENCE) as ref:
         images, robot, reward = (ref[f"{key}:{n}"] for n in ("images", "robot", "reward"))
     assert arrays["images"].shape == images.shape
-    moved = np.abs(arrays["images"] - images)
-    assert moved.max() <= IMAGE_ATOL, f"camera images moved by up to {moved.max():.1f} levels"
+    moved = np.abs(arrays["images"] - images).reshape(len(images), -1)
+    share = (moved > BLOCK_MOVED).mean(axis=1).max()
+    assert share <= IMAGE_MOVED_SHARE, f"{share:.0%} of a camera image's blocks moved"
+    assert moved.max() <= IMAGE_MAX_ATOL, f"a camera image block moved {moved.max():.1f} levels"
     np.testing.assert_allclose(arrays["robot"], robot, rtol=0, atol=ROBOT_ATOL)
     np.testing.assert_allclose(arrays["reward"], reward, rtol=0, atol=REWARD_ATOL)
 
