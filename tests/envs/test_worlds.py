@@ -13,15 +13,17 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from difvar.envs import GYM_IDS
+from difvar.utils import atomic_path
 
 # A short trajectory per world and domain (see ``record_trajectory``), pinned in two parts:
 # - what is discrete (labels, which clips were drawn, terminated/truncated, the final RNG
 #   state) as a sha256 digest (first 16 hex digits), which must match exactly;
 # - what is floating point (robot states, rewards, each camera image as 8x8-pixel block means)
-#   in ``REFERENCE``, which must match within the tolerances below. Physics, inverse kinematics
-#   and numpy's vectorised math round differently on different CPUs (an AVX-512 Intel machine
-#   and an AVX2 AMD one give images a few pixels apart), so exact hashes of them cannot pin a
-#   world across the machines CI runs on; a refactor that changes a world still moves these.
+#   in ``REFERENCE``, which must match within the tolerances below. Exact hashes of them,
+#   recorded on an earlier machine, failed for Row, Desk and Row-real on CI's AMD EPYC machines
+#   at unchanged code (Home, whose robot is placed, not simulated, held): float results of
+#   simulation and rendering are not the same bits on every CPU. A refactor that changes a
+#   world still moves these.
 # Rerecord (after a deliberate change of a world, saying why in the commit):
 #   DIFVAR_RECORD_TRAJECTORIES=1 pytest tests/envs/test_worlds.py -k pinned
 # History of the digests: home/original changed when Home's episodes stopped ending at
@@ -100,10 +102,8 @@ def _record(key: str, arrays: dict[str, np.ndarray]) -> None:
     """Adds ``key``'s arrays to ``REFERENCE`` (atomically, keeping the other worlds')."""
     kept = dict(np.load(REFERENCE)) if REFERENCE.is_file() else {}
     kept.update({f"{key}:{name}": a for name, a in arrays.items()})
-    REFERENCE.parent.mkdir(parents=True, exist_ok=True)
-    tmp = REFERENCE.with_suffix(".tmp.npz")
-    np.savez_compressed(tmp, **kept)
-    tmp.replace(REFERENCE)
+    with atomic_path(REFERENCE) as tmp:
+        np.savez_compressed(tmp, **kept)
 
 
 @pytest.mark.parametrize("domain", ["original", "unseen"])
