@@ -98,9 +98,18 @@ def collect(
     image_size: int = config_option(CollectConfig, "image_size"),
     near_miss: float = config_option(CollectConfig, "near_miss"),
     word_bins: int = config_option(CollectConfig, "word_bins"),
+    env_option: Annotated[
+        list[str] | None,
+        typer.Option(
+            help="a world option KEY=VALUE (the env's keyword; VALUE as JSON), repeatable, e.g. "
+            "aligned_start=true (row-real); train-rl must get the same"
+        ),
+    ] = None,
     force: Annotated[bool, typer.Option(help="replace an existing pairs file")] = False,
 ) -> None:
     """Collect (image, sound, intent) pairs with the env's exploration policy."""
+    import json
+
     from difvar.pipeline import collect as do_collect
     from difvar.pipeline import default_sounds, takes_near_miss
     from difvar.representation import load_pairs
@@ -108,6 +117,8 @@ def collect(
     from difvar.utils import check_destination
 
     sounds = sounds or default_sounds(env)
+    env_kwargs = world_options(env, env_option or [])
+    check_world(env, sounds, env_kwargs)
     cfg = CollectConfig(
         env=env,
         sounds=sounds,
@@ -117,6 +128,7 @@ def collect(
         image_size=image_size,
         near_miss=near_miss,
         word_bins=word_bins,
+        env_kwargs=env_kwargs,
     )
     if near_miss > 0 and not takes_near_miss(env):
         fail(f"--near-miss {near_miss}: {env} draws no near-miss views; only row-real does")
@@ -132,6 +144,8 @@ def collect(
         want["near_miss"] = near_miss
         have.setdefault("word_bins", 0)
         want["word_bins"] = word_bins
+        have["env_option"] = have.pop("env_kwargs", "{}")  # "{}": files from before it
+        want["env_option"] = json.dumps(env_kwargs, sort_keys=True)
         diffs = [
             f"--{k.replace('_', '-')}: {have.get(k)} (in {out}) vs {v}"
             for k, v in want.items()

@@ -216,6 +216,11 @@ class CollectConfig(StrictModel):
         "(this many bins) after the MFCC, and a Dif-VAR trained on them has the word branch "
         "(difvar.audio.words); 0 = MFCC only (the paper)",
     )
+    env_kwargs: dict[str, Any] = Field(
+        default_factory=dict,
+        description="more keywords of the world's constructor (`--env-option KEY=VALUE`), e.g. "
+        "aligned_start=true (row-real); the policy's run must name the same ones",
+    )
 
 
 OLD_PAIRS_SEED_OFFSET = 7919

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import os
 import time
 from pathlib import Path
@@ -52,6 +54,7 @@ def collect(cfg: CollectConfig, out: PathLike, progress: bool = True) -> Path:
         raise ValueError(f"near_miss: {cfg.env} draws no near-miss views; only row-real does")
     if cfg.word_bins:
         extra["word_bins"] = cfg.word_bins
+    extra.update(cfg.env_kwargs)
     env = make_env(cfg.env, sounds=sounds, domain=cfg.domain, image_size=cfg.image_size, **extra)
     try:
         data = collect_pairs(env, cfg.n, cfg.seed, cfg.steps_per_episode, progress)
@@ -62,6 +65,8 @@ def collect(cfg: CollectConfig, out: PathLike, progress: bool = True) -> Path:
         data.attrs["near_miss"] = cfg.near_miss
     if cfg.word_bins:
         data.attrs["word_bins"] = cfg.word_bins
+    if cfg.env_kwargs:
+        data.attrs["env_kwargs"] = json.dumps(cfg.env_kwargs, sort_keys=True)
     save_pairs(out, data)
     return Path(out)
 

@@ -42,6 +42,23 @@ def test_cli_collect_train_evaluate(wordset: Path, tiny_run: Path, tmp_path: Pat
     assert res.exit_code == 2 and "not a run" in res.output
 
 
+def test_cli_collect_keeps_the_world_options(wordset: Path, tmp_path: Path) -> None:
+    """--env-option reaches the world and the pairs file; the same file asked for without it
+    is refused with the option named, not silently reused."""
+    from difvar.representation.pairs import pairs_info
+
+    runner = CliRunner()
+    pairs = tmp_path / "p.h5"
+    args = ["collect", "--out", str(pairs), "--n", "20", "--env-option", "aligned_start=false"]
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0, res.output
+    assert json.loads(str(pairs_info(pairs)["env_kwargs"])) == {"aligned_start": False}
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0 and "nothing to do" in res.output
+    res = runner.invoke(app, args[:5])
+    assert res.exit_code == 2 and "--env-option" in res.output, res.output
+
+
 def test_cli_finetune_reports_bad_files(tiny_run: Path, tmp_path: Path) -> None:
     folder = tmp_path / "user"
     folder.mkdir()

@@ -44,6 +44,7 @@ def _refused(args: list[str], *needles: str) -> str:
         (["collect", "--out", "x.h5", "--sounds", "nosuch"], ["--sounds", "wordset"]),
         (["collect", "--out", "x.h5", "--near-miss", "0.3"], ["--near-miss", "only row-real"]),
         (["collect", "--out", "x.h5", "--near-miss", "2"], ["--near-miss"]),
+        (["collect", "--out", "x.h5", "--env-option", "nosuch=1"], ["--env-option", "nosuch"]),
         (["train-rl", "--out", "r", "--rep", "none", "--steps", "-5"], ["--steps", "-5"]),
         (["train-rl", "--out", "r", "--rep", "none", "--n-envs", "0"], ["--n-envs"]),
         (["train-rl", "--out", "r", "--rep", "none", "--reward", "nosuch"], ["--reward", "'ic+'"]),

@@ -104,3 +104,35 @@ def test_near_miss_views_are_empty_and_beside_a_pregrasp_pose(make_world) -> Non
     assert views[0] == views[1]
     with pytest.raises(ValueError, match="near_miss"):
         make_world("row-real", near_miss=1.5)
+
+
+@pytest.mark.parametrize("domain", ["original", "unseen"])
+def test_aligned_start_puts_objects_and_gripper_on_one_lattice(make_world, domain: str) -> None:
+    """aligned_start: every object's centre is a cell the gripper reaches, random moves (many
+    against the workspace edge) keep the gripper on the cells, the gaps along the row are whole
+    moves (the unseen place's wider than training's), and every pair view is a cell too."""
+    env = make_world("row-real", domain=domain, aligned_start=True, near_miss=0.35)
+    rng = np.random.default_rng(0)
+    step = env.action_step
+    for ep in range(3):
+        env.reset(seed=ep)
+        origin = env.object_positions()[0]
+        centres = (env.object_positions() - origin) / step
+        np.testing.assert_allclose(centres, np.round(centres), atol=1e-9)
+        gaps = np.round(np.diff(np.sort(env.object_positions()[:, 1])) / step[1])
+        allowed = [R.UNSEEN_ALIGNED_GAP_MOVES] if domain == "unseen" else R.ALIGNED_GAP_MOVES
+        assert set(gaps) <= set(allowed)
+        assert np.all(env.object_positions() >= R.WORKSPACE_LO)
+        assert np.all(env.object_positions() <= R.WORKSPACE_HI)
+        for _ in range(env.episode_length - 1):  # the grasp comes at the episode's end
+            env.step(int(rng.integers(R.N_ACTIONS - 1)))  # moves only
+            cells = (env.gripper_xy - origin) / step
+            np.testing.assert_allclose(cells, np.round(cells), atol=1e-6)
+    env.reset(seed=7)
+    origin = env.object_positions()[0]
+    for _ in range(40):
+        env.exploration_step(rng)
+        cells = (env.gripper_xy - origin) / step
+        np.testing.assert_allclose(cells, np.round(cells), atol=1e-6)
+    assert R.ALIGNED_GAP_MOVES[-1] < R.UNSEEN_ALIGNED_GAP_MOVES
+

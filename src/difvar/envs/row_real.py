@@ -26,13 +26,19 @@ arm), with these changes:
   field of view, spacing and offsets among the objects, small object rotations. The ``unseen``
   domain is one fixed "real-like" shift outside all of those ranges: a camera pose and field of
   view never seen in training, a new table colour, wider and staggered object spacing, and the
-  sound set's unseen speakers.
+  sound set's unseen speakers;
+* ``aligned_start`` (off by default, the world as before): the objects stand on the lattice of
+  the moves (gaps of 5 or 6 moves along the row, no offset across it; the unseen place: 7 moves
+  and a stagger of one), the gripper starts on that lattice and a move that would leave the
+  workspace does nothing, as in Row. Every object's centre is then a cell the gripper reaches,
+  and the cells next to it lie a whole move away, the same for every scene; from a random start
+  the cell nearest a centre is up to half a move off it, so whether one move short still grasps
+  changes from scene to scene (docs/row-real.md).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
@@ -41,13 +47,12 @@ import numpy as np
 from difvar.envs.assets import (
     KUKA_FINGER_MAX_OPENING,
     KUKA_FINGER_SIZE,
-    Primitive,
-    UrdfBuilder,
     lowpoly_kuka_gripper_urdf,
 )
 from difvar.envs.assets import KUKA_REST_POSE as REST_POSE
 from difvar.envs.base import IK_MAX_PASSES, IK_TOLERANCE, Camera, quat_down
 from difvar.envs.row import RowEnv
+from difvar.envs.row_real_objects import OBJECTS, YAWS, object_urdf
 
 # Geometry (metres, robot base at the origin, table top at z = 0).
 TIP_HEIGHT = 0.15  # travel height of the tool tip (above the tallest object)
@@ -61,7 +66,6 @@ WORKSPACE_HI = np.array([0.72, 0.36])
 ROW_CENTER_LO = np.array([0.50, -0.05])
 ROW_CENTER_HI = np.array([0.62, 0.05])
 NEAR_RADIUS = 0.06  # only objects this close (horizontally) are checked for a pre-grasp pose
-YAWS = (0.0, math.pi / 2)
 PREGRASP_JITTER = 0.02  # m: pair views of an object draw the tip this far around its centre
 NEAR_MISS_MOVES = 2  # a near-miss pair view is at most this many moves from a pre-grasp pose
 NEAR_MISS_TURN = 0.2  # ... or, this share of them, the pre-grasp position at the other yaw
@@ -83,84 +87,16 @@ UNSEEN_FOV = 56.0
 UNSEEN_SPACING = 0.19
 UNSEEN_STAGGER = 0.035  # alternate objects move +-x: a zig-zag row
 UNSEEN_TABLE = (0.35, 0.42, 0.50, 1.0)  # blue-grey, outside the wood-like range
+# aligned_start: the same ranges counted in moves (action_step); the offsets across the row
+# (OFFSET_JITTER, under half a move) round to none.
+ALIGNED_GAP_MOVES = (5, 6)  # 15 / 18 cm at 3 cm moves (SPACING_RANGE: 15.5-17.5 cm)
+UNSEEN_ALIGNED_GAP_MOVES = 7  # 21 cm: wider than any gap in training
+UNSEEN_ALIGNED_STAGGER_MOVES = 1  # alternate objects one move +-x: the zig-zag row
+ALIGNED_ROW_MARGIN = 0.03  # m: the row's end objects stay this far inside the workspace
 
 MOVES = np.array([[0, 0], [1, 0], [-1, 0], [0, 1], [0, -1]], dtype=np.float64)
 ACT_ROTATE = 5
 N_ACTIONS = 6
-
-
-@dataclass(frozen=True)
-class ObjectSpec:
-    """An object of the row: collision/visual primitives in its frame (origin: bottom centre)."""
-
-    name: str
-    parts: tuple[Primitive, ...]
-    height: float
-    pregrasp_yaws: tuple[float, ...]  # gripper yaws from which it can be grasped (documentation)
-
-
-def _solid(
-    kind: str,
-    size: tuple[float, float, float],
-    xyz: tuple[float, float, float],
-    rgba: tuple[float, float, float, float],
-) -> Primitive:
-    return Primitive(kind, size, xyz, rgba=rgba, collide=True)
-
-
-def _deco(
-    kind: str,
-    size: tuple[float, float, float],
-    xyz: tuple[float, float, float],
-    rgba: tuple[float, float, float, float],
-) -> Primitive:
-    return Primitive(kind, size, xyz, rgba=rgba)
-
-
-OBJECTS: tuple[ObjectSpec, ...] = (
-    ObjectSpec(
-        "mug",
-        (
-            _solid("cylinder", (0.04, 0.09, 0.0), (0.0, 0.0, 0.045), (0.85, 0.15, 0.15, 1)),
-            _deco("cylinder", (0.034, 0.002, 0.0), (0.0, 0.0, 0.0905), (0.35, 0.08, 0.08, 1)),
-            # Handle towards -x (the robot): closing the fingers along x lands one on it.
-            _solid("box", (0.045, 0.014, 0.055), (-0.0625, 0.0, 0.0475), (0.80, 0.12, 0.12, 1)),
-        ),
-        0.09,
-        (math.pi / 2,),
-    ),
-    ObjectSpec(
-        "soup can",
-        (
-            _solid("cylinder", (0.033, 0.10, 0.0), (0.0, 0.0, 0.05), (0.80, 0.10, 0.10, 1)),
-            _deco("cylinder", (0.0335, 0.04, 0.0), (0.0, 0.0, 0.05), (0.95, 0.95, 0.92, 1)),
-        ),
-        0.10,
-        YAWS,
-    ),
-    ObjectSpec(
-        "pudding box",
-        (
-            _solid("box", (0.045, 0.13, 0.075), (0.0, 0.0, 0.0375), (0.45, 0.28, 0.15, 1)),
-            _deco("box", (0.046, 0.09, 0.03), (0.0, 0.0, 0.045), (0.95, 0.85, 0.70, 1)),
-        ),
-        0.075,
-        (0.0,),
-    ),
-    ObjectSpec(
-        "orange",
-        (_solid("sphere", (0.037, 0.0, 0.0), (0.0, 0.0, 0.037), (1.0, 0.55, 0.05, 1)),),
-        0.074,
-        YAWS,
-    ),
-)
-
-
-def object_urdf(spec: ObjectSpec) -> str:
-    """Path of the (cached) URDF of one object."""
-    b = UrdfBuilder(f"difvar_{spec.name.replace(' ', '_')}")
-    b.link("object", list(spec.parts), mass=0.1)
-    return str(b.write())
 
 
 class RowRealEnv(RowEnv):
@@ -172,6 +108,8 @@ class RowRealEnv(RowEnv):
         camera: fix the camera (disables the camera randomization).
         near_miss: share of pair-collection views that are near misses (see
             :meth:`exploration_step`); 0 = the views as before.
+        aligned_start: objects on the action lattice and the gripper starting on it (see the
+            module docstring); pair views are drawn on it too. ``False``: the world as before.
     """
 
     intent_names = ("first object", "second object", "third object", "fourth object")
@@ -187,6 +125,7 @@ class RowRealEnv(RowEnv):
         action_step: float = 0.03,
         camera: Camera | None = None,
         near_miss: float = 0.0,
+        aligned_start: bool = False,
         **kwargs: Any,
     ) -> None:
         if not 0.0 <= near_miss <= 1.0:
@@ -196,6 +135,8 @@ class RowRealEnv(RowEnv):
         self._yaw_index = 0
         self._lifted: int | None = None  # object index (not ordinal) held up by the gripper
         self._obj_yaw = np.zeros(4)
+        self._lattice_origin = np.zeros(2)
+        self._lifted_from = np.zeros(2)  # where the lifted object stood on the table
         self._episode_camera = camera or Camera(
             eye=tuple(BASE_EYE), target=tuple(BASE_TARGET), fov=50.0
         )
@@ -205,6 +146,7 @@ class RowRealEnv(RowEnv):
             image_size=image_size,
             episode_length=episode_length,
             action_step=action_step,
+            aligned_start=aligned_start,
             camera=self._episode_camera,
             **kwargs,
         )
@@ -277,20 +219,33 @@ class RowRealEnv(RowEnv):
         # Objects: a random order along y, spacing and offsets per domain.
         order = rng.permutation(4)
         center = rng.uniform(ROW_CENTER_LO, ROW_CENTER_HI)
-        if unseen:
+        step = self.action_step
+        if unseen and self.aligned_start:
+            gaps = np.full(3, UNSEEN_ALIGNED_GAP_MOVES * step[1])
+            dx = UNSEEN_ALIGNED_STAGGER_MOVES * step[0] * np.array([1, -1, 1, -1])
+            self._obj_yaw = np.zeros(4)
+        elif unseen:
             gaps = np.full(3, UNSEEN_SPACING)
             dx = UNSEEN_STAGGER * np.array([1, -1, 1, -1])
             self._obj_yaw = np.zeros(4)
+        elif self.aligned_start:
+            gaps = step[1] * rng.choice(ALIGNED_GAP_MOVES, 3)
+            dx = np.zeros(4)
+            self._obj_yaw = rng.uniform(-ROT_JITTER, ROT_JITTER, 4)
         else:
             gaps = rng.uniform(*SPACING_RANGE, 3)
             dx = rng.uniform(-OFFSET_JITTER, OFFSET_JITTER, 4)
             self._obj_yaw = rng.uniform(-ROT_JITTER, ROT_JITTER, 4)
         ys = np.r_[0.0, np.cumsum(gaps)]
         ys = ys - ys.mean() + center[1]
+        if self.aligned_start:  # the unseen place's wide row is shifted back inside the workspace
+            ys -= min(0.0, ys[0] - WORKSPACE_LO[1] - ALIGNED_ROW_MARGIN)
+            ys -= max(0.0, ys[-1] - WORKSPACE_HI[1] + ALIGNED_ROW_MARGIN)
         self._blocks = np.zeros((4, 2))
         for slot, k in enumerate(order):
             self._blocks[k] = (center[0] + dx[slot], ys[slot])
         self._lifted = None
+        self._lattice_origin = self._blocks[0].copy()
         for k in range(4):
             self._place_object(k)
         uv = self._episode_camera.project(
@@ -301,7 +256,30 @@ class RowRealEnv(RowEnv):
             c.resetJointState(self.robot, j, q)
         self._yaw_index = int(rng.integers(len(YAWS)))
         self._set_fingers(KUKA_FINGER_MAX_OPENING)
-        self._move_tip(rng.uniform(WORKSPACE_LO, WORKSPACE_HI))
+        if self.aligned_start:
+            cells = self.lattice_points()
+            self._move_tip(cells[rng.integers(len(cells))])
+        else:
+            self._move_tip(rng.uniform(WORKSPACE_LO, WORKSPACE_HI))
+
+    def lattice_points(self) -> np.ndarray:
+        """Workspace points on the action lattice through the objects' centres as placed at
+        reset, ``(K, 2)`` m (with ``aligned_start`` every centre is one of them)."""
+        step, origin = self.action_step, self._lattice_origin
+        lo = np.ceil((WORKSPACE_LO - origin) / step - 1e-9)
+        hi = np.floor((WORKSPACE_HI - origin) / step + 1e-9)
+        ii, jj = np.meshgrid(np.arange(lo[0], hi[0] + 1), np.arange(lo[1], hi[1] + 1))
+        return origin + step * np.c_[ii.ravel(), jj.ravel()]
+
+    def _view_point(self, xy: np.ndarray) -> np.ndarray:
+        """A pair view's tip position ``(2,)`` m: ``xy`` itself, or with ``aligned_start`` the
+        lattice point nearest to it inside the workspace (the views the policy can reach)."""
+        if not self.aligned_start:
+            return xy
+        step, origin = self.action_step, self._lattice_origin
+        lo = np.ceil((WORKSPACE_LO - origin) / step - 1e-9)
+        hi = np.floor((WORKSPACE_HI - origin) / step + 1e-9)
+        return origin + step * np.clip(np.round((xy - origin) / step), lo, hi)
 
     def _place_object(self, k: int, z: float = 0.0) -> None:
         quat = self.client.getQuaternionFromEuler([0.0, 0.0, float(self._obj_yaw[k])])
@@ -368,7 +346,12 @@ class RowRealEnv(RowEnv):
                 self._yaw_index = 1 - self._yaw_index
                 self._move_tip(self._tip)
             elif a:
-                self._move_tip(self._tip + MOVES[a] * self.action_step)
+                target = self._tip + MOVES[a] * self.action_step
+                inside = np.all(target >= WORKSPACE_LO - 1e-9) and np.all(
+                    target <= WORKSPACE_HI + 1e-9
+                )
+                if inside or not self.aligned_start:  # on the lattice, leaving it does nothing
+                    self._move_tip(target)
         if self._t + 1 >= self.episode_length and self._lifted is None:
             self._grasp()
 
@@ -414,6 +397,7 @@ class RowRealEnv(RowEnv):
         self._ik([float(self._tip[0]), float(self._tip[1]), LIFT_HEIGHT])
         if self._lifted is not None:
             k = self._lifted
+            self._lifted_from = self._blocks[k].copy()
             self._blocks[k] = self.tip_position()[:2] + (self._blocks[k] - self._tip)
             self._place_object(k, z=LIFT_HEIGHT - z)
 
@@ -518,10 +502,7 @@ class RowRealEnv(RowEnv):
         grasp fails (empty) — the views a policy ends in one move short of its goal, which
         Dif-VAR must not pay for.
         """
-        if self._lifted is not None:  # put a lifted object back on the table
-            k = self._lifted
-            self._lifted = None
-            self._place_object(k)
+        self._put_back()
         self._set_fingers(KUKA_FINGER_MAX_OPENING)
         if self.near_miss > 0 and rng.random() < self.near_miss:
             near = self._near_miss_view(rng)
@@ -548,7 +529,7 @@ class RowRealEnv(RowEnv):
                 xy = rng.uniform(WORKSPACE_LO, WORKSPACE_HI)
             else:
                 xy = self._blocks[int(rng.integers(4))] + rng.uniform(-0.04, 0.04, 2)
-            self._move_tip(xy)
+            self._move_tip(self._view_point(xy))
             if self._view_intent() == self.empty_intent:
                 break
         return self._observe()
@@ -558,7 +539,7 @@ class RowRealEnv(RowEnv):
         ``(2,)`` m within ``PREGRASP_JITTER`` of its centre, or ``None`` if the grasp from
         there would not lift it."""
         self._yaw_index = int(rng.integers(len(YAWS)))
-        xy = self._blocks[k] + rng.uniform(-PREGRASP_JITTER, PREGRASP_JITTER, 2)
+        xy = self._view_point(self._blocks[k] + rng.uniform(-PREGRASP_JITTER, PREGRASP_JITTER, 2))
         return xy if self.grasp_would_lift(xy) == k else None
 
     def _near_miss_view(
@@ -575,17 +556,22 @@ class RowRealEnv(RowEnv):
             else:
                 moves = int(rng.integers(1, NEAR_MISS_MOVES + 1))
                 xy = xy + MOVES[int(rng.integers(1, 5))] * self.action_step * moves
-            self._move_tip(xy)
+            self._move_tip(self._view_point(xy))
             if self._view_intent() == self.empty_intent:
                 return self._observe()
         return None
 
-    def _release(self) -> None:
-        """Put a held object back where it was and raise the open gripper to travel height."""
+    def _put_back(self) -> None:
+        """A lifted object back on the table where it stood before the grasp."""
         if self._lifted is not None:
             k = self._lifted
             self._lifted = None
+            self._blocks[k] = self._lifted_from
             self._place_object(k)
+
+    def _release(self) -> None:
+        """Put a held object back where it was and raise the open gripper to travel height."""
+        self._put_back()
         self._set_fingers(KUKA_FINGER_MAX_OPENING)
         self._move_tip(self._tip)
 
