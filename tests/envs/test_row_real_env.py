@@ -135,4 +135,3 @@ def test_aligned_start_puts_objects_and_gripper_on_one_lattice(make_world, domai
         cells = (env.gripper_xy - origin) / step
         np.testing.assert_allclose(cells, np.round(cells), atol=1e-6)
     assert R.ALIGNED_GAP_MOVES[-1] < R.UNSEEN_ALIGNED_GAP_MOVES
-
