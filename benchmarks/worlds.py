@@ -231,6 +231,12 @@ def main() -> None:
         "--goal-sampling", default="uniform", help="training goals: uniform or by_failure"
     )
     ap.add_argument(
+        "--goal-augment",
+        type=float,
+        default=0.0,
+        help="share of training episodes whose command the policy hears augmented (RLConfig)",
+    )
+    ap.add_argument(
         "--scale-embeddings", action="store_true", help="features policy: v^I, v^S_g x sqrt(d)"
     )
     ap.add_argument(
@@ -372,6 +378,7 @@ def main() -> None:
         ),
         checkpoint_every=args.eval_every,
         goal_sampling=args.goal_sampling,
+        goal_augment=args.goal_augment,
         start_curriculum=StartCurriculumConfig(
             share=args.start_curriculum, frontier=args.curriculum_frontier
         ),
@@ -448,6 +455,7 @@ def main() -> None:
         "extractor": args.extractor,
         "scale_embeddings": args.scale_embeddings,
         "goal_sampling": args.goal_sampling,
+        "goal_augment": args.goal_augment,
         "start_curriculum": args.start_curriculum,
         "curriculum_frontier": args.curriculum_frontier,
         "frame_stack": args.frame_stack,

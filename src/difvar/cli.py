@@ -260,6 +260,7 @@ def train_rl(
     device: str = config_option(RLConfig, "device"),
     checkpoint_every: int | None = config_option(RLConfig, "checkpoint_every"),
     goal_sampling: GoalSamplingKind = config_option(RLConfig, "goal_sampling"),
+    goal_augment: float = config_option(RLConfig, "goal_augment"),
     start_curriculum: float = config_option(
         StartCurriculumConfig,
         "share",
@@ -320,6 +321,7 @@ def train_rl(
         device=device,
         checkpoint_every=checkpoint_every,
         goal_sampling=goal_sampling,
+        goal_augment=goal_augment,
         start_curriculum=StartCurriculumConfig(
             share=start_curriculum, frontier=curriculum_frontier
         ),

@@ -428,6 +428,16 @@ class RLConfig(StrictModel):
     goal_sampling_min_episodes: int = Field(
         10, ge=1, description="by_failure: episodes of an intent before its rate counts"
     )
+    goal_augment: float = Field(
+        0.0,
+        ge=0,
+        le=1,
+        description="share of training episodes whose command the policy hears as a random "
+        "augmented view (the view of train-rep --sound-augment: rate, shift, masks, noise, "
+        "vocal-tract warp, telephone band), so that it learns to follow a v^S_g off the "
+        "training clips; the reward keeps the clip itself and evaluation never augments; "
+        "0 = the paper",
+    )
     start_curriculum: StartCurriculumConfig = StartCurriculumConfig()
 
     @model_validator(mode="after")

@@ -78,6 +78,11 @@ def _refused(args: list[str], *needles: str) -> str:
         ),
         (["train-rl", "--out", "r", "--rep", "x", "--self-imitation", "-1"], ["--self-imitation"]),
         (
+            ["train-rl", "--out", "r", "--rep", "x", "--method", "e2e", "--goal-augment", "0.5"],
+            ["--goal-augment", "e2e", "difvar-flat"],
+        ),
+        (["train-rl", "--out", "r", "--rep", "x", "--goal-augment", "2"], ["--goal-augment"]),
+        (
             ["train-rl", "--out", "r", "--rep", "x", "--env", "desk", "--env-option", "nosuch=1"],
             ["--env-option nosuch", "no such option", "start_path_remaining"],
         ),

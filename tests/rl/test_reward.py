@@ -196,3 +196,36 @@ def test_an_action_memory_holds_the_episode_s_last_actions_and_forgets_at_its_en
                 assert not mem[:, 1].any()
     env.close()
     plain.close()
+
+
+def test_augmented_goals_reach_the_policy_and_leave_the_reward(tiny_rep: Path) -> None:
+    """goal_augment = 1: every new episode's v_goal is an augmented view's embedding (another
+    unit vector, never the clip's own), across an episode's end too; the reward still uses the
+    clip's own v^S_g, so it equals the plain wrapper's on the same episodes."""
+    model = load_representation(tiny_rep)
+
+    def wrapped(share: float) -> IntrinsicRewardVecEnv:
+        venv = make_vec_env("row", 2, seed=3, kind="dummy", env_kwargs={"episode_length": 2})
+        return IntrinsicRewardVecEnv(venv, model, reward="ic+", goal_augment=share, seed=5)
+
+    plain, heard = wrapped(0.0), wrapped(1.0)
+    obs_p, obs_h = plain.reset(), heard.reset()
+    for t in range(4):  # two episodes each
+        clean = _embed(model, sounds=np.stack([e.goal_sound for e in heard.venv.envs]))
+        np.testing.assert_allclose(obs_p["v_goal"], clean, atol=1e-5)
+        np.testing.assert_allclose(np.linalg.norm(obs_h["v_goal"], axis=1), 1.0, atol=1e-5)
+        assert np.all(np.abs(obs_h["v_goal"] - clean).max(axis=1) > 1e-3), t
+        before = obs_h["v_goal"].copy()
+        obs_p, r_p, done_p, _ = plain.step(np.array([3, 4]))
+        obs_h, r_h, done_h, infos = heard.step(np.array([3, 4]))
+        np.testing.assert_allclose(r_h, r_p, atol=1e-5)
+        np.testing.assert_array_equal(done_h, done_p)
+        for i in range(2):  # an episode keeps the command it heard, to its last observation
+            last = infos[i]["terminal_observation"] if done_h[i] else obs_h
+            v = last["v_goal"] if done_h[i] else last["v_goal"][i]
+            np.testing.assert_allclose(v, before[i], atol=1e-6)
+    assert done_h.all()
+    plain.close()
+    heard.close()
+    with pytest.raises(ValueError, match="goal_augment"):
+        wrapped(1.5)

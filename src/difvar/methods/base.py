@@ -69,6 +69,9 @@ class Method(abc.ABC):
     keeps_memory: bool = True
     #: whether the method's PPO can add the self-imitation update (``PPOConfig.self_imitation``).
     self_imitates: bool = True
+    #: whether its training can give the policy augmented views of the commands
+    #: (``RLConfig.goal_augment``: Dif-VAR's sound encoder and a policy that draws goals).
+    augments_goals: bool = False
 
     def check_config(self, cfg: RLConfig) -> None:
         """Raise ``ValueError`` (one line) for settings this method cannot honour."""
@@ -82,6 +85,11 @@ class Method(abc.ABC):
             raise ValueError(
                 f"--self-imitation: {self.name} trains its own PPO variant; use it with "
                 "difvar-flat or difvar-hier"
+            )
+        if cfg.goal_augment > 0 and not self.augments_goals:
+            raise ValueError(
+                f"--goal-augment: {self.name}'s training hears no augmented commands; use it "
+                "with difvar-flat"
             )
         if cfg.goal_sampling == "by_failure" and not self.draws_goals:
             raise ValueError(

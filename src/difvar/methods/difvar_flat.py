@@ -25,6 +25,7 @@ class DifVarFlat(Method):
 
     name = "difvar-flat"
     finetune_continues = True
+    augments_goals = True
 
     def train_run(
         self, cfg: RLConfig, run: Path, rep: Path | None, progress: bool

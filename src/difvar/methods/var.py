@@ -118,6 +118,7 @@ class VAR(DifVarFlat):
     """VAR's triplet representation + the flat policy with r^ic (the paper's "VAR")."""
 
     name = "var"
+    augments_goals = False  # its triplet representation has no Dif-VAR sound statistics
 
     def __init__(
         self, var: VARConfig | None = None, rep_train: RepTrainConfig | None = None

@@ -34,8 +34,10 @@ import torch
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from difvar.audio.features import clip_key, is_silence
-from difvar.config import REWARD_KINDS, RewardKind, RLConfig
+from difvar.config import REWARD_KINDS, RepTrainConfig, RewardKind, RLConfig
 from difvar.representation import RewardModel
+from difvar.representation.generalisation import ProxyConfig
+from difvar.representation.sound_views import augment_mfcc
 from difvar.rl.policy import uses_image_features
 from difvar.rl.vec import rewrite_terminal_observations
 
@@ -65,6 +67,11 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         image_features: replace ``image`` by ``h_image`` in the policy's observation.
         history: views in ``h_image`` and ``v_image`` (``PPOConfig.frame_stack``).
         actions: past actions in ``past_actions`` (``PPOConfig.action_memory``; 0 = none).
+        goal_augment: share of episodes whose ``v_goal`` the policy gets from a random
+            augmented view of the goal clip (:func:`difvar.representation.sound_views.
+            augment_mfcc`, the view of Dif-VAR's ``sound_augment``; ``RLConfig.goal_augment``,
+            training only); the reward keeps the clip's own v^S_g. Needs a Dif-VAR model.
+        seed: seed of those draws and views.
     """
 
     def __init__(
@@ -76,7 +83,16 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         image_features: bool = False,
         history: int = 1,
         actions: int = 0,
+        goal_augment: float = 0.0,
+        seed: int = 0,
     ) -> None:
+        if not 0.0 <= goal_augment <= 1.0:
+            raise ValueError(f"goal_augment is a share of episodes, in [0, 1], got {goal_augment}")
+        if goal_augment > 0 and not hasattr(model, "f_sound"):
+            raise ValueError(
+                f"goal_augment needs Dif-VAR's sound encoder statistics; {type(model).__name__} "
+                "has none"
+            )
         if history > 1 and not image_features:
             raise ValueError(
                 f"a history of {history} views needs the 'features' policy extractor (it "
@@ -129,7 +145,10 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         self._current_sound = REWARD_KINDS[reward].current_sound
         self._rectify = REWARD_KINDS[reward].rectified
         self.device = device
-        self._goal_v = np.zeros((self.num_envs, d), np.float32)
+        self._goal_v = np.zeros((self.num_envs, d), np.float32)  # the reward's v^S_g
+        self._goal_obs = np.zeros((self.num_envs, d), np.float32)  # the policy's v^S_g
+        self.goal_augment = float(goal_augment)
+        self._gen = torch.Generator().manual_seed(seed)
         self._sound_shape = space["goal_sound"].shape
         self._sound_cache: dict[bytes, np.ndarray] = {}
         self._views = ViewHistory(self.num_envs, history, hidden, d)
@@ -178,6 +197,25 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
             self._sound_cache.update(zip(keys, v, strict=False))
         return out
 
+    def _goals_heard(self, sounds: np.ndarray, v_clean: np.ndarray) -> np.ndarray:
+        """The policy's v^S_g ``(K, d)`` for new goals' MFCC ``(K, l, m)``: ``v_clean``, with a
+        ``goal_augment`` share of them embedded from a random augmented view instead."""
+        out = v_clean.copy()
+        if self.goal_augment <= 0 or not len(sounds):
+            return out
+        pick = (torch.rand(len(sounds), generator=self._gen) < self.goal_augment).numpy()
+        pick &= ~is_silence(sounds)
+        if not pick.any():
+            return out
+        f_sound = self.model.f_sound  # type: ignore[attr-defined]
+        mean, std = f_sound.mfcc_mean.detach().cpu(), f_sound.mfcc_std.detach().cpu()
+        defaults = RepTrainConfig()
+        view = ProxyConfig(vtlp=defaults.sound_vtlp, band_limit_p=defaults.sound_band_limit_p)
+        x = augment_mfcc(torch.as_tensor(sounds[pick]).float(), mean, std, self._gen, view)
+        with torch.inference_mode():
+            out[pick] = self.model.embed_sounds(x.to(self.device)).cpu().numpy()
+        return out
+
     def _term(self, cos: np.ndarray) -> np.ndarray:
         """One cosine term of the reward, rectified for the ``+`` variants."""
         return np.maximum(cos, 0.0) if self._rectify else cos
@@ -203,12 +241,13 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         obs = self.venv.reset()
         assert isinstance(obs, dict)
         self._goal_v = self._embed_sounds(obs["goal_sound"])
+        self._goal_obs = self._goals_heard(obs["goal_sound"], self._goal_v)
         v_image, h_image = self._embed_images(obs["image"])
         self._views.clear(np.arange(self.num_envs))
         h_image, v_image = self._views.push(h_image, v_image)
         self._actions.clear(np.arange(self.num_envs))
         return self._policy_obs(
-            obs["image"], h_image, obs["robot"], v_image, self._goal_v, self._actions.one_hot()
+            obs["image"], h_image, obs["robot"], v_image, self._goal_obs, self._actions.one_hot()
         )
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -249,7 +288,7 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
                 h_obs[i].copy(),
                 term["robot"],
                 v_obs[i].copy(),
-                self._goal_v[i],
+                self._goal_obs[i],
                 acts[i].copy(),
             ),
         )
@@ -260,19 +299,23 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
             h_new, v_first = self._views.push(h_images[self.num_envs :], v_new, only=done_idx)
             h_obs[done_idx], v_obs[done_idx] = h_new, v_first
             self._goal_v[done_idx] = v_goal_new
+            self._goal_obs[done_idx] = self._goals_heard(obs["goal_sound"][done_idx], v_goal_new)
         for i, info in enumerate(infos):
             info["task_reward"] = float(task_reward[i])
             info["intrinsic_reward"] = float(reward[i])
-        policy_obs = self._policy_obs(obs["image"], h_obs, obs["robot"], v_obs, self._goal_v, acts)
+        policy_obs = self._policy_obs(
+            obs["image"], h_obs, obs["robot"], v_obs, self._goal_obs, acts
+        )
         return policy_obs, reward.astype(np.float32), dones, infos
 
 
 def run_reward_env(
-    venv: VecEnv, model: RewardModel, rl: RLConfig, device: str = "cpu"
+    venv: VecEnv, model: RewardModel, rl: RLConfig, device: str = "cpu", training: bool = False
 ) -> IntrinsicRewardVecEnv:
     """``venv`` wrapped as run ``rl`` trains and tests its policy: the run's reward kind, h^I
     for a ``features`` policy, the views it remembers (``rl.ppo.frame_stack``) and its past
-    actions (``rl.ppo.action_memory``)."""
+    actions (``rl.ppo.action_memory``); with ``training``, its commands heard augmented
+    (``rl.goal_augment``)."""
     return IntrinsicRewardVecEnv(
         venv,
         model,
@@ -281,6 +324,8 @@ def run_reward_env(
         image_features=uses_image_features(rl.ppo.extractor),
         history=rl.ppo.frame_stack,
         actions=rl.ppo.action_memory,
+        goal_augment=rl.goal_augment if training else 0.0,
+        seed=rl.seed,
     )
 
 

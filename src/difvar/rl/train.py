@@ -54,7 +54,7 @@ def intrinsic_env(
     venv = make_vec_env(
         cfg.env, cfg.n_envs, cfg.seed, cfg.vec_env, run_env_kwargs(cfg, domain, env_overrides)
     )
-    return run_reward_env(venv, model, cfg, device)
+    return run_reward_env(venv, model, cfg, device, training=True)
 
 
 def install_rep(rep: PathLike, run: Path) -> Path:
