@@ -1,7 +1,7 @@
 env: row-real
 sounds: synthetic
 method: difvar-flat
-steps: 600000
+steps: 1000000
 n_envs: 8
 vec_env: sharded
 reward: ic+
