@@ -60,6 +60,8 @@ class RowEnv(CommandEnv):
     intent_names = ("first block", "second block", "third block", "fourth block")
     robot_dim = 2
     stay_action = 0
+    workspace_lo = WORKSPACE_LO  # m: the tip's reach (x, y); the lattice methods keep inside it
+    workspace_hi = WORKSPACE_HI
 
     def __init__(
         self,
@@ -83,6 +85,7 @@ class RowEnv(CommandEnv):
         self.action_space = gym.spaces.Discrete(len(MOVES))
         self._tip = np.zeros(2)
         self._blocks = np.zeros((4, 2))
+        self._lattice_origin = np.zeros(2)  # a block centre as placed at reset
         self._order = np.arange(4)
         super().__init__(sounds, domain, image_size, episode_length, **kwargs)
 
@@ -115,6 +118,7 @@ class RowEnv(CommandEnv):
         center = rng.uniform(ROW_CENTER_LO, ROW_CENTER_HI)
         offsets = (np.arange(4) - 1.5) * BLOCK_SPACING
         self._blocks = np.c_[np.full(4, center[0]), center[1] + offsets]
+        self._lattice_origin = self._blocks[0].copy()
         for bid, xy in zip(self._block_ids, self._blocks, strict=False):
             self.client.resetBasePositionAndOrientation(
                 bid, [xy[0], xy[1], BLOCK_SIZE / 2], [0, 0, 0, 1]
@@ -133,13 +137,31 @@ class RowEnv(CommandEnv):
         else:
             self._move_tip(rng.uniform(WORKSPACE_LO, WORKSPACE_HI))
 
+    def _lattice_cells(self) -> tuple[np.ndarray, np.ndarray]:
+        """The first and last cell indices ``(2,)`` of the action lattice through
+        ``_lattice_origin`` that lie inside the workspace, per axis."""
+        step, origin = self.action_step, self._lattice_origin
+        lo = np.ceil((self.workspace_lo - origin) / step - 1e-9)
+        hi = np.floor((self.workspace_hi - origin) / step + 1e-9)
+        return lo, hi
+
     def lattice_points(self) -> np.ndarray:
         """Workspace points on the action lattice through the block centres, ``(K, 2)`` m."""
-        step, origin = self.action_step, self._blocks[0]
-        lo = np.ceil((WORKSPACE_LO - origin) / step - 1e-9)
-        hi = np.floor((WORKSPACE_HI - origin) / step + 1e-9)
+        lo, hi = self._lattice_cells()
         ii, jj = np.meshgrid(np.arange(lo[0], hi[0] + 1), np.arange(lo[1], hi[1] + 1))
-        return origin + step * np.c_[ii.ravel(), jj.ravel()]
+        return self._lattice_origin + self.action_step * np.c_[ii.ravel(), jj.ravel()]
+
+    def nearest_lattice_point(self, xy: np.ndarray) -> np.ndarray:
+        """The lattice point inside the workspace nearest to ``xy`` ``(2,)`` m."""
+        lo, hi = self._lattice_cells()
+        cells = np.clip(np.round((xy - self._lattice_origin) / self.action_step), lo, hi)
+        return self._lattice_origin + self.action_step * cells
+
+    def _inside_workspace(self, xy: np.ndarray) -> bool:
+        """Whether ``xy`` ``(2,)`` m lies in the workspace (a move there keeps the lattice)."""
+        return bool(
+            np.all(xy >= self.workspace_lo - 1e-9) and np.all(xy <= self.workspace_hi + 1e-9)
+        )
 
     def _move_tip(self, xy: np.ndarray) -> None:
         """Put the gripper tip at ``xy`` (clipped to the workspace) at the fixed height, by IK."""
@@ -156,7 +178,7 @@ class RowEnv(CommandEnv):
         if a:
             target = self._tip + MOVES[a] * self.action_step
             # Leaving the workspace is a no-op (clipping would move the gripper off the lattice).
-            if np.all(target >= WORKSPACE_LO - 1e-9) and np.all(target <= WORKSPACE_HI + 1e-9):
+            if self._inside_workspace(target):
                 self._move_tip(target)
 
     def effect_state(self) -> np.ndarray:

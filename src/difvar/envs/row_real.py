@@ -115,6 +115,8 @@ class RowRealEnv(RowEnv):
     intent_names = ("first object", "second object", "third object", "fourth object")
     robot_dim = 3
     stay_action = 0
+    workspace_lo = WORKSPACE_LO
+    workspace_hi = WORKSPACE_HI
 
     def __init__(
         self,
@@ -135,7 +137,6 @@ class RowRealEnv(RowEnv):
         self._yaw_index = 0
         self._lifted: int | None = None  # object index (not ordinal) held up by the gripper
         self._obj_yaw = np.zeros(4)
-        self._lattice_origin = np.zeros(2)
         self._lifted_from = np.zeros(2)  # where the lifted object stood on the table
         self._episode_camera = camera or Camera(
             eye=tuple(BASE_EYE), target=tuple(BASE_TARGET), fov=50.0
@@ -262,24 +263,10 @@ class RowRealEnv(RowEnv):
         else:
             self._move_tip(rng.uniform(WORKSPACE_LO, WORKSPACE_HI))
 
-    def lattice_points(self) -> np.ndarray:
-        """Workspace points on the action lattice through the objects' centres as placed at
-        reset, ``(K, 2)`` m (with ``aligned_start`` every centre is one of them)."""
-        step, origin = self.action_step, self._lattice_origin
-        lo = np.ceil((WORKSPACE_LO - origin) / step - 1e-9)
-        hi = np.floor((WORKSPACE_HI - origin) / step + 1e-9)
-        ii, jj = np.meshgrid(np.arange(lo[0], hi[0] + 1), np.arange(lo[1], hi[1] + 1))
-        return origin + step * np.c_[ii.ravel(), jj.ravel()]
-
     def _view_point(self, xy: np.ndarray) -> np.ndarray:
         """A pair view's tip position ``(2,)`` m: ``xy`` itself, or with ``aligned_start`` the
         lattice point nearest to it inside the workspace (the views the policy can reach)."""
-        if not self.aligned_start:
-            return xy
-        step, origin = self.action_step, self._lattice_origin
-        lo = np.ceil((WORKSPACE_LO - origin) / step - 1e-9)
-        hi = np.floor((WORKSPACE_HI - origin) / step + 1e-9)
-        return origin + step * np.clip(np.round((xy - origin) / step), lo, hi)
+        return self.nearest_lattice_point(xy) if self.aligned_start else xy
 
     def _place_object(self, k: int, z: float = 0.0) -> None:
         quat = self.client.getQuaternionFromEuler([0.0, 0.0, float(self._obj_yaw[k])])
@@ -347,10 +334,8 @@ class RowRealEnv(RowEnv):
                 self._move_tip(self._tip)
             elif a:
                 target = self._tip + MOVES[a] * self.action_step
-                inside = np.all(target >= WORKSPACE_LO - 1e-9) and np.all(
-                    target <= WORKSPACE_HI + 1e-9
-                )
-                if inside or not self.aligned_start:  # on the lattice, leaving it does nothing
+                # on the lattice, leaving the workspace does nothing; otherwise the tip is clipped
+                if not self.aligned_start or self._inside_workspace(target):
                     self._move_tip(target)
         if self._t + 1 >= self.episode_length and self._lifted is None:
             self._grasp()

@@ -149,6 +149,13 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         self._goal_obs = np.zeros((self.num_envs, d), np.float32)  # the policy's v^S_g
         self.goal_augment = float(goal_augment)
         self._gen = torch.Generator().manual_seed(seed)
+        if goal_augment > 0:  # the view of Dif-VAR's sound_augment, in its MFCC statistics
+            f_sound = model.f_sound  # type: ignore[attr-defined]
+            train = RepTrainConfig()
+            self._goal_view = ProxyConfig(
+                vtlp=train.sound_vtlp, band_limit_p=train.sound_band_limit_p
+            )
+            self._mfcc_stats = (f_sound.mfcc_mean.detach().cpu(), f_sound.mfcc_std.detach().cpu())
         self._sound_shape = space["goal_sound"].shape
         self._sound_cache: dict[bytes, np.ndarray] = {}
         self._views = ViewHistory(self.num_envs, history, hidden, d)
@@ -207,11 +214,10 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         pick &= ~is_silence(sounds)
         if not pick.any():
             return out
-        f_sound = self.model.f_sound  # type: ignore[attr-defined]
-        mean, std = f_sound.mfcc_mean.detach().cpu(), f_sound.mfcc_std.detach().cpu()
-        defaults = RepTrainConfig()
-        view = ProxyConfig(vtlp=defaults.sound_vtlp, band_limit_p=defaults.sound_band_limit_p)
-        x = augment_mfcc(torch.as_tensor(sounds[pick]).float(), mean, std, self._gen, view)
+        mean, std = self._mfcc_stats
+        x = augment_mfcc(
+            torch.as_tensor(sounds[pick]).float(), mean, std, self._gen, self._goal_view
+        )
         with torch.inference_mode():
             out[pick] = self.model.embed_sounds(x.to(self.device)).cpu().numpy()
         return out
