@@ -12,7 +12,8 @@ finds the reward. This separates the two. It drives one env per intent in the or
 with the solver's action. A fresh policy of the run's architecture (``PPOConfig``: extractor,
 widths, scaled embeddings) is fitted to those labels by cross-entropy on 4 of 5 episodes; the
 fifth are held out. Reported: held-out accuracy, and the greedy success of the fitted policy
-with unseen voices (``--episodes`` per intent).
+with unseen and with training voices (``--episodes`` per intent each). ``--image-features map``
+fits a policy that reads Dif-VAR's convolution map instead of the run's h^I.
 
 Writes ``benchmarks/results/imitation_probe[_TAG].json`` and prints it.
 """
@@ -119,12 +120,28 @@ def main() -> None:
     ap.add_argument("--noise", type=float, default=0.2, help="share of random actions")
     ap.add_argument("--epochs", type=int, default=30)
     ap.add_argument("--episodes", type=int, default=20, help="test episodes per intent")
+    ap.add_argument(
+        "--extractor",
+        choices=["features", "keypoints", "nature"],
+        default=None,
+        help="the fitted policy's extractor (default: the run's)",
+    )
+    ap.add_argument(
+        "--image-features",
+        choices=["hidden", "map"],
+        default=None,
+        help="what the fitted features policy reads of Dif-VAR's image encoder (default: "
+        "the run's PPOConfig.image_features)",
+    )
     ap.add_argument("--tag", default="")
     args = ap.parse_args()
     torch.set_num_threads(1)
     torch.manual_seed(0)
     t0 = time.time()
     rl = run_config(args.run)
+    ppo = {"extractor": args.extractor, "image_features": args.image_features}
+    ppo = {k: v for k, v in ppo.items() if v is not None}
+    rl = rl.model_copy(update={"ppo": rl.ppo.model_copy(update=ppo)})
     rep = load_representation(args.run / REP_FILE, "cpu")
     names = env_class(rl.env).intent_names
     cfg = EvalConfig(domain="original", voices="train", episodes_per_intent=1, seeds=1)
@@ -135,17 +152,23 @@ def main() -> None:
     venv.close()
     with torch.no_grad():
         pred = policy.predict(obs, deterministic=True)[0]
-    cfg = EvalConfig(domain="original", voices="unseen", episodes_per_intent=args.episodes, seeds=1)
-    venv = intrinsic_eval_env(rl, rep, len(names), cfg, TEST_SEED, "cpu")
-    with torch.inference_mode():
-        flags = run_episodes(
-            venv, lambda o: policy.predict(o, deterministic=True)[0], args.episodes
+    success = {}
+    for voices in ("unseen", "train"):
+        cfg = EvalConfig(
+            domain="original", voices=voices, episodes_per_intent=args.episodes, seeds=1
         )
-    venv.close()
+        venv = intrinsic_eval_env(rl, rep, len(names), cfg, TEST_SEED, "cpu")
+        with torch.inference_mode():
+            success[voices] = run_episodes(
+                venv, lambda o: policy.predict(o, deterministic=True)[0], args.episodes
+            )
+        venv.close()
+    flags = success["unseen"]
     res = {
         "run": str(args.run),
         "env": rl.env,
         "extractor": rl.ppo.extractor,
+        "image_features": rl.ppo.image_features,
         "states": int(len(labels)),
         "noise": args.noise,
         "epochs": args.epochs,
@@ -153,6 +176,7 @@ def main() -> None:
         "held_out_accuracy": float(np.mean(pred[~train] == labels[~train])),
         "success_original_place_unseen_voices": float(np.mean(flags)),
         "per_intent": {name: float(np.mean(f)) for name, f in zip(names, flags, strict=True)},
+        "success_original_place_training_voices": float(np.mean(success["train"])),
         "episodes_per_intent": args.episodes,
         "wall_seconds": round(time.time() - t0, 1),
     }

@@ -48,10 +48,13 @@ def _view_at(env: R.RowRealEnv, xy: np.ndarray, yaw: float) -> int:
     return env.view_intent()
 
 
-def views(domain: str, scenes: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def views(
+    domain: str, scenes: int, seed: int, aligned: bool = False
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Images ``(N, 3, n, n)`` uint8, goal ordinals ``(N,)`` and ``(N, 2)`` ints: each view's
-    distance in moves and whether it is still a grasp pose of its object (1) or empty (0)."""
-    env = make_env("row-real", domain=domain)
+    distance in moves and whether it is still a grasp pose of its object (1) or empty (0).
+    ``aligned``: scenes of ``RowRealEnv(aligned_start=True)`` (objects on the move lattice)."""
+    env = make_env("row-real", domain=domain, aligned_start=aligned)
     images, goals, meta = [], [], []
     try:
         for s in range(scenes):
@@ -104,15 +107,19 @@ def main() -> None:
     ap.add_argument("--scenes", type=int, default=40)
     ap.add_argument("--domain", default="original", choices=("original", "unseen"))
     ap.add_argument("--seed", type=int, default=PROBE_SEED)
+    ap.add_argument(
+        "--aligned", action="store_true", help="scenes with the objects on the move lattice"
+    )
     ap.add_argument("--tag", default="")
     args = ap.parse_args()
     for rep in args.rep:
         if not rep_file(rep).is_file():
             ap.error(f"--rep {rep}: no Dif-VAR checkpoint there")
     t0 = time.time()
-    images, goals, meta = views(args.domain, args.scenes, args.seed)
+    images, goals, meta = views(args.domain, args.scenes, args.seed, args.aligned)
     result = {
         "domain": args.domain,
+        "aligned_start": args.aligned,
         "scenes": args.scenes,
         "seed": args.seed,
         "paid_above": PAID,
@@ -121,6 +128,7 @@ def main() -> None:
         "command": "python benchmarks/near_miss_probe.py "
         + " ".join(f"--rep {r}" for r in args.rep)
         + f" --scenes {args.scenes} --domain {args.domain} --seed {args.seed}"
+        + (" --aligned" if args.aligned else "")
         + (f" --tag {args.tag}" if args.tag else ""),
     }
     path = RESULTS / f"near_miss_probe{'_' + args.tag if args.tag else ''}.json"

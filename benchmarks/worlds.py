@@ -240,6 +240,12 @@ def main() -> None:
         "--scale-embeddings", action="store_true", help="features policy: v^I, v^S_g x sqrt(d)"
     )
     ap.add_argument(
+        "--image-features",
+        choices=["hidden", "map"],
+        default="hidden",
+        help="features policy: h^I, or Dif-VAR's last convolution map (PPOConfig)",
+    )
+    ap.add_argument(
         "--frame-stack", type=int, default=1, help="features policy: views it remembers"
     )
     ap.add_argument(
@@ -366,6 +372,7 @@ def main() -> None:
         ppo=PPOConfig(
             extractor=args.extractor,
             scale_embeddings=args.scale_embeddings,
+            image_features=args.image_features,
             frame_stack=args.frame_stack,
             action_memory=args.action_memory,
             self_imitation=args.self_imitation,
@@ -454,6 +461,7 @@ def main() -> None:
         "method": METHOD,
         "extractor": args.extractor,
         "scale_embeddings": args.scale_embeddings,
+        "image_features": args.image_features,
         "goal_sampling": args.goal_sampling,
         "goal_augment": args.goal_augment,
         "start_curriculum": args.start_curriculum,

@@ -38,6 +38,7 @@ from difvar.config import (
     Extractor,
     FinetuneConfig,
     GoalSamplingKind,
+    ImageFeatures,
     MethodName,
     Norm,
     PPOConfig,
@@ -270,6 +271,7 @@ def train_rl(
     curriculum_frontier: float = config_option(StartCurriculumConfig, "frontier"),
     extractor: Extractor = config_option(PPOConfig, "extractor"),
     scale_embeddings: bool = config_option(PPOConfig, "scale_embeddings"),
+    image_features: ImageFeatures = config_option(PPOConfig, "image_features"),
     frame_stack: int = config_option(PPOConfig, "frame_stack"),
     action_memory: int = config_option(PPOConfig, "action_memory"),
     self_imitation: float = config_option(PPOConfig, "self_imitation"),
@@ -298,6 +300,11 @@ def train_rl(
         fail(f"--method {method} needs --rep: a folder from `difvar train-rep`")
     if frame_stack > 1 and extractor != "features":
         fail(f"--frame-stack {frame_stack} needs --extractor features (it stacks h^I)")
+    if image_features != "hidden" and extractor != "features":
+        fail(
+            f"--image-features {image_features} needs --extractor features (it chooses what "
+            "that extractor reads of Dif-VAR's image encoder)"
+        )
     if ent_coef_final is not None and ent_anneal_end <= ent_anneal_start:
         fail(
             f"--ent-coef-final needs --ent-anneal-end (now {ent_anneal_end}) after "
@@ -328,6 +335,7 @@ def train_rl(
         ppo=PPOConfig(
             extractor=extractor,
             scale_embeddings=scale_embeddings,
+            image_features=image_features,
             frame_stack=frame_stack,
             action_memory=action_memory,
             self_imitation=self_imitation,

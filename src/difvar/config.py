@@ -38,6 +38,8 @@ Voices = Literal["train", "unseen"]
 VecEnvKind = Literal["sharded", "subproc", "dummy"]
 """How parallel envs run (see :func:`difvar.rl.vec.make_vec_env`)."""
 Extractor = Literal["nature", "keypoints", "features"]
+
+ImageFeatures = Literal["hidden", "map"]
 """The policy's image features (see :mod:`difvar.rl.policy`)."""
 Norm = Literal["none", "group"]
 """Normalisation after each conv of Dif-VAR's encoders."""
@@ -260,6 +262,13 @@ class PPOConfig(StrictModel):
     )
     features_width: int = Field(
         256, ge=1, description="features extractor: width of its layer on [h^I, v^I, v^S_g, M]"
+    )
+    image_features: ImageFeatures = Field(
+        "hidden",
+        description="features extractor: what it reads of the frozen Dif-VAR image encoder: "
+        "'hidden' = h^I (hidden_dim floats), 'map' = the encoder's last convolution map "
+        "(channels x 4 x 4 at 64 px), where things are in the image before the fc layer that "
+        "makes h^I",
     )
     head_width: int = Field(128, ge=1, description="hidden layer of the pi and vf heads")
     scale_embeddings: bool = Field(

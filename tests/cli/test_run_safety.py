@@ -150,6 +150,30 @@ def test_train_rl_cli_trains_a_features_policy_that_remembers_views(
     _refused([*base, "--frame-stack", "3"], "frame_stack", "--force")
 
 
+def test_train_rl_cli_trains_a_policy_on_dif_var_s_convolution_map(
+    tiny_rep: Path, tmp_path: Path
+) -> None:
+    """--image-features map: the features policy reads the encoder's last convolution map,
+    recorded in the run's config; asked of an image extractor, one line and exit 2."""
+    from stable_baselines3 import PPO
+
+    from difvar.representation import load_representation
+
+    out = tmp_path / "map"
+    base = ["train-rl", "--out", out, "--rep", tiny_rep, "--steps", "64", "--n-envs", "1"]
+    code, text = _cli([*base, "--extractor", "features", "--image-features", "map"])
+    assert code == 0, text
+    assert run_config(out).ppo.image_features == "map"
+    map_dim = load_representation(tiny_rep).image_features_dim("map")
+    assert map_dim != load_representation(tiny_rep).feature_dim
+    assert PPO.load(out / "policy.zip").observation_space["h_image"].shape == (map_dim,)
+    _refused([*base, "--extractor", "features"], "image_features", "--force")
+    code, text = _cli(["train-rl", "--out", tmp_path / "kp", "--rep", tiny_rep,
+                       "--extractor", "keypoints", "--image-features", "map"])  # fmt: skip
+    assert code == 2 and "--image-features map needs --extractor features" in text, text
+    assert not (tmp_path / "kp").exists()
+
+
 def test_train_rep_init_goes_on_from_the_given_weights(
     tiny_rep: Path, pairs_file: Path, tmp_path: Path
 ) -> None:

@@ -115,6 +115,35 @@ def test_image_features_replace_the_image_and_match_the_encoder(tiny_rep: Path) 
     env.close()
 
 
+def test_the_convolution_map_replaces_h_with_the_same_reward_and_embeddings(
+    tiny_rep: Path,
+) -> None:
+    """features="map": ``h_image`` is the encoder's last convolution map (flattened, what its fc
+    layer reads), while v^I and the reward are those of the h^I env on the same seeds."""
+    model = load_representation(tiny_rep)
+    map_dim = model.image_features_dim("map")
+    assert map_dim == model.f_image.fc[1].in_features != model.feature_dim
+
+    def make(features: str) -> IntrinsicRewardVecEnv:
+        venv = make_vec_env("row", 2, seed=3, kind="dummy", env_kwargs={"episode_length": 3})
+        return IntrinsicRewardVecEnv(venv, model, "ic+", image_features=True, features=features)
+
+    env, ref = make("map"), make("hidden")
+    assert env.observation_space["h_image"].shape == (map_dim,)
+    obs, ref_obs = env.reset(), ref.reset()
+    for _ in range(2):
+        images = np.stack([e.camera_image() for e in env.venv.envs])
+        with torch.inference_mode():
+            conv = model.f_image.conv(torch.as_tensor(images).float() / 255.0).flatten(1)
+        np.testing.assert_allclose(obs["h_image"], conv.numpy(), atol=1e-5)
+        np.testing.assert_allclose(obs["v_image"], ref_obs["v_image"], atol=1e-6)
+        obs, reward, _, _ = env.step(np.array([1, 3]))
+        ref_obs, ref_reward, _, _ = ref.step(np.array([1, 3]))
+        np.testing.assert_allclose(reward, ref_reward, atol=1e-6)
+    env.close()
+    ref.close()
+
+
 def test_a_view_history_remembers_the_episode_and_forgets_at_its_end(tiny_rep: Path) -> None:
     """history = 3: h_image and v_image hold the episode's last 3 views, newest first, zeros
     before its first; the terminal observation keeps the ended episode's views, the next

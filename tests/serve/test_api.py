@@ -420,13 +420,17 @@ def test_a_features_policy_acts_as_sb3_predicts(wordset: Path) -> None:
         world.close()
 
 
-@pytest.mark.parametrize(("frames", "past_actions"), [(3, 0), (1, 4), (2, 2)])
+@pytest.mark.parametrize(
+    ("frames", "past_actions", "features"),
+    [(3, 0, "hidden"), (1, 4, "hidden"), (2, 2, "hidden"), (2, 1, "map")],
+)
 def test_a_policy_with_memory_acts_as_in_its_env(
-    tiny_rep: Path, tmp_path: Path, frames: int, past_actions: int
+    tiny_rep: Path, tmp_path: Path, frames: int, past_actions: int, features: str
 ) -> None:
     """frame_stack = f, action_memory = a: the robot's memory of an episode gives the
     observation the training env gives (its last f views, its last a actions), so the served
-    action is SB3's predict on the env's observation."""
+    action is SB3's predict on the env's observation; also for a policy that reads Dif-VAR's
+    convolution map (``image_features="map"``)."""
     import torch
 
     from difvar.config import PPOConfig, RLConfig
@@ -439,6 +443,7 @@ def test_a_policy_with_memory_acts_as_in_its_env(
         extractor="features",
         frame_stack=frames,
         action_memory=past_actions,
+        image_features=features,
         n_steps=32,
         batch_size=32,
         n_epochs=1,
@@ -456,6 +461,7 @@ def test_a_policy_with_memory_acts_as_in_its_env(
         load_representation(tiny_rep),
         "ic+",
         image_features=True,
+        features=features,
         history=frames,
         actions=past_actions,
     )

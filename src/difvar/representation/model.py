@@ -17,7 +17,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from difvar.audio.features import MFCC_STD_FLOOR, is_silence
-from difvar.config import RepModelConfig
+from difvar.config import ImageFeatures, RepModelConfig
 
 EMBED_BATCH = 512  # inputs per forward pass when embedding without gradients
 
@@ -70,11 +70,18 @@ class ImageEncoder(nn.Module):
         self.conv = _conv_stack(3, cfg.image_channels, first_kernel=5, norm=cfg.norm)
         with torch.no_grad():
             n = self.conv(torch.zeros(1, 3, cfg.image_size, cfg.image_size)).numel()
+        self.map_dim = int(n)  # the last convolution map, flattened (channels x 4 x 4 at 64 px)
         self.fc = nn.Sequential(nn.Flatten(), nn.Linear(n, cfg.hidden_dim), nn.ReLU(inplace=True))
 
     def forward(self, image: torch.Tensor) -> torch.Tensor:
         """``(N, 3, n, n)`` pixel values 0-255 (uint8, or float after augmentation)."""
-        return self.fc(self.conv(image.float() / 255.0))
+        return self.forward_with_map(image)[1]
+
+    def forward_with_map(self, image: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(N, 3, n, n)`` -> (last convolution map flattened ``(N, map_dim)``, post-ReLU;
+        h^I ``(N, hidden_dim)``) in one pass."""
+        conv_map = self.conv(image.float() / 255.0).flatten(1)
+        return conv_map, self.fc(conv_map)
 
 
 class SoundEncoder(MFCCStandardisation):
@@ -149,10 +156,17 @@ class DifVAR(nn.Module):
         self.b_image = nn.Linear(cfg.hidden_dim, 1)
         self.register_buffer("centroids", torch.zeros(0, cfg.embed_dim))
 
-    def encode_image(self, image: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """``(N, 3, n, n)`` -> (h^I, z^I unit, b^I logit ``(N,)``)."""
-        h = self.f_image(image)
-        return h, F.normalize(self.g_image(h), dim=1), self.b_image(h).squeeze(1)
+    def encode_image(
+        self, image: torch.Tensor, features: ImageFeatures = "hidden"
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``(N, 3, n, n)`` -> (image features, z^I unit, b^I logit ``(N,)``).
+
+        The features are h^I ``(N, hidden_dim)`` or, with ``features="map"``, the encoder's
+        last convolution map ``(N, map_dim)`` (:meth:`image_features_dim`).
+        """
+        conv_map, h = self.f_image.forward_with_map(image)
+        out = h if features == "hidden" else conv_map
+        return out, F.normalize(self.g_image(h), dim=1), self.b_image(h).squeeze(1)
 
     def encode_sound(self, mfcc: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """``(N, l, m)`` -> (h^S, z^S unit)."""
@@ -171,19 +185,27 @@ class DifVAR(nn.Module):
         return z * (e >= 0.0).float().unsqueeze(1)  # sigmoid(e) >= 0.5  <=>  e >= 0
 
     @torch.no_grad()
-    def embed_images_with_features(self, image: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """``(N, 3, n, n)`` -> (h^I ``(N, hidden_dim)``, v^I ``(N, d)``) in one forward pass.
+    def embed_images_with_features(
+        self, image: torch.Tensor, features: ImageFeatures = "hidden"
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(N, 3, n, n)`` -> (image features ``(N, image_features_dim(features))``, v^I
+        ``(N, d)``) in one forward pass.
 
-        h^I is the image encoder's output, the features a ``features`` policy reads (the
-        frozen encoder the reward already runs; ``difvar.rl.policy``).
+        The features are what a ``features`` policy reads (the frozen encoder the reward
+        already runs; ``difvar.rl.policy``): h^I, the image encoder's output, or its last
+        convolution map (``PPOConfig.image_features``).
         """
-        h, z, e = self.encode_image(image)
-        return h, z * (e >= 0.0).float().unsqueeze(1)
+        f, z, e = self.encode_image(image, features)
+        return f, z * (e >= 0.0).float().unsqueeze(1)
 
     @property
     def feature_dim(self) -> int:
         """Size of h^I, the image features of :meth:`embed_images_with_features`."""
         return self.cfg.hidden_dim
+
+    def image_features_dim(self, features: ImageFeatures = "hidden") -> int:
+        """Size of the image features ``features`` (h^I, or the flattened convolution map)."""
+        return self.cfg.hidden_dim if features == "hidden" else self.f_image.map_dim
 
     @torch.no_grad()
     def embed_sounds(self, mfcc: torch.Tensor) -> torch.Tensor:

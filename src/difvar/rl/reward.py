@@ -34,7 +34,7 @@ import torch
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from difvar.audio.features import clip_key, is_silence
-from difvar.config import REWARD_KINDS, RepTrainConfig, RewardKind, RLConfig
+from difvar.config import REWARD_KINDS, ImageFeatures, RepTrainConfig, RewardKind, RLConfig
 from difvar.representation import RewardModel
 from difvar.representation.generalisation import ProxyConfig
 from difvar.representation.sound_views import augment_mfcc
@@ -65,6 +65,8 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         reward: ``"i"`` (Eq. 4), ``"ic"`` (Eq. 5), or their rectified forms ``"i+"``, ``"ic+"``.
         device: torch device for the forward passes.
         image_features: replace ``image`` by ``h_image`` in the policy's observation.
+        features: what ``h_image`` holds of the image encoder: ``"hidden"`` (h^I) or
+            ``"map"`` (its last convolution map; ``PPOConfig.image_features``).
         history: views in ``h_image`` and ``v_image`` (``PPOConfig.frame_stack``).
         actions: past actions in ``past_actions`` (``PPOConfig.action_memory``; 0 = none).
         goal_augment: share of episodes whose ``v_goal`` the policy gets from a random
@@ -81,6 +83,7 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         reward: RewardKind = "ic",
         device: str = "cpu",
         image_features: bool = False,
+        features: ImageFeatures = "hidden",
         history: int = 1,
         actions: int = 0,
         goal_augment: float = 0.0,
@@ -116,7 +119,12 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
                 f"{type(model).__name__} gives no image features; use an image policy extractor"
             )
         self.image_features = image_features
-        hidden = int(model.feature_dim) if image_features else 0  # type: ignore[attr-defined]
+        self.features: ImageFeatures = features
+        hidden = (
+            int(model.image_features_dim(features))  # type: ignore[attr-defined]
+            if image_features
+            else 0
+        )
         first = (
             {"h_image": gym.spaces.Box(0.0, np.inf, (history * hidden,), np.float32)}
             if image_features
@@ -168,7 +176,9 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         x = torch.as_tensor(images, device=self.device)
         with torch.inference_mode():
             if self.image_features:
-                h, v = self.model.embed_images_with_features(x)  # type: ignore[attr-defined]
+                h, v = self.model.embed_images_with_features(  # type: ignore[attr-defined]
+                    x, self.features
+                )
                 return v.cpu().numpy(), h.cpu().numpy()
             return self.model.embed_images(x).cpu().numpy(), np.zeros((len(x), 0), np.float32)
 
@@ -328,6 +338,7 @@ def run_reward_env(
         rl.reward,
         device,
         image_features=uses_image_features(rl.ppo.extractor),
+        features=rl.ppo.image_features,
         history=rl.ppo.frame_stack,
         actions=rl.ppo.action_memory,
         goal_augment=rl.goal_augment if training else 0.0,

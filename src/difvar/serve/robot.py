@@ -29,7 +29,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from difvar.config import REVISIT_TOLERANCE, RLConfig
+from difvar.config import REVISIT_TOLERANCE, ImageFeatures, RLConfig
 from difvar.envs import CommandEnv, env_class, make_env
 from difvar.rl.evaluate import FailedActionMask, TriedActionMask, greedy_choice
 from difvar.rl.policy import IMAGE_FEATURES_KEY
@@ -68,17 +68,21 @@ class ActNet(nn.Module):
 
     ``forward(image (B, 3, n, n) uint8, robot (B, k) float32, v_goal (B, d) float32,
     past_h (B, (f - 1) * hidden), past_v (B, (f - 1) * d), past_actions (B, a * A))`` returns
-    ``(logits (B, A) float32, v^I . v^S_g (B,) float32, non-empty (B,) float32, h^I (B, hidden),
+    ``(logits (B, A) float32, v^I . v^S_g (B,) float32, non-empty (B,) float32, the image features h^I (B, hidden) or the convolution map
+    (``PPOConfig.image_features``),
     v^I (B, d))``. Their argmax is the mode that SB3's deterministic ``predict`` takes.
     ``past_h`` and ``past_v`` are the episode's earlier views for a policy that remembers f
     views (``PPOConfig.frame_stack``; width 0 when f = 1), newest first; ``past_actions`` its
     last a actions one-hot (``PPOConfig.action_memory``; width 0 when a = 0).
     """
 
-    def __init__(self, rep: nn.Module, policy: nn.Module) -> None:
+    def __init__(
+        self, rep: nn.Module, policy: nn.Module, features: ImageFeatures = "hidden"
+    ) -> None:
         super().__init__()
         self.rep = rep
         self.policy = policy
+        self.features: ImageFeatures = features  # what h_image holds (PPOConfig.image_features)
         # the 'features' policy reads h^I from the same forward pass instead of the image
         self.image_features = IMAGE_FEATURES_KEY in policy.observation_space.spaces
         self.action_memory = PAST_ACTIONS_KEY in policy.observation_space.spaces
@@ -92,7 +96,7 @@ class ActNet(nn.Module):
         past_v: torch.Tensor,
         past_actions: torch.Tensor,
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-        h, z, e = self.rep.encode_image(image)
+        h, z, e = self.rep.encode_image(image, self.features)
         nonempty = (e >= 0.0).float().unsqueeze(1)  # sigmoid(b^I) >= 0.5 (Eq. 3)
         v_image = z * nonempty
         if self.image_features:
@@ -183,7 +187,8 @@ class Robot:
         self.past_actions = int(self.cfg.ppo.action_memory)  # actions the policy remembers
         self.word_bins = self.cfg.word_bins  # a hybrid sound front end hears words too
         self.n_actions = int(self.ppo.action_space.n)  # type: ignore[attr-defined]
-        self.net = self._compile(ActNet(self.rep, self.policy).eval())
+        self.features = self.cfg.ppo.image_features  # what the features policy reads of f^I
+        self.net = self._compile(ActNet(self.rep, self.policy, self.features).eval())
 
     @property
     def remembers(self) -> bool:
@@ -192,7 +197,8 @@ class Robot:
 
     def new_memory(self) -> EpisodeMemory:
         """An empty memory of one episode for :meth:`act`."""
-        hidden, d = int(self.rep.feature_dim), int(self.rep.embed_dim)
+        hidden = int(self.rep.image_features_dim(self.features))
+        d = int(self.rep.embed_dim)
         return EpisodeMemory(
             ViewHistory(1, self.frames, hidden, d),
             ActionHistory(1, self.past_actions, self.n_actions),
@@ -207,7 +213,10 @@ class Robot:
             torch.zeros(1, 3, self.image_size, self.image_size, dtype=torch.uint8),
             torch.zeros(1, self.robot_dim + int(self.reads_effect)),
             torch.zeros(1, int(self.rep.embed_dim)),
-            torch.zeros(1, past * int(self.rep.feature_dim) if net.image_features else 0),
+            torch.zeros(
+                1,
+                past * int(self.rep.image_features_dim(self.features)) if net.image_features else 0,
+            ),
             torch.zeros(1, past * int(self.rep.embed_dim)),
             torch.zeros(1, self.past_actions * self.n_actions),
         )
