@@ -13,7 +13,9 @@ much one move off as at the pose gives PPO no reason to take the last move.
 
 Writes ``benchmarks/results/near_miss_probe[_TAG].json`` and prints it: per representation and
 distance (0, 1, 2 moves), the share of views still a grasp pose, the mean image term, the share
-Dif-VAR reads as non-empty, and the share of the truly empty views it pays more than 0.5 for.
+Dif-VAR reads as non-empty, and the share of the truly empty views it pays more than 0.5 for;
+also the centre at the other yaw for the objects that need one yaw ("0_moves_turned": the
+mug, the pudding box).
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ RESULTS = Path(__file__).parent / "results"
 PROBE_SEED = 4242  # scenes apart from training (seed 0)
 PAID = 0.5  # an image term above this "pays" (the goal's own pose pays about 1)
 DISTANCES = (0, 1, 2)  # moves from the pre-grasp pose
+TURNED = -1  # the centre at the other yaw, where that object cannot be grasped ("0_moves_turned")
 
 
 def _view_at(env: R.RowRealEnv, xy: np.ndarray, yaw: float) -> int:
@@ -70,6 +73,10 @@ def views(
                         meta.append((dist, _view_at(env, xy, yaws[0]) == ordinal))
                         images.append(env.camera_image())
                         goals.append(ordinal)
+                for turned in [y for y in R.YAWS if y not in yaws]:  # centre, the yaw that fails
+                    meta.append((TURNED, _view_at(env, centre, turned) == ordinal))
+                    images.append(env.camera_image())
+                    goals.append(ordinal)
     finally:
         env.close()
     return np.stack(images), np.array(goals), np.array(meta)
@@ -83,11 +90,13 @@ def probe(rep: Path, images: np.ndarray, goals: np.ndarray, meta: np.ndarray) ->
     term = np.maximum((v * cents[torch.as_tensor(goals)]).sum(1).numpy(), 0.0)
     nonempty = (v.norm(dim=1) > 0).numpy()
     out: dict[str, Any] = {}
-    for dist in DISTANCES:
+    for dist in (*DISTANCES, TURNED):
         sel = meta[:, 0] == dist
+        if not sel.any():
+            continue
         truth = meta[sel, 1].astype(bool)
         empty_terms = term[sel][~truth]
-        out[f"{dist}_moves"] = {
+        out["0_moves_turned" if dist == TURNED else f"{dist}_moves"] = {
             "views": int(sel.sum()),
             "still_a_grasp_pose": round(float(truth.mean()), 3),
             "mean_image_term": round(float(term[sel].mean()), 3),

@@ -104,6 +104,21 @@ def test_near_miss_views_are_empty_and_beside_a_pregrasp_pose(make_world) -> Non
     assert views[0] == views[1]
     with pytest.raises(ValueError, match="near_miss"):
         make_world("row-real", near_miss=1.5)
+    with pytest.raises(ValueError, match="near_miss_turn"):
+        make_world("row-real", near_miss_turn=-0.1)
+
+
+def test_turned_near_misses_are_the_other_yaw_at_a_pose_that_grasps(make_world) -> None:
+    """near_miss_turn = 1: every near miss is a pre-grasp position at the yaw that does not
+    grasp there (the empty view one turn from a grasp): turning back grasps."""
+    env = make_world("row-real", near_miss=1.0, near_miss_turn=1.0, aligned_start=True)
+    rng = np.random.default_rng(2)
+    env.reset(seed=6)
+    for _ in range(12):
+        _, info = env.exploration_step(rng)
+        assert info["view_intent"] == env.empty_intent
+        k = env.grasp_would_lift(yaw=R.YAWS[1 - R.YAWS.index(env.yaw)])
+        assert k is not None
 
 
 @pytest.mark.parametrize("domain", ["original", "unseen"])

@@ -108,6 +108,9 @@ class RowRealEnv(RowEnv):
         camera: fix the camera (disables the camera randomization).
         near_miss: share of pair-collection views that are near misses (see
             :meth:`exploration_step`); 0 = the views as before.
+        near_miss_turn: share of the near misses drawn as a pre-grasp position at the other
+            yaw (kept only where that yaw cannot grasp: mostly the mug and the pudding box); the rest
+            are moved 1 to ``NEAR_MISS_MOVES`` moves. Default ``NEAR_MISS_TURN``.
         aligned_start: objects on the action lattice and the gripper starting on it (see the
             module docstring); pair views are drawn on it too. ``False``: the world as before.
     """
@@ -127,12 +130,18 @@ class RowRealEnv(RowEnv):
         action_step: float = 0.03,
         camera: Camera | None = None,
         near_miss: float = 0.0,
+        near_miss_turn: float = NEAR_MISS_TURN,
         aligned_start: bool = False,
         **kwargs: Any,
     ) -> None:
         if not 0.0 <= near_miss <= 1.0:
             raise ValueError(f"near_miss is a share of the views, in [0, 1], got {near_miss}")
+        if not 0.0 <= near_miss_turn <= 1.0:
+            raise ValueError(
+                f"near_miss_turn is a share of the near misses, in [0, 1], got {near_miss_turn}"
+            )
         self.near_miss = near_miss
+        self.near_miss_turn = near_miss_turn
         self._fixed_camera = camera
         self._yaw_index = 0
         self._lifted: int | None = None  # object index (not ordinal) held up by the gripper
@@ -536,7 +545,7 @@ class RowRealEnv(RowEnv):
             xy = self._draw_grasp_pose(int(rng.integers(4)), rng)
             if xy is None:
                 continue
-            if rng.random() < NEAR_MISS_TURN:
+            if rng.random() < self.near_miss_turn:
                 self._yaw_index = 1 - self._yaw_index
             else:
                 moves = int(rng.integers(1, NEAR_MISS_MOVES + 1))
