@@ -35,17 +35,17 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
-from policy_probe_args import policy_probe_parser, probe_header, result_path  # noqa: E402
-from stable_baselines3 import PPO  # noqa: E402
+from policy_probe_args import (  # noqa: E402
+    load_policy_run,
+    policy_probe_parser,
+    probe_header,
+    result_path,
+)
 
 from difvar.config import EvalConfig  # noqa: E402
 from difvar.envs import env_class  # noqa: E402
 from difvar.envs.desk import ACTION_NAMES, INTENT_LIGHT_OFF, INTENT_LIGHT_ON  # noqa: E402
-from difvar.methods.base import run_config  # noqa: E402
-from difvar.representation import load_representation  # noqa: E402
-from difvar.representation.train import REP_FILE  # noqa: E402
 from difvar.rl.evaluate import intrinsic_eval_env  # noqa: E402
-from difvar.rl.ppo import POLICY_FILE  # noqa: E402
 from difvar.utils import write_json  # noqa: E402
 
 RESULTS = Path(__file__).parent / "results"
@@ -63,12 +63,7 @@ def start_label(kind: str, task: int | None, goal: int) -> str:
 
 def probe(run: Path, voices: str, episodes: int, stochastic: bool, solver: bool) -> dict[str, Any]:
     """Per goal intent name and start label: episodes, successes, mean intrinsic return."""
-    rl = run_config(run)
-    if rl.env != "desk":
-        raise SystemExit(f"--run {run}: a {rl.env} run; this probe is for Desk runs")
-    torch.set_num_threads(1)
-    rep = load_representation(run / REP_FILE, "cpu")
-    policy = None if solver else PPO.load(run / POLICY_FILE, device="cpu")
+    rl, rep, policy = load_policy_run(run, "desk", policy=not solver)
     names = env_class("desk").intent_names
     cfg = EvalConfig(domain="original", voices=voices, episodes_per_intent=episodes, seeds=1)
     venv = intrinsic_eval_env(rl, rep, len(names), cfg, PROBE_SEED, "cpu")
@@ -121,12 +116,8 @@ def probe_steps_short(
     """Per goal intent name and J: episodes started J solver steps short of the goal's own
     task in ``domain``'s place, success, and how often each action is the one a failure
     repeats at its end."""
-    rl = run_config(run)
-    if rl.env != "desk":
-        raise SystemExit(f"--run {run}: a {rl.env} run; this probe is for Desk runs")
-    torch.set_num_threads(1)
-    rep = load_representation(run / REP_FILE, "cpu")
-    policy = PPO.load(run / POLICY_FILE, device="cpu")
+    rl, rep, policy = load_policy_run(run, "desk")
+    assert policy is not None
     names = env_class("desk").intent_names
     cfg = EvalConfig(domain=domain, voices=voices, episodes_per_intent=episodes, seeds=1)
     out: dict[str, Any] = {}

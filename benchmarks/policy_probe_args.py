@@ -1,11 +1,21 @@
-"""The command-line options shared by the scripts that drive a trained policy
-(``desk_starts.py``, ``stuck_probe.py``)."""
+"""The command-line options, and the loading of a run, shared by the scripts that drive a
+trained policy (``desk_starts.py``, ``stuck_probe.py``, ``row_real_endings.py``)."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 from typing import Any
+
+import torch
+from stable_baselines3 import PPO
+from torch import nn
+
+from difvar.config import RLConfig
+from difvar.methods.base import run_config
+from difvar.representation import load_representation
+from difvar.representation.train import REP_FILE
+from difvar.rl.ppo import POLICY_FILE
 
 
 def policy_probe_parser(doc: str, what: str, episodes: int) -> argparse.ArgumentParser:
@@ -33,3 +43,16 @@ def probe_header(args: argparse.Namespace, actions: str) -> dict[str, Any]:
 def result_path(results: Path, name: str, tag: str) -> Path:
     """``results/<name>[_<tag>].json``."""
     return results / f"{name}{'_' + tag if tag else ''}.json"
+
+
+def load_policy_run(
+    run: Path, env: str | None = None, policy: bool = True
+) -> tuple[RLConfig, nn.Module, PPO | None]:
+    """A flat policy folder's config, its frozen Dif-VAR and (with ``policy``) its PPO policy,
+    on the CPU with one torch thread; with ``env``, a run of another world is refused."""
+    rl = run_config(run)
+    if env is not None and rl.env != env:
+        raise SystemExit(f"--run {run}: a {rl.env} run; this probe is for {env} runs")
+    torch.set_num_threads(1)
+    rep = load_representation(run / REP_FILE, "cpu")
+    return rl, rep, PPO.load(run / POLICY_FILE, device="cpu") if policy else None

@@ -32,17 +32,17 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
-from policy_probe_args import policy_probe_parser, probe_header, result_path  # noqa: E402
-from stable_baselines3 import PPO  # noqa: E402
+from policy_probe_args import (  # noqa: E402
+    load_policy_run,
+    policy_probe_parser,
+    probe_header,
+    result_path,
+)
 
 from difvar.config import EvalConfig  # noqa: E402
 from difvar.envs import env_class  # noqa: E402
 from difvar.envs.row_real import WORKSPACE_HI, WORKSPACE_LO  # noqa: E402
-from difvar.methods.base import run_config  # noqa: E402
-from difvar.representation import load_representation  # noqa: E402
-from difvar.representation.train import REP_FILE  # noqa: E402
 from difvar.rl.evaluate import intrinsic_eval_env  # noqa: E402
-from difvar.rl.ppo import POLICY_FILE  # noqa: E402
 from difvar.utils import write_json  # noqa: E402
 
 RESULTS = Path(__file__).parent / "results"
@@ -72,12 +72,8 @@ def ending_kind(
 def probe(run: Path, voices: str, episodes: int, stochastic: bool) -> dict[str, Any]:
     """Per goal intent name: episodes, the share of each ending kind, and how many of each
     kind ever had the goal's pre-grasp view."""
-    rl = run_config(run)
-    if rl.env != "row-real":
-        raise SystemExit(f"--run {run}: a {rl.env} run; this probe reads Row-real's geometry")
-    torch.set_num_threads(1)
-    rep = load_representation(run / REP_FILE, "cpu")
-    policy = PPO.load(run / POLICY_FILE, device="cpu")
+    rl, rep, policy = load_policy_run(run, "row-real")
+    assert policy is not None
     names = env_class(rl.env).intent_names
     cfg = EvalConfig(domain="original", voices=voices, episodes_per_intent=episodes, seeds=1)
     venv = intrinsic_eval_env(rl, rep, len(names), cfg, PROBE_SEED, "cpu")

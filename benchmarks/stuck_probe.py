@@ -30,16 +30,16 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
-from policy_probe_args import policy_probe_parser, probe_header, result_path  # noqa: E402
-from stable_baselines3 import PPO  # noqa: E402
+from policy_probe_args import (  # noqa: E402
+    load_policy_run,
+    policy_probe_parser,
+    probe_header,
+    result_path,
+)
 
 from difvar.config import EvalConfig  # noqa: E402
 from difvar.envs import env_class  # noqa: E402
-from difvar.methods.base import run_config  # noqa: E402
-from difvar.representation import load_representation  # noqa: E402
-from difvar.representation.train import REP_FILE  # noqa: E402
 from difvar.rl.evaluate import intrinsic_eval_env  # noqa: E402
-from difvar.rl.ppo import POLICY_FILE  # noqa: E402
 from difvar.serve.robot import action_names  # noqa: E402
 from difvar.utils import write_json  # noqa: E402
 
@@ -84,10 +84,8 @@ def probe(
     run: Path, voices: str, episodes: int, stochastic: bool, window: int
 ) -> dict[str, dict[str, Any]]:
     """Per goal intent name: successes and failures, each :func:`summarize` d."""
-    rl = run_config(run)
-    torch.set_num_threads(1)
-    rep = load_representation(run / REP_FILE, "cpu")
-    policy = PPO.load(run / POLICY_FILE, device="cpu")
+    rl, rep, policy = load_policy_run(run)
+    assert policy is not None
     klass = env_class(rl.env)
     names = klass.intent_names
     labels = tuple(action_names(rl.env)) or tuple(str(a) for a in range(policy.action_space.n))
