@@ -38,9 +38,9 @@ Voices = Literal["train", "unseen"]
 VecEnvKind = Literal["sharded", "subproc", "dummy"]
 """How parallel envs run (see :func:`difvar.rl.vec.make_vec_env`)."""
 Extractor = Literal["nature", "keypoints", "features"]
-
-ImageFeatures = Literal["hidden", "map"]
 """The policy's image features (see :mod:`difvar.rl.policy`)."""
+ImageFeatures = Literal["hidden", "map"]
+"""What the ``features`` policy reads of Dif-VAR's image encoder: h^I or its last conv map."""
 Norm = Literal["none", "group"]
 """Normalisation after each conv of Dif-VAR's encoders."""
 RewardKind = Literal["i", "ic", "i+", "ic+"]

@@ -109,8 +109,8 @@ class RowRealEnv(RowEnv):
         near_miss: share of pair-collection views that are near misses (see
             :meth:`exploration_step`); 0 = the views as before.
         near_miss_turn: share of the near misses drawn as a pre-grasp position at the other
-            yaw (kept only where that yaw cannot grasp: mostly the mug and the pudding box); the rest
-            are moved 1 to ``NEAR_MISS_MOVES`` moves. Default ``NEAR_MISS_TURN``.
+            yaw (kept only where that yaw cannot grasp: mostly the mug and the pudding box);
+            the rest are moved 1 to ``NEAR_MISS_MOVES`` moves. Default ``NEAR_MISS_TURN``.
         aligned_start: objects on the action lattice and the gripper starting on it (see the
             module docstring); pair views are drawn on it too. ``False``: the world as before.
     """

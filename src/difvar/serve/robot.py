@@ -68,8 +68,8 @@ class ActNet(nn.Module):
 
     ``forward(image (B, 3, n, n) uint8, robot (B, k) float32, v_goal (B, d) float32,
     past_h (B, (f - 1) * hidden), past_v (B, (f - 1) * d), past_actions (B, a * A))`` returns
-    ``(logits (B, A) float32, v^I . v^S_g (B,) float32, non-empty (B,) float32, the image features h^I (B, hidden) or the convolution map
-    (``PPOConfig.image_features``),
+    ``(logits (B, A) float32, v^I . v^S_g (B,) float32, non-empty (B,) float32, the image
+    features (B, hidden): h^I or the convolution map (``PPOConfig.image_features``),
     v^I (B, d))``. Their argmax is the mode that SB3's deterministic ``predict`` takes.
     ``past_h`` and ``past_v`` are the episode's earlier views for a policy that remembers f
     views (``PPOConfig.frame_stack``; width 0 when f = 1), newest first; ``past_actions`` its
