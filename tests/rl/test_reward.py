@@ -142,6 +142,10 @@ def test_the_convolution_map_replaces_h_with_the_same_reward_and_embeddings(
         np.testing.assert_allclose(reward, ref_reward, atol=1e-6)
     env.close()
     ref.close()
+    venv = make_vec_env("row", 1, seed=3, kind="dummy")
+    with pytest.raises(ValueError, match="needs image_features=True"):
+        IntrinsicRewardVecEnv(venv, model, "ic+", features="map")
+    venv.close()
 
 
 def test_a_view_history_remembers_the_episode_and_forgets_at_its_end(tiny_rep: Path) -> None:

@@ -96,6 +96,11 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
                 f"goal_augment needs Dif-VAR's sound encoder statistics; {type(model).__name__} "
                 "has none"
             )
+        if features != "hidden" and not image_features:
+            raise ValueError(
+                f"features={features!r} chooses what h_image holds; it needs image_features=True "
+                "(the 'features' policy extractor)"
+            )
         if history > 1 and not image_features:
             raise ValueError(
                 f"a history of {history} views needs the 'features' policy extractor (it "
