@@ -31,7 +31,7 @@ import math
 import os
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, get_args
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
@@ -42,6 +42,7 @@ from difvar.config import (  # noqa: E402
     EvalConfig,
     FinetuneConfig,
     PPOConfig,
+    RepBranches,
     RepTrainConfig,
     RLConfig,
 )
@@ -131,6 +132,13 @@ def main() -> None:
     ap.add_argument("--ft-old-pairs", type=int, default=FinetuneConfig().old_pairs)
     ap.add_argument("--ft-rep-epochs", type=int, default=FinetuneConfig().rep_epochs)
     ap.add_argument("--ft-sound-augment", type=float, default=FinetuneConfig().sound_augment)
+    ap.add_argument(
+        "--ft-train-branches",
+        choices=get_args(RepBranches),
+        default=FinetuneConfig().train_branches,
+        help="sound: fine-tune only Dif-VAR's sound branch (with --ft-rl-steps 0 the policy is "
+        "kept as trained)",
+    )
     ap.add_argument(
         "--rep-only",
         action="store_true",
@@ -225,6 +233,7 @@ def main() -> None:
             "old_pairs": args.ft_old_pairs,
             "rep_epochs": args.ft_rep_epochs,
             "sound_augment": args.ft_sound_augment,
+            "train_branches": args.ft_train_branches,
         },
         "machine": "2-core CPU (developer machine)",
     }
@@ -261,6 +270,7 @@ def main() -> None:
                 old_pairs=args.ft_old_pairs,
                 rep_epochs=args.ft_rep_epochs,
                 sound_augment=args.ft_sound_augment,
+                train_branches=args.ft_train_branches,
                 seed=args.seed,
             )
             if args.rep_only:

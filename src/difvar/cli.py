@@ -42,6 +42,7 @@ from difvar.config import (
     MethodName,
     Norm,
     PPOConfig,
+    RepBranches,
     RepModelConfig,
     RepTrainConfig,
     RewardKind,
@@ -191,6 +192,7 @@ def train_rep(
             "run folder) instead of a fresh network, e.g. to go on with new pairs"
         ),
     ] = None,
+    train_branches: RepBranches = config_option(RepTrainConfig, "train_branches"),
 ) -> None:
     """Train Dif-VAR (SupCon + BCE); resumes from OUT/last.pt."""
     from difvar.pipeline import train_rep as do_train
@@ -199,6 +201,11 @@ def train_rep(
     from difvar.utils import prepare_run_folder
 
     start = None
+    if train_branches == "sound" and init is None:
+        fail(
+            "--train-branches sound keeps a trained Dif-VAR's image branch: pass --init with "
+            "its folder (a train-rep folder or a run folder)"
+        )
     if init is not None:
         try:
             start = load_representation(rep_file(init), "cpu")
@@ -217,6 +224,7 @@ def train_rep(
         device=device,
         proxy_steps=proxy_steps,
         sound_augment=sound_augment,
+        train_branches=train_branches,
     )
     info = pairs_info(pairs)
     if sounds and info.get("sounds") and info["sounds"] != sounds:
@@ -470,6 +478,7 @@ def finetune(
     sound_augment: float = config_option(FinetuneConfig, "sound_augment"),
     image_augment: float = config_option(FinetuneConfig, "image_augment"),
     rl_target_kl: float | None = config_option(FinetuneConfig, "rl_target_kl"),
+    train_branches: RepBranches = config_option(FinetuneConfig, "train_branches"),
     skip_bad: Annotated[
         bool, typer.Option(help="leave out unusable files (listed) instead of stopping")
     ] = False,
@@ -483,6 +492,11 @@ def finetune(
     from difvar.representation.user_pairs import UserPairsError, load_user_pairs
     from difvar.utils import check_destination, prepare_run_folder
 
+    if rl_steps == 0 and train_branches != "sound":
+        fail(
+            "--rl-steps 0 keeps the trained policy, which reads the image branch: pass "
+            "--train-branches sound (a new voice or wording in a known place) or give RL steps"
+        )
     cfg = FinetuneConfig(
         old_pairs=old_pairs,
         rl_steps=rl_steps,
@@ -493,6 +507,7 @@ def finetune(
         reward=reward,
         rl_learning_rate=rl_lr,
         rl_target_kl=rl_target_kl,
+        train_branches=train_branches,
         seed=seed,
     )
     if not pairs.exists():
@@ -501,6 +516,10 @@ def finetune(
         fail(f"--out {out} is the trained run (--run {run}); fine-tuning writes a new run folder")
     rl = check_trained_run(run)
     check_destination(out, folder=True)
+    try:
+        get_method(rl.method).check_finetune(cfg)
+    except ValueError as exc:
+        fail(str(exc))
     check_finetune_inputs(run, rl, cfg)
     try:
         user = load_user_pairs(pairs, rl.image_size, skip_bad=skip_bad, word_bins=rl.word_bins)
@@ -527,8 +546,9 @@ def finetune(
         console.print(f"{out}: same arguments as before; continuing it")
     goals = goal_sounds_from_key(pairs, user.names, user.sounds) if pairs.is_dir() else None
     info = get_method(rl.method).finetune(run, user, out, cfg, goal_sounds=goals)
+    what = f"{info['steps']} RL steps" if cfg.rl_steps else "the sound branch; the policy kept"
     console.print(
-        f"[green]fine-tuned[/] into {out}: {info['steps']} RL steps, labels used {info['label_usage']['total']}"
+        f"[green]fine-tuned[/] into {out}: {what}, labels used {info['label_usage']['total']}"
     )
 
 

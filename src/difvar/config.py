@@ -42,6 +42,8 @@ Extractor = Literal["nature", "keypoints", "features"]
 ImageFeatures = Literal["hidden", "map"]
 """What the ``features`` policy reads of Dif-VAR's image encoder: h^I or its last conv map."""
 Norm = Literal["none", "group"]
+
+RepBranches = Literal["both", "sound"]
 """Normalisation after each conv of Dif-VAR's encoders."""
 RewardKind = Literal["i", "ic", "i+", "ic+"]
 """Dif-VAR's intrinsic reward (Sec. 3.2); :data:`REWARD_KINDS` says what each pays."""
@@ -173,6 +175,13 @@ class RepTrainConfig(StrictModel):
     )
     sound_band_limit_p: float = Field(
         0.3, ge=0, le=1, description="sound_augment: chance a view is a telephone band"
+    )
+    train_branches: RepBranches = Field(
+        "both",
+        description="what the optimiser changes: both branches (the paper), or only the sound "
+        "branch (f^S, g^S) of a Dif-VAR given as init, its image branch, empty head and so "
+        "h^I, v^I and the reward's image side kept as they are, so a policy trained on them "
+        "needs no new RL (new voices or wordings for a trained robot)",
     )
     seed: int = Field(0, ge=0)
     device: str = "auto"
@@ -494,7 +503,17 @@ class FinetuneConfig(StrictModel):
     alpha_contrastive: float = Field(1.0, ge=0)
     alpha_bce: float = Field(1.0, ge=0)
     rl_steps: int = Field(
-        100_000, ge=1, description="self-supervised PPO steps in the deployment domain"
+        100_000,
+        ge=0,
+        description="self-supervised PPO steps in the deployment domain; 0 = none, the trained "
+        "policy kept as it is (only with train_branches 'sound', whose h^I and v^I it was "
+        "trained on stay unchanged)",
+    )
+    train_branches: RepBranches = Field(
+        "both",
+        description="what the Dif-VAR step changes: both branches (Alg. 1), or only the sound "
+        "branch, for a person whose voice or words are new and whose place is not: the image "
+        "side, and so the policy's view of the world, stays as trained",
     )
     reward: RewardKind | None = Field(
         None,
@@ -523,7 +542,16 @@ class FinetuneConfig(StrictModel):
 
     # fields added after fine-tuning grids were committed: left out of a cell's arguments while
     # at their default, so finished cells keep their spec (experiments.grid) and are reused
-    LATER_FIELDS: ClassVar[tuple[str, ...]] = ("sound_augment", "image_augment")
+    LATER_FIELDS: ClassVar[tuple[str, ...]] = ("sound_augment", "image_augment", "train_branches")
+
+    @model_validator(mode="after")
+    def _no_rl_keeps_the_image_side(self) -> FinetuneConfig:
+        if self.rl_steps == 0 and self.train_branches != "sound":
+            raise ValueError(
+                "rl_steps 0 keeps the trained policy, which reads the image branch's h^I and "
+                "v^I: fine-tune only the sound branch (train_branches 'sound') or give RL steps"
+            )
+        return self
 
     def cell_kwargs(self) -> dict[str, Any]:
         """What a fine-tuning grid cell's result depends on: every field but the per-cell

@@ -112,6 +112,45 @@ def test_finetune_run_and_label_usage(tiny_run: Path, wordset: Path, tmp_path: P
     assert ev["label_usage"]["total"] == 12
 
 
+def test_sound_only_finetune_keeps_the_policy(
+    tiny_run: Path, wordset: Path, tmp_path: Path
+) -> None:
+    """train_branches='sound' + rl_steps 0: a person's voice taught without RL. The policy file
+    is the trained one, byte for byte; the image side of Dif-VAR is unchanged, its sound side
+    is not; the run evaluates; the methods that cannot do it say so."""
+    import torch
+
+    from difvar.representation import load_representation
+
+    folder = collect_user_pairs("row", tmp_path / "user", 12, seed=2)
+    pairs = load_user_pairs(folder)
+    cfg = FinetuneConfig(
+        old_pairs=64, rep_epochs=2, batch_size=32, rl_steps=0, train_branches="sound", n_envs=2
+    )
+    out = tmp_path / "voice"
+    method = get_method("difvar-flat")
+    info = method.finetune(tiny_run, pairs, out, cfg, progress=False)
+    assert (out / "policy.zip").read_bytes() == (tiny_run / "policy.zip").read_bytes()
+    assert info["label_usage"]["total"] == 12 and info["label_usage"]["rl_steps"] == 0
+    assert info["finetuned_from"] == str(tiny_run)
+    before, after = load_representation(tiny_run / "rep.pt"), load_representation(out / "rep.pt")
+    b, a = before.state_dict(), after.state_dict()
+    assert all(
+        torch.equal(b[k], a[k]) for k in b if k.startswith(("f_image.", "g_image.", "b_image."))
+    )
+    assert any(not torch.equal(b[k], a[k]) for k in b if k.startswith("f_sound."))
+    ev = method.evaluate(
+        out, EvalConfig(domain="original", episodes_per_intent=1, seeds=1), progress=False
+    )
+    assert ev["label_usage"]["total"] == 12
+    with pytest.raises(ValueError, match="train_branches"):
+        FinetuneConfig(rl_steps=0)
+    with pytest.raises(ValueError, match="--train-branches sound"):
+        get_method("var").check_finetune(cfg)
+    with pytest.raises(ValueError, match="--rl-steps 0"):
+        get_method("difvar-hier").check_finetune(cfg)
+
+
 def test_finetune_experiment_table(tiny_run: Path, wordset: Path, tmp_path: Path) -> None:
     res = finetune_experiment(
         tiny_run,

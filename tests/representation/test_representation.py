@@ -107,3 +107,22 @@ def test_group_norm_encoders_round_trip(tmp_path: Path) -> None:
     back_old = load_representation(tmp_path / "old.pt")
     assert back_old.cfg.norm == "none"
     torch.testing.assert_close(back_old.embed_images(img), old.embed_images(img))
+
+
+def test_sound_only_training_keeps_the_image_branch(tiny_rep: Path, row_pairs, tmp_path) -> None:
+    """train_branches='sound': f^S and g^S learn, every image-side weight (so h^I, v^I and the
+    reward's image term) stays bit-identical; without init it is refused."""
+    init = load_representation(tiny_rep)
+    cfg = RepTrainConfig(epochs=2, batch_size=64, lr=3e-3, train_branches="sound")
+    train_representation(row_pairs, cfg, tmp_path / "s", init=init, progress=False)
+    after = load_representation(tmp_path / "s")
+    before_sd, after_sd = init.state_dict(), after.state_dict()
+    changed = {
+        k for k in before_sd if k != "centroids" and not torch.equal(before_sd[k], after_sd[k])
+    }
+    assert changed and all(k.startswith(("f_sound.", "g_sound.")) for k in changed), changed
+    assert any(k.startswith("f_sound.conv") for k in changed)
+    img = torch.as_tensor(row_pairs.images[:16])
+    torch.testing.assert_close(after.embed_images(img), init.embed_images(img), rtol=0, atol=0)
+    with pytest.raises(ValueError, match="init"):
+        train_representation(row_pairs, cfg, tmp_path / "t", progress=False)

@@ -363,6 +363,46 @@ def test_a_crashing_job_says_why_and_leaves_its_run_untouched(
     assert jobs.runs() == []
 
 
+def test_a_voice_job_teaches_the_hearing_and_keeps_the_policy(
+    wordset: Path, tmp_path: Path
+) -> None:
+    """A job for a new voice (train_branches 'sound', no practice steps) ends with a run that
+    has the trained policy byte for byte and a Dif-VAR whose image side is the trained one's;
+    practice-free jobs that would change the eyes are refused."""
+    import torch
+    from pydantic import ValidationError
+
+    from difvar.representation import load_representation
+    from difvar.serve.jobs import JobManager
+    from difvar.serve.pair_store import PairStore
+    from difvar.serve.settings import JobOptions
+
+    store = PairStore(tmp_path / "pairs", 16000)
+    for word, grey in (("one", 90), ("two", 140)):
+        y, _ = sf.read(corpus_clip(wordset, word), dtype="float32")
+        store.add(np.full((3, 64, 64), grey, np.uint8), y, 1.0)
+    jobs = JobManager(tmp_path / "jobs", store, CHECKPOINT, poll_s=0.2)
+    opts = JobOptions(
+        **{**TINY_JOB, "rl_steps": 0, "train_branches": "sound", "domain": "original"}
+    )
+    job = jobs.submit(opts)
+    deadline = time.time() + 600  # a tiny job; minutes only on a loaded machine
+    while jobs.get(job["id"])["status"] in ("queued", "running") and time.time() < deadline:
+        time.sleep(0.3)
+        jobs.tick()
+    done = jobs.get(job["id"])
+    assert done["status"] == "done", done
+    assert done["progress"]["after"]["success_rate"] >= 0
+    run = Path(jobs.runs()[0]["path"])
+    assert (run / "policy.zip").read_bytes() == (CHECKPOINT / "policy.zip").read_bytes()
+    old, new = load_representation(CHECKPOINT / "rep.pt"), load_representation(run / "rep.pt")
+    a, b = old.state_dict(), new.state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a if k.startswith(("f_image.", "g_image.")))
+    assert any(not torch.equal(a[k], b[k]) for k in a if k.startswith("f_sound."))
+    with pytest.raises(ValidationError, match="train_branches"):
+        JobOptions(rl_steps=0)
+
+
 def test_serve_command_refuses_bad_options_in_one_line(tmp_path: Path) -> None:
     import shutil
 

@@ -138,6 +138,10 @@ def test_teach_finetune_try_in_a_browser(wordset: Path, tmp_path: Path) -> None:
             page.wait_for_selector("body[data-ready='1']")
             assert page.inner_text("#npairs") == "2"
             page.click("summary")
+            page.select_option("#fwhat", "voice")  # a new voice: nothing to practise
+            assert page.is_disabled("#rl_steps") and page.is_disabled("#fdomain")
+            page.select_option("#fwhat", "place")
+            assert page.is_enabled("#rl_steps")
             for field in ("rl_steps", "rep_epochs", "old_pairs", "n_envs", "eval_episodes"):
                 page.fill(f"#{field}", str(TINY_JOB[field]))
             page.click("#start")

@@ -72,6 +72,12 @@ class Method(abc.ABC):
     #: whether its training can give the policy augmented views of the commands
     #: (``RLConfig.goal_augment``: Dif-VAR's sound encoder and a policy that draws goals).
     augments_goals: bool = False
+    #: whether its fine-tuning can train Dif-VAR's sound branch alone
+    #: (``FinetuneConfig.train_branches="sound"``: a person's new voice or words).
+    finetunes_sound_branch: bool = False
+    #: whether its fine-tuning can keep the trained policy as it is (``FinetuneConfig.rl_steps``
+    #: 0, after a sound-branch-only step).
+    keeps_policy_without_rl: bool = False
 
     def check_config(self, cfg: RLConfig) -> None:
         """Raise ``ValueError`` (one line) for settings this method cannot honour."""
@@ -95,6 +101,19 @@ class Method(abc.ABC):
             raise ValueError(
                 f"--goal-sampling by_failure: {self.name} gives each env one fixed goal, so "
                 "there is no draw to weight; use --goal-sampling uniform with this method"
+            )
+
+    def check_finetune(self, cfg: FinetuneConfig) -> None:
+        """Raise ``ValueError`` (one line) for fine-tuning settings this method cannot honour."""
+        if cfg.train_branches == "sound" and not self.finetunes_sound_branch:
+            raise ValueError(
+                f"--train-branches sound: {self.name}'s fine-tuning does not train Dif-VAR's "
+                "sound branch alone; use it with difvar-flat or difvar-hier"
+            )
+        if cfg.rl_steps == 0 and not self.keeps_policy_without_rl:
+            raise ValueError(
+                f"--rl-steps 0: {self.name}'s fine-tuning cannot keep its trained policy without "
+                "RL; give RL steps, or use difvar-flat"
             )
 
     def train(
@@ -129,6 +148,7 @@ class Method(abc.ABC):
         """Adapt a trained run to ``cfg.domain`` with a user's pairs into a new run folder (see
         :class:`FinetuneJob`). Returns the new run's info; ``label_usage`` counts the labels
         this fine-tuning used."""
+        self.check_finetune(cfg)
         job = FinetuneJob(Path(run_dir), pairs, Path(out_dir), cfg, goal_sounds, progress)
         return self.finetune_job(job)
 

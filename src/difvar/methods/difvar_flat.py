@@ -26,6 +26,8 @@ class DifVarFlat(Method):
     name = "difvar-flat"
     finetune_continues = True
     augments_goals = True
+    finetunes_sound_branch = True
+    keeps_policy_without_rl = True
 
     def train_run(
         self, cfg: RLConfig, run: Path, rep: Path | None, progress: bool

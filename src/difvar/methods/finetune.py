@@ -162,6 +162,7 @@ def finetune_representation(
         alpha_contrastive=cfg.alpha_contrastive,
         alpha_bce=cfg.alpha_bce,
         val_fraction=0.0,
+        train_branches=cfg.train_branches,
         seed=cfg.seed,
         device=cfg.device,
     )
@@ -189,7 +190,7 @@ def finetune_representation(
 def finetune_difvar(job: FinetuneJob) -> dict[str, Any]:
     """Alg. 1 on a Dif-VAR run; ``job.out`` becomes a run folder that ``evaluate`` reads."""
     from difvar.methods.labels import difvar_labels
-    from difvar.rl.train import POLICY_FILE, train_rl
+    from difvar.rl.train import POLICY_FILE, keep_policy, train_rl
 
     run, out, cfg, pairs, progress = job.run, job.out, job.cfg, job.pairs, job.progress
     if out.resolve() == run.resolve():
@@ -198,8 +199,16 @@ def finetune_difvar(job: FinetuneJob) -> dict[str, Any]:
     check_finetune_inputs(run, rl, cfg)
     out.mkdir(parents=True, exist_ok=True)
     rep_path, _ = finetune_representation(run, pairs, out, cfg, progress)
-    overrides = goal_sound_overrides(job.goal_sounds, out)
     rl_cfg = finetune_rl_config(rl, cfg)
+    label_usage = difvar_labels(len(pairs), cfg.rl_steps, rl_cfg.reward)
+    if cfg.rl_steps == 0:  # only the sound branch changed: the policy sees what it was trained on
+        return keep_policy(
+            run,
+            rep_path,
+            out,
+            {"finetuned_from": str(run), "label_usage": label_usage, "rl_steps": 0},
+        )
+    overrides = goal_sound_overrides(job.goal_sounds, out)
     return train_rl(
         rl_cfg,
         rep_path,
@@ -210,6 +219,6 @@ def finetune_difvar(job: FinetuneJob) -> dict[str, Any]:
         progress=progress,
         extra_run_info={
             "finetuned_from": str(run),
-            "label_usage": difvar_labels(len(pairs), cfg.rl_steps, rl_cfg.reward),
+            "label_usage": label_usage,
         },
     )

@@ -158,6 +158,7 @@ class DifVarHier(Method):
     name = "difvar-hier"
     draws_goals = False  # each sub-policy's envs pose fixed goals of its group
     finetune_continues = True
+    finetunes_sound_branch = True  # its sub-policies then continue on unchanged image features
 
     def __init__(self, hier: HierConfig | None = None) -> None:
         self.hier = hier or HierConfig()

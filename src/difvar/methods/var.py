@@ -119,6 +119,8 @@ class VAR(DifVarFlat):
 
     name = "var"
     augments_goals = False  # its triplet representation has no Dif-VAR sound statistics
+    finetunes_sound_branch = False  # its triplet fine-tuning trains the whole model
+    keeps_policy_without_rl = False
 
     def __init__(
         self, var: VARConfig | None = None, rep_train: RepTrainConfig | None = None

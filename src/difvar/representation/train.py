@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from difvar.config import RepModelConfig, RepTrainConfig, save_config
+from difvar.config import RepBranches, RepModelConfig, RepTrainConfig, save_config
 from difvar.representation.generalisation import ProxyConfig, rep_generalisation
 from difvar.representation.image_views import augment_images
 from difvar.representation.losses import empty_bce_loss, ssc_loss, supcon_loss
@@ -87,6 +87,18 @@ def augment_sounds(
     std = model.f_sound.mfcc_std.detach().cpu()
     out = sounds.clone()
     out[pick] = augment_mfcc(sounds[pick], mean, std, gen, view)
+    return out
+
+
+def trainable_parameters(model: DifVAR, branches: RepBranches) -> list[torch.nn.Parameter]:
+    """The parameters the optimiser changes (``RepTrainConfig.train_branches``): all of them,
+    or only the sound branch's (f^S, g^S). The others are frozen (``requires_grad`` False)."""
+    prefixes = {"both": ("",), "sound": ("f_sound.", "g_sound.")}[branches]
+    out = []
+    for name, p in model.named_parameters():
+        p.requires_grad_(name.startswith(prefixes))
+        if p.requires_grad:
+            out.append(p)
     return out
 
 
@@ -307,8 +319,14 @@ def train_representation(
         if not len(snd):
             raise ValueError("no pair has a sound: cannot train the sound encoder (all S = 0)")
         model.f_sound.set_stats(snd.mean(axis=(0, 1)), snd.std(axis=(0, 1)))
+    if cfg.train_branches == "sound" and init is None:
+        raise ValueError(
+            "train_branches='sound' keeps a trained Dif-VAR's image branch: give its weights "
+            "as init (`difvar train-rep --init FOLDER`)"
+        )
     model.to(device)
-    opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    params = trainable_parameters(model, cfg.train_branches)
+    opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
     n_batches = max(1, len(train) // cfg.batch_size)
     sched = torch.optim.lr_scheduler.OneCycleLR(
         opt, max_lr=cfg.lr, total_steps=cfg.epochs * n_batches, pct_start=0.15

@@ -27,6 +27,7 @@ from difvar.representation.train import REP_FILE, rep_file
 from difvar.rl.policy import policy_kwargs
 from difvar.rl.ppo import (
     POLICY_FILE,
+    RUN_FILE,
     continued_ppo_settings,
     new_ppo,
     readable_zip,
@@ -35,7 +36,7 @@ from difvar.rl.ppo import (
 from difvar.rl.reward import IntrinsicRewardVecEnv, run_reward_env
 from difvar.rl.sil import ppo_class, sil_kwargs
 from difvar.rl.vec import make_vec_env, run_env_kwargs
-from difvar.utils import PathLike, atomic_path, resolve_device
+from difvar.utils import PathLike, atomic_path, read_json_if_present, resolve_device, write_json
 
 __all__ = ["POLICY_FILE", "REP_FILE", "install_rep", "intrinsic_env", "make_ppo", "train_rl"]
 
@@ -172,6 +173,39 @@ def train_rl(
         load_kwargs=sil_kwargs(cfg.ppo),
     )
     _plot_curve(info["curve"], run / "progress.png")
+    return info
+
+
+#: the files of a trained flat run that :func:`keep_policy` carries over unchanged
+KEPT_POLICY_FILES = (POLICY_FILE, "config.yaml", "progress.png")
+
+
+def keep_policy(
+    run_dir: PathLike,
+    rep_path: PathLike,
+    out_dir: PathLike,
+    extra_run_info: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """A run folder ``out_dir`` with ``run_dir``'s trained policy, unchanged, beside another
+    Dif-VAR (``rep_path``): a fine-tuning without RL steps, of the sound branch only
+    (``FinetuneConfig.rl_steps`` 0), whose image features the policy was trained on.
+
+    Copies the policy, its config and training curve; ``run.json`` is the trained run's with
+    ``extra_run_info`` added (its ``steps`` stay the policy's). Checks that the Dif-VAR fits
+    the run (:func:`rep_mismatches`). Returns the new run info.
+    """
+    run, out = Path(run_dir), Path(out_dir)
+    if not readable_zip(run / POLICY_FILE):
+        raise ValueError(f"{run / POLICY_FILE}: not a complete policy zip file; retrain that run")
+    src = rep_file(rep_path)
+    out.mkdir(parents=True, exist_ok=True)
+    for name in KEPT_POLICY_FILES:
+        if (run / name).is_file():
+            with atomic_path(out / name, suffix=Path(name).suffix) as tmp:
+                shutil.copyfile(run / name, tmp)
+    install_rep(src, out)
+    info = {**read_json_if_present(run / RUN_FILE), **(extra_run_info or {})}
+    write_json(out / RUN_FILE, info)
     return info
 
 

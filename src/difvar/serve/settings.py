@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from difvar.config import REVISIT_TOLERANCE
+from difvar.config import REVISIT_TOLERANCE, RepBranches
 
 
 class ServeConfig(BaseModel):
@@ -65,7 +65,18 @@ class JobOptions(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    rl_steps: int = Field(20_000, ge=1, le=5_000_000, description="self-supervised PPO steps")
+    rl_steps: int = Field(
+        20_000,
+        ge=0,
+        le=5_000_000,
+        description="self-supervised PPO steps; 0: none, the robot's policy kept (with "
+        "train_branches 'sound' only)",
+    )
+    train_branches: RepBranches = Field(
+        "both",
+        description="both: the robot learns the place and the words (Alg. 1); sound: only its "
+        "hearing learns (a new voice or wording in a place it knows: seconds, no practice)",
+    )
     rep_epochs: int = Field(15, ge=1, le=200, description="epochs of Dif-VAR fine-tuning")
     old_pairs: int = Field(2000, ge=0, le=100_000, description="|D_old|: original pairs mixed in")
     n_envs: int = Field(8, ge=1, le=64, description="envs the robot practises in at once")
@@ -74,3 +85,12 @@ class JobOptions(BaseModel):
         20, ge=0, le=1000, description="evaluation episodes per intent, before and after (0: none)"
     )
     seed: int = Field(0, ge=0)
+
+    @model_validator(mode="after")
+    def _no_practice_keeps_the_eyes(self) -> JobOptions:
+        if self.rl_steps == 0 and self.train_branches != "sound":
+            raise ValueError(
+                "rl_steps 0 keeps the robot's policy, which reads what it sees: train only its "
+                "hearing (train_branches 'sound') or give it practice steps"
+            )
+        return self

@@ -165,6 +165,7 @@ def run_job(job_dir: Path) -> dict[str, Any]:
         old_pairs=opts.old_pairs,
         rep_epochs=opts.rep_epochs,
         rl_steps=opts.rl_steps,
+        train_branches=opts.train_branches,
         domain=opts.domain,  # type: ignore[arg-type]
         n_envs=opts.n_envs,
         seed=opts.seed,

@@ -7,8 +7,12 @@ let active = "original";
 
 function options() {
   const num = (id) => parseInt(el(id).value, 10);
-  return { rl_steps: num("rl_steps"), rep_epochs: num("rep_epochs"), old_pairs: num("old_pairs"),
-           n_envs: num("n_envs"), eval_episodes: num("eval_episodes"), domain: el("fdomain").value };
+  // A new voice in a known place: only the hearing learns, the policy is kept (no practice).
+  const voice = el("fwhat").value === "voice";
+  return { rl_steps: voice ? 0 : num("rl_steps"), rep_epochs: num("rep_epochs"),
+           old_pairs: num("old_pairs"), n_envs: num("n_envs"), eval_episodes: num("eval_episodes"),
+           domain: voice ? "original" : el("fdomain").value,
+           train_branches: voice ? "sound" : "both" };
 }
 
 function when(t) { return t ? new Date(t * 1000).toLocaleString() : ""; }
@@ -64,6 +68,10 @@ document.addEventListener("DOMContentLoaded", async () => {
   const p = await api("/pairs");
   el("npairs").textContent = p.count;
   active = (await api("/runs")).active;
+  el("fwhat").onchange = () => {  // hearing only: nothing to practise, in the place it knows
+    const voice = el("fwhat").value === "voice";
+    ["rl_steps", "n_envs", "fdomain"].forEach((id) => { el(id).disabled = voice; });
+  };
   el("start").onclick = async () => {
     try {
       await api("/jobs", { method: "POST", headers: { "Content-Type": "application/json" },
