@@ -273,17 +273,21 @@ def main() -> None:
                 train_branches=args.ft_train_branches,
                 seed=args.seed,
             )
+            t_ft = time.time()
             if args.rep_only:
                 rep_path, _ = finetune_representation(run, user, out, ft, progress=False)
+                t_ft = time.time() - t_ft
                 m = measure(out, rep_path, person, intents, 0, success=False)
             else:
                 get_method(METHOD).finetune(run, user, out, ft, goal_sounds=goals, progress=False)
+                t_ft = time.time() - t_ft
                 m = measure(out, out / REP_FILE, person, intents, args.episodes_per_intent)
             m.update(
                 {
                     "user_pairs": len(user),
                     "user_empty": int(user.empty.sum()),
-                    "wall_seconds": round(time.time() - t, 1),
+                    "finetune_seconds": round(t_ft, 1),  # Alg. 1 alone (D_old collected too)
+                    "wall_seconds": round(time.time() - t, 1),  # with the pairs and measures
                 }
             )
             write_json(cell, m)

@@ -1,0 +1,168 @@
+"""Does the policy's input tell how many moves the gripper is from an object? (Row-real)
+
+    python benchmarks/offset_probe.py --rep checkpoints/row-real-aligned-turn/rep \
+        [--scenes 120] [--tag aligned-turn]
+
+Row-real's best policies end 15-20 % of their episodes one or two moves from the goal's object
+(``benchmarks/row_real_endings.py``), and a policy imitating the scripted solver on h^I does no
+better than PPO (``benchmarks/imitation_probe.py``). This asks whether the last moves can be read
+from what the policy sees at all. On the lattice world (``aligned_start``), for ``--scenes``
+scenes, the gripper is put at every cell within ``--reach`` moves of each object's centre
+(along the row and across it, either yaw), and each view is labelled with its offset from that
+object in moves, ``(dx, dy)``. A classifier is fitted on 4 of 5 scenes and tested on the fifth,
+reading either Dif-VAR's h^I (what the features policy reads, standardised) or the raw 64 px
+image (a control: does the camera show it?). A multi-layer perceptron (scikit-learn, one
+hidden layer) for each input; chance is ``1 / (2 reach + 1)`` per axis.
+
+Writes ``benchmarks/results/offset_probe[_TAG].json`` and prints it: held-out accuracy of dx,
+of dy and of both, per input, and the share of test views it puts within one move on both axes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+from sklearn.neural_network import MLPClassifier  # noqa: E402
+from sklearn.preprocessing import StandardScaler  # noqa: E402
+
+from difvar.envs import make_env  # noqa: E402
+from difvar.envs import row_real as R  # noqa: E402
+from difvar.representation import load_representation  # noqa: E402
+from difvar.representation.train import rep_file  # noqa: E402
+from difvar.utils import write_json  # noqa: E402
+
+RESULTS = Path(__file__).parent / "results"
+PROBE_SEED = 5151  # scenes apart from training (seed 0) and the near-miss probe
+TEST_EVERY = 5  # every fifth scene is held out
+HIDDEN = 256  # the probe's hidden layer
+MAX_ITER = 400
+
+
+def views(
+    scenes: int, reach: int, seed: int, sizes: tuple[int, ...] = ()
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[int, np.ndarray]]:
+    """Images ``(N, 3, 64, 64)`` uint8, offsets ``(N, 2)`` in moves, scene ids ``(N,)`` and the
+    same views rendered at each of ``sizes`` px: the gripper at each cell within ``reach``
+    moves of every object's centre, at a random yaw, in the lattice world's original place;
+    cells the workspace clips away are left out."""
+    env = make_env("row-real", domain="original", aligned_start=True)
+    rng = np.random.default_rng(seed)
+    images, offsets, scene = [], [], []
+    larger: dict[int, list[np.ndarray]] = {n: [] for n in sizes}
+    try:
+        for s in range(scenes):
+            env.reset(seed=seed + s)
+            for centre in env.block_positions():
+                for dx in range(-reach, reach + 1):
+                    for dy in range(-reach, reach + 1):
+                        xy = centre + np.array([dx, dy], np.float64) * env.action_step
+                        env.teleport(xy, R.YAWS[int(rng.integers(len(R.YAWS)))])
+                        if not np.allclose(env.gripper_xy, xy, atol=1e-6):
+                            continue  # clipped at the workspace's edge
+                        images.append(env.camera_image())
+                        for n in sizes:
+                            larger[n].append(env.camera_image(n))
+                        offsets.append((dx, dy))
+                        scene.append(s)
+    finally:
+        env.close()
+    return (
+        np.stack(images),
+        np.array(offsets),
+        np.array(scene),
+        {n: np.stack(v) for n, v in larger.items()},
+    )
+
+
+def fit(x: np.ndarray, offsets: np.ndarray, test: np.ndarray, seed: int) -> dict[str, Any]:
+    """Held-out accuracy of one classifier per axis on features ``x`` ``(N, F)``."""
+    scaler = StandardScaler().fit(x[~test])
+    xs = scaler.transform(x)
+    preds = []
+    for axis in (0, 1):
+        clf = MLPClassifier((HIDDEN,), max_iter=MAX_ITER, random_state=seed, early_stopping=True)
+        clf.fit(xs[~test], offsets[~test, axis])
+        preds.append(clf.predict(xs[test]))
+    pred = np.stack(preds, 1)
+    truth = offsets[test]
+    return {
+        "dx_accuracy": round(float((pred[:, 0] == truth[:, 0]).mean()), 3),
+        "dy_accuracy": round(float((pred[:, 1] == truth[:, 1]).mean()), 3),
+        "both_accuracy": round(float((pred == truth).all(1).mean()), 3),
+        "within_one_move": round(float((np.abs(pred - truth) <= 1).all(1).mean()), 3),
+        "at_the_centre_recall": round(float((pred[(truth == 0).all(1)] == 0).all(1).mean()), 3),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument("--rep", type=Path, required=True, help="Dif-VAR folder (or run folder)")
+    ap.add_argument("--scenes", type=int, default=120)
+    ap.add_argument("--reach", type=int, default=2, help="moves from the centre, per axis")
+    ap.add_argument("--seed", type=int, default=PROBE_SEED)
+    ap.add_argument(
+        "--raw-sizes",
+        default="",
+        help="also read the raw image rendered at these sizes (px, comma-separated): does a "
+        "finer camera show the last moves?",
+    )
+    ap.add_argument("--tag", default="")
+    args = ap.parse_args()
+    sizes = tuple(int(x) for x in args.raw_sizes.split(",") if x.strip())
+    if not rep_file(args.rep).is_file():
+        ap.error(f"--rep {args.rep}: no Dif-VAR checkpoint there")
+    t0 = time.time()
+    images, offsets, scene, larger = views(args.scenes, args.reach, args.seed, sizes)
+    test = scene % TEST_EVERY == TEST_EVERY - 1
+    model = load_representation(rep_file(args.rep)).eval()
+    with torch.inference_mode():
+        h = torch.cat(
+            [
+                model.embed_images_with_features(torch.as_tensor(images[i : i + 256]))[0]
+                for i in range(0, len(images), 256)
+            ]
+        ).numpy()
+    pixels = images.reshape(len(images), -1).astype(np.float32) / 255.0
+    result = {
+        "rep": str(args.rep),
+        "scenes": args.scenes,
+        "reach_moves": args.reach,
+        "views": int(len(images)),
+        "test_views": int(test.sum()),
+        "chance_per_axis": round(1 / (2 * args.reach + 1), 3),
+        "inputs": {
+            "h^I (the features policy's input)": fit(h, offsets, test, args.seed),
+            "raw image, 64 px": fit(pixels, offsets, test, args.seed),
+            **{
+                f"raw image, {n} px": fit(
+                    im.reshape(len(im), -1).astype(np.float32) / 255.0, offsets, test, args.seed
+                )
+                for n, im in larger.items()
+            },
+        },
+        "seconds": round(time.time() - t0, 1),
+        "command": f"python benchmarks/offset_probe.py --rep {args.rep} --scenes {args.scenes} "
+        f"--reach {args.reach} --seed {args.seed}"
+        + (f" --raw-sizes {args.raw_sizes}" if sizes else "")
+        + (f" --tag {args.tag}" if args.tag else ""),
+        "machine": "2-core CPU (developer machine)",
+    }
+    path = RESULTS / f"offset_probe{'_' + args.tag if args.tag else ''}.json"
+    write_json(path, result)
+    print(json.dumps(result, indent=1))
+    print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()
