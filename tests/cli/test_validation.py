@@ -95,6 +95,15 @@ def _refused(args: list[str], *needles: str) -> str:
             ["--rl-steps"],
         ),
         (["finetune", "--run", "r", "--pairs", "p", "--out", "o", "--rl-lr", "0"], ["--rl-lr"]),
+        (
+            ["finetune", "--run", "r", "--pairs", "p", "--out", "o", "--rl-steps", "0"],
+            ["--rl-steps 0", "--train-branches sound"],
+        ),
+        (
+            ["finetune", "--run", "r", "--pairs", "p", "--out", "o", "--train-branches", "eyes"],
+            ["--train-branches"],
+        ),
+        (["train-rep", "--pairs", "p.h5", "--out", "o", "--train-branches", "sound"], ["--init"]),
         (["finetune", "--run", "no/such", "--pairs", ".", "--out", "o"], ["no/such", "no such"]),
         (["finetune", "--run", ".", "--pairs", "no/such", "--out", "o"], ["--pairs", "no/such"]),
         (["evaluate", "--run", "r", "--episodes-per-intent", "0"], ["--episodes-per-intent"]),
