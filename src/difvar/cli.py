@@ -49,6 +49,7 @@ from difvar.config import (
     RLConfig,
     StartCurriculumConfig,
     Voices,
+    check_policy_kept,
 )
 from difvar.options import OneLineErrors, config_option, fail, guard_commands, one_of
 from difvar.serve.settings import ServeConfig
@@ -492,7 +493,9 @@ def finetune(
     from difvar.representation.user_pairs import UserPairsError, load_user_pairs
     from difvar.utils import check_destination, prepare_run_folder
 
-    if rl_steps == 0 and train_branches != "sound":
+    try:
+        check_policy_kept(rl_steps, train_branches)
+    except ValueError:
         fail(
             "--rl-steps 0 keeps the trained policy, which reads the image branch: pass "
             "--train-branches sound (a new voice or wording in a known place) or give RL steps"

@@ -474,6 +474,16 @@ class RLConfig(StrictModel):
         return int(self.env_kwargs.get("word_bins", 0))
 
 
+def check_policy_kept(rl_steps: int, train_branches: RepBranches) -> None:
+    """A fine-tuning without RL steps keeps the trained policy, which reads the image branch's
+    h^I and v^I: only a sound-branch fine-tuning may do that (``ValueError`` otherwise)."""
+    if rl_steps == 0 and train_branches != "sound":
+        raise ValueError(
+            "rl_steps 0 keeps the trained policy, which reads the image branch's h^I and v^I: "
+            "fine-tune only the sound branch (train_branches 'sound') or give RL steps"
+        )
+
+
 class FinetuneConfig(StrictModel):
     """Fine-tuning by a non-expert (Alg. 1): user pairs D, old pairs D_old, then self-supervised RL."""
 
@@ -546,11 +556,7 @@ class FinetuneConfig(StrictModel):
 
     @model_validator(mode="after")
     def _no_rl_keeps_the_image_side(self) -> FinetuneConfig:
-        if self.rl_steps == 0 and self.train_branches != "sound":
-            raise ValueError(
-                "rl_steps 0 keeps the trained policy, which reads the image branch's h^I and "
-                "v^I: fine-tune only the sound branch (train_branches 'sound') or give RL steps"
-            )
+        check_policy_kept(self.rl_steps, self.train_branches)
         return self
 
     def cell_kwargs(self) -> dict[str, Any]:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from difvar.config import REVISIT_TOLERANCE, RepBranches
+from difvar.config import REVISIT_TOLERANCE, RepBranches, check_policy_kept
 
 
 class ServeConfig(BaseModel):
@@ -88,9 +88,5 @@ class JobOptions(BaseModel):
 
     @model_validator(mode="after")
     def _no_practice_keeps_the_eyes(self) -> JobOptions:
-        if self.rl_steps == 0 and self.train_branches != "sound":
-            raise ValueError(
-                "rl_steps 0 keeps the robot's policy, which reads what it sees: train only its "
-                "hearing (train_branches 'sound') or give it practice steps"
-            )
+        check_policy_kept(self.rl_steps, self.train_branches)
         return self
