@@ -11,8 +11,9 @@ scenes, the gripper is put at every cell within ``--reach`` moves of each object
 (along the row and across it, either yaw), and each view is labelled with its offset from that
 object in moves, ``(dx, dy)``. A classifier is fitted on 4 of 5 scenes and tested on the fifth,
 reading either Dif-VAR's h^I (what the features policy reads, standardised) or the raw 64 px
-image (a control: does the camera show it?). A multi-layer perceptron (scikit-learn, one
-hidden layer) for each input; chance is ``1 / (2 reach + 1)`` per axis.
+image (a control: does the camera show it?), and with ``--raw-sizes`` the same views rendered
+larger. A multi-layer perceptron (scikit-learn, one hidden layer) for each input, and with
+``--cnn`` a small CNN trained on the raw images too; chance is ``1 / (2 reach + 1)`` per axis.
 
 Writes ``benchmarks/results/offset_probe[_TAG].json`` and prints it: held-out accuracy of dx,
 of dy and of both, per input, and the share of test views it puts within one move on both axes.
@@ -45,6 +46,9 @@ PROBE_SEED = 5151  # scenes apart from training (seed 0) and the near-miss probe
 TEST_EVERY = 5  # every fifth scene is held out
 HIDDEN = 256  # the probe's hidden layer
 MAX_ITER = 400
+CNN_EPOCHS = 30  # the --cnn reader's training
+CNN_BATCH = 128
+CNN_LR = 1e-3
 
 
 def views(
@@ -83,17 +87,8 @@ def views(
     )
 
 
-def fit(x: np.ndarray, offsets: np.ndarray, test: np.ndarray, seed: int) -> dict[str, Any]:
-    """Held-out accuracy of one classifier per axis on features ``x`` ``(N, F)``."""
-    scaler = StandardScaler().fit(x[~test])
-    xs = scaler.transform(x)
-    preds = []
-    for axis in (0, 1):
-        clf = MLPClassifier((HIDDEN,), max_iter=MAX_ITER, random_state=seed, early_stopping=True)
-        clf.fit(xs[~test], offsets[~test, axis])
-        preds.append(clf.predict(xs[test]))
-    pred = np.stack(preds, 1)
-    truth = offsets[test]
+def scores(pred: np.ndarray, truth: np.ndarray) -> dict[str, float]:
+    """Accuracies of predicted offsets ``(K, 2)`` against the true ones."""
     return {
         "dx_accuracy": round(float((pred[:, 0] == truth[:, 0]).mean()), 3),
         "dy_accuracy": round(float((pred[:, 1] == truth[:, 1]).mean()), 3),
@@ -101,6 +96,57 @@ def fit(x: np.ndarray, offsets: np.ndarray, test: np.ndarray, seed: int) -> dict
         "within_one_move": round(float((np.abs(pred - truth) <= 1).all(1).mean()), 3),
         "at_the_centre_recall": round(float((pred[(truth == 0).all(1)] == 0).all(1).mean()), 3),
     }
+
+
+def fit(x: np.ndarray, offsets: np.ndarray, test: np.ndarray, seed: int) -> dict[str, Any]:
+    """Held-out scores of one MLP per axis on features ``x`` ``(N, F)``."""
+    scaler = StandardScaler().fit(x[~test])
+    xs = scaler.transform(x)
+    preds = []
+    for axis in (0, 1):
+        clf = MLPClassifier((HIDDEN,), max_iter=MAX_ITER, random_state=seed, early_stopping=True)
+        clf.fit(xs[~test], offsets[~test, axis])
+        preds.append(clf.predict(xs[test]))
+    return scores(np.stack(preds, 1), offsets[test])
+
+
+def fit_cnn(
+    images: np.ndarray, offsets: np.ndarray, test: np.ndarray, reach: int, seed: int
+) -> dict[str, Any]:
+    """Held-out scores of a small CNN trained on the raw images ``(N, 3, n, n)`` uint8 (three
+    stride-2 convolutions, so an 8 x 8 map at 64 px, one head per axis; Adam, CNN_EPOCHS)."""
+    torch.manual_seed(seed)
+    k = 2 * reach + 1
+    net = torch.nn.Sequential(
+        torch.nn.Conv2d(3, 32, 5, 2, 2),
+        torch.nn.ReLU(),
+        torch.nn.Conv2d(32, 64, 3, 2, 1),
+        torch.nn.ReLU(),
+        torch.nn.Conv2d(64, 64, 3, 2, 1),
+        torch.nn.ReLU(),
+        torch.nn.Flatten(),
+        torch.nn.LazyLinear(HIDDEN),
+        torch.nn.ReLU(),
+        torch.nn.Linear(HIDDEN, 2 * k),
+    )
+    x = torch.as_tensor(images).float() / 255.0
+    y = torch.as_tensor(offsets + reach)
+    train = np.flatnonzero(~test)
+    net(x[:1])
+    opt = torch.optim.Adam(net.parameters(), lr=CNN_LR)
+    rng = np.random.default_rng(seed)
+    for _ in range(CNN_EPOCHS):
+        net.train()
+        for b in np.array_split(rng.permutation(train), max(1, len(train) // CNN_BATCH)):
+            out = net(x[b]).view(len(b), 2, k)
+            loss = torch.nn.functional.cross_entropy(out.transpose(1, 2), y[b])
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+    net.eval()
+    with torch.inference_mode():
+        pred = net(x[test]).view(-1, 2, k).argmax(2).numpy() - reach
+    return scores(pred, offsets[test])
 
 
 def main() -> None:
@@ -116,6 +162,18 @@ def main() -> None:
         default="",
         help="also read the raw image rendered at these sizes (px, comma-separated): does a "
         "finer camera show the last moves?",
+    )
+    ap.add_argument(
+        "--cnn",
+        action="store_true",
+        help="also read the raw images with a small CNN trained on the offsets (a stronger "
+        "reader than the MLP on pixels)",
+    )
+    ap.add_argument(
+        "--pixel-mlp",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="read the raw images with the MLP too (slow at 128 px; it read no more there)",
     )
     ap.add_argument("--tag", default="")
     args = ap.parse_args()
@@ -133,7 +191,6 @@ def main() -> None:
                 for i in range(0, len(images), 256)
             ]
         ).numpy()
-    pixels = images.reshape(len(images), -1).astype(np.float32) / 255.0
     result = {
         "rep": str(args.rep),
         "scenes": args.scenes,
@@ -143,18 +200,33 @@ def main() -> None:
         "chance_per_axis": round(1 / (2 * args.reach + 1), 3),
         "inputs": {
             "h^I (the features policy's input)": fit(h, offsets, test, args.seed),
-            "raw image, 64 px": fit(pixels, offsets, test, args.seed),
-            **{
-                f"raw image, {n} px": fit(
-                    im.reshape(len(im), -1).astype(np.float32) / 255.0, offsets, test, args.seed
-                )
-                for n, im in larger.items()
-            },
+            **(
+                {
+                    f"raw image, {im.shape[-1]} px": fit(
+                        im.reshape(len(im), -1).astype(np.float32) / 255.0, offsets, test, args.seed
+                    )
+                    for im in (images, *larger.values())
+                }
+                if args.pixel_mlp
+                else {}
+            ),
+            **(
+                {
+                    f"raw image, {im.shape[-1]} px, CNN": fit_cnn(
+                        im, offsets, test, args.reach, args.seed
+                    )
+                    for im in (images, *larger.values())
+                }
+                if args.cnn
+                else {}
+            ),
         },
         "seconds": round(time.time() - t0, 1),
         "command": f"python benchmarks/offset_probe.py --rep {args.rep} --scenes {args.scenes} "
         f"--reach {args.reach} --seed {args.seed}"
         + (f" --raw-sizes {args.raw_sizes}" if sizes else "")
+        + (" --cnn" if args.cnn else "")
+        + ("" if args.pixel_mlp else " --no-pixel-mlp")
         + (f" --tag {args.tag}" if args.tag else ""),
         "machine": "2-core CPU (developer machine)",
     }
