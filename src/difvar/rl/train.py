@@ -20,7 +20,7 @@ from typing import Any
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import VecEnv
 
-from difvar.config import RLConfig
+from difvar.config import RLConfig, load_config
 from difvar.envs import env_class
 from difvar.representation import load_representation
 from difvar.representation.train import REP_FILE, rep_file
@@ -38,7 +38,15 @@ from difvar.rl.sil import ppo_class, sil_kwargs
 from difvar.rl.vec import make_vec_env, run_env_kwargs
 from difvar.utils import PathLike, atomic_path, read_json_if_present, resolve_device, write_json
 
-__all__ = ["POLICY_FILE", "REP_FILE", "install_rep", "intrinsic_env", "make_ppo", "train_rl"]
+__all__ = [
+    "POLICY_FILE",
+    "REP_FILE",
+    "install_rep",
+    "intrinsic_env",
+    "keep_policy",
+    "make_ppo",
+    "train_rl",
+]
 
 
 def intrinsic_env(
@@ -198,6 +206,9 @@ def keep_policy(
     if not readable_zip(run / POLICY_FILE):
         raise ValueError(f"{run / POLICY_FILE}: not a complete policy zip file; retrain that run")
     src = rep_file(rep_path)
+    bad = rep_mismatches(src, load_config(RLConfig, run / "config.yaml"))
+    if bad:
+        raise ValueError(f"{src} does not fit the run {run}: {'; '.join(bad)}")
     out.mkdir(parents=True, exist_ok=True)
     for name in KEPT_POLICY_FILES:
         if (run / name).is_file():
