@@ -37,6 +37,7 @@ from sklearn.preprocessing import StandardScaler  # noqa: E402
 
 from difvar.envs import make_env  # noqa: E402
 from difvar.envs import row_real as R  # noqa: E402
+from difvar.envs.base import Camera  # noqa: E402
 from difvar.representation import load_representation  # noqa: E402
 from difvar.representation.train import rep_file  # noqa: E402
 from difvar.utils import write_json  # noqa: E402
@@ -49,16 +50,22 @@ MAX_ITER = 400
 CNN_EPOCHS = 30  # the --cnn reader's training
 CNN_BATCH = 128
 CNN_LR = 1e-3
+FIXED_FOV = float(np.mean(R.FOV_RANGE))  # --fixed-camera: the middle of the randomised range
 
 
 def views(
-    scenes: int, reach: int, seed: int, sizes: tuple[int, ...] = ()
+    scenes: int, reach: int, seed: int, sizes: tuple[int, ...] = (), fixed_camera: bool = False
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[int, np.ndarray]]:
     """Images ``(N, 3, 64, 64)`` uint8, offsets ``(N, 2)`` in moves, scene ids ``(N,)`` and the
     same views rendered at each of ``sizes`` px: the gripper at each cell within ``reach``
     moves of every object's centre, at a random yaw, in the lattice world's original place;
-    cells the workspace clips away are left out."""
-    env = make_env("row-real", domain="original", aligned_start=True)
+    cells the workspace clips away are left out. ``fixed_camera``: the camera at the centre of
+    its randomised range in every scene (a control: is the offset ambiguous under a varied
+    camera, the gripper travelling 15 cm above the objects?)."""
+    camera = Camera(eye=tuple(R.BASE_EYE), target=tuple(R.BASE_TARGET), fov=FIXED_FOV)
+    env = make_env(
+        "row-real", domain="original", aligned_start=True, camera=camera if fixed_camera else None
+    )
     rng = np.random.default_rng(seed)
     images, offsets, scene = [], [], []
     larger: dict[int, list[np.ndarray]] = {n: [] for n in sizes}
@@ -175,13 +182,20 @@ def main() -> None:
         default=True,
         help="read the raw images with the MLP too (slow at 128 px; it read no more there)",
     )
+    ap.add_argument(
+        "--fixed-camera",
+        action="store_true",
+        help="the same camera pose in every scene (a control; training varies it)",
+    )
     ap.add_argument("--tag", default="")
     args = ap.parse_args()
     sizes = tuple(int(x) for x in args.raw_sizes.split(",") if x.strip())
     if not rep_file(args.rep).is_file():
         ap.error(f"--rep {args.rep}: no Dif-VAR checkpoint there")
     t0 = time.time()
-    images, offsets, scene, larger = views(args.scenes, args.reach, args.seed, sizes)
+    images, offsets, scene, larger = views(
+        args.scenes, args.reach, args.seed, sizes, args.fixed_camera
+    )
     test = scene % TEST_EVERY == TEST_EVERY - 1
     model = load_representation(rep_file(args.rep)).eval()
     with torch.inference_mode():
@@ -195,6 +209,7 @@ def main() -> None:
         "rep": str(args.rep),
         "scenes": args.scenes,
         "reach_moves": args.reach,
+        "fixed_camera": args.fixed_camera,
         "views": int(len(images)),
         "test_views": int(test.sum()),
         "chance_per_axis": round(1 / (2 * args.reach + 1), 3),
@@ -227,6 +242,7 @@ def main() -> None:
         + (f" --raw-sizes {args.raw_sizes}" if sizes else "")
         + (" --cnn" if args.cnn else "")
         + ("" if args.pixel_mlp else " --no-pixel-mlp")
+        + (" --fixed-camera" if args.fixed_camera else "")
         + (f" --tag {args.tag}" if args.tag else ""),
         "machine": "2-core CPU (developer machine)",
     }
