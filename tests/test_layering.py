@@ -11,23 +11,25 @@ import difvar
 PACKAGE = Path(difvar.__file__).parent
 
 # Each top-level module or package of difvar and its layer: a module may import only its own
-# package and lower layers; utils, then options (the one-line error helpers), sit below config.
+# package and lower layers; utils, then options (the one-line error helpers), sit below config,
+# and config_names (the names, limits and YAML functions config re-exports) just below it.
 LAYERS: dict[str, int] = {
     "utils": 0,
     "options": 1,
-    "config": 2,
-    "config_methods": 3,
-    "audio": 4,
-    "envs": 5,
-    "representation": 6,
-    "rl": 7,
-    "methods": 8,
-    "pipeline": 9,
-    "experiments": 10,
-    "serve": 10,
-    "cli_checks": 11,
-    "cli": 12,
-    "__init__": 13,
+    "config_names": 2,
+    "config": 3,
+    "config_methods": 4,
+    "audio": 5,
+    "envs": 6,
+    "representation": 7,
+    "rl": 8,
+    "methods": 9,
+    "pipeline": 10,
+    "experiments": 11,
+    "serve": 11,
+    "cli_checks": 12,
+    "cli": 13,
+    "__init__": 14,
 }
 
 

@@ -52,7 +52,6 @@ from difvar.config import (
     check_policy_kept,
 )
 from difvar.options import OneLineErrors, config_option, fail, guard_commands, one_of
-from difvar.serve.settings import ServeConfig
 
 NEEDS_REP = ("difvar-flat", "difvar-hier", "var")  # methods trained on a representation
 
@@ -71,12 +70,16 @@ def _mount() -> None:
     from difvar.audio.cli import app as sounds_app
     from difvar.envs.cli import render
     from difvar.experiments.cli import app as experiment_app
+    from difvar.experiments.cli import collect_user_pairs_cmd
+    from difvar.serve.cli import serve
 
     app.add_typer(sounds_app, name="sounds", help="Sound corpora: build, import, check, show.")
     app.add_typer(
         experiment_app, name="experiment", help="The paper's experiments (tables, figures)."
     )
     app.command()(render)
+    app.command()(serve)
+    app.command("collect-user-pairs")(collect_user_pairs_cmd)
     for typer_app in (app, sounds_app, experiment_app):
         guard_commands(typer_app)
 
@@ -553,73 +556,6 @@ def finetune(
     console.print(
         f"[green]fine-tuned[/] into {out}: {what}, labels used {info['label_usage']['total']}"
     )
-
-
-@app.command("collect-user-pairs")
-def collect_user_pairs_cmd(
-    env: EnvName = config_option(CollectConfig, "env", default=...),
-    out: Path = typer.Option(..., help="folder to write pair_NNNN.png + .wav into"),
-    labels: int = typer.Option(..., help="number of pairs K"),
-    domain: Domain = config_option(FinetuneConfig, "domain"),
-    sounds: SoundSetName | None = _sound_set_option(CollectConfig),
-    negatives: Annotated[bool, typer.Option(help="also NAME.neg.wav (VAR's triplets)")] = False,
-    seed: int = config_option(CollectConfig, "seed"),
-) -> None:
-    """Simulate a non-expert: K image-sound pairs from the unseen domain, no labels."""
-    from difvar.experiments.user import collect_user_pairs, key_path
-    from difvar.utils import check_destination
-
-    CollectConfig(env=env, n=labels, domain=domain, seed=seed)
-    check_destination(out, folder=True)
-    if out.is_dir() and any(out.iterdir()) and not key_path(out).is_file():
-        fail(f"{out}: holds other files; choose a new or empty --out (it would be replaced)")
-
-    folder = collect_user_pairs(
-        env, out, labels, domain=domain, sounds=sounds, seed=seed, negatives=negatives
-    )
-    console.print(f"[green]wrote[/] {labels} pairs to {folder} (simulator key: {key_path(folder)})")
-
-
-@app.command()
-def serve(
-    run: Annotated[Path, typer.Option(help="trained run folder (e.g. checkpoints/row-wordset)")],
-    host: Annotated[
-        str, typer.Option(help="address to listen on (0.0.0.0: the whole network)")
-    ] = "127.0.0.1",
-    port: int = 8000,
-    pairs: Annotated[
-        Path | None, typer.Option(help="pairs folder (default: data/pairs/<run name>)")
-    ] = None,
-    state: Annotated[
-        Path | None, typer.Option(help="jobs and fine-tuned runs (default: data/serve/<run name>)")
-    ] = None,
-    mask_failed_actions: bool | None = config_option(
-        ServeConfig, "mask_failed_actions", "--mask-failed-actions/--no-mask-failed-actions"
-    ),
-    mask_tried_actions: bool = config_option(ServeConfig, "mask_tried_actions"),
-    revisit_tolerance: float = config_option(ServeConfig, "revisit_tolerance"),
-) -> None:
-    """Web app to teach, fine-tune and try the robot in a browser, and the robot's HTTP API."""
-    from difvar.serve.app import ServeSetupError
-    from difvar.serve.app import serve as run_server
-    from difvar.utils import data_dir
-
-    name = run.resolve().name
-    try:
-        run_server(
-            run,
-            host,
-            port,
-            pairs or data_dir() / "pairs" / name,
-            state or data_dir() / "serve" / name,
-            ServeConfig(
-                mask_failed_actions=mask_failed_actions,
-                mask_tried_actions=mask_tried_actions,
-                revisit_tolerance=revisit_tolerance,
-            ),
-        )
-    except ServeSetupError as exc:
-        fail(str(exc))
 
 
 @app.command()

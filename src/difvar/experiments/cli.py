@@ -15,7 +15,16 @@ import typer
 from rich.console import Console
 
 from difvar.audio.corpora import SoundSetName
-from difvar.config import Domain, EvalConfig, FinetuneConfig, RewardKind, RLConfig, Voices
+from difvar.config import (
+    CollectConfig,
+    Domain,
+    EnvName,
+    EvalConfig,
+    FinetuneConfig,
+    RewardKind,
+    RLConfig,
+    Voices,
+)
 from difvar.config_methods import Table1Config
 from difvar.envs import ENVS
 from difvar.experiments.grid import GridOptions
@@ -399,3 +408,34 @@ def embeddings_cmd(
 
 
 guard_commands(app)  # one-line errors also when this group is used without `difvar`
+
+
+# ``difvar collect-user-pairs`` (a top-level command, mounted by :mod:`difvar.cli`)
+def collect_user_pairs_cmd(
+    env: EnvName = config_option(CollectConfig, "env", default=...),
+    out: Path = typer.Option(..., help="folder to write pair_NNNN.png + .wav into"),
+    labels: int = typer.Option(..., help="number of pairs K"),
+    domain: Domain = config_option(FinetuneConfig, "domain"),
+    sounds: SoundSetName | None = config_option(
+        CollectConfig,
+        "sounds",
+        default=None,
+        help=one_of("sound set (default: the env's own)", SoundSetName),
+        metavar="SET",
+    ),
+    negatives: Annotated[bool, typer.Option(help="also NAME.neg.wav (VAR's triplets)")] = False,
+    seed: int = config_option(CollectConfig, "seed"),
+) -> None:
+    """Simulate a non-expert: K image-sound pairs from the unseen domain, no labels."""
+    from difvar.experiments.user import collect_user_pairs, key_path
+    from difvar.utils import check_destination
+
+    CollectConfig(env=env, n=labels, domain=domain, seed=seed)
+    check_destination(out, folder=True)
+    if out.is_dir() and any(out.iterdir()) and not key_path(out).is_file():
+        fail(f"{out}: holds other files; choose a new or empty --out (it would be replaced)")
+
+    folder = collect_user_pairs(
+        env, out, labels, domain=domain, sounds=sounds, seed=seed, negatives=negatives
+    )
+    console.print(f"[green]wrote[/] {labels} pairs to {folder} (simulator key: {key_path(folder)})")
