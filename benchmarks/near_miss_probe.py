@@ -34,6 +34,7 @@ import torch  # noqa: E402
 
 from difvar.envs import make_env  # noqa: E402
 from difvar.envs import row_real as R  # noqa: E402
+from difvar.envs.row_real_cameras import CAMERA_VIEWS, DEFAULT_CAMERA_VIEW  # noqa: E402
 from difvar.representation import load_representation  # noqa: E402
 from difvar.representation.train import rep_file  # noqa: E402
 from difvar.utils import write_json  # noqa: E402
@@ -52,12 +53,17 @@ def _view_at(env: R.RowRealEnv, xy: np.ndarray, yaw: float) -> int:
 
 
 def views(
-    domain: str, scenes: int, seed: int, aligned: bool = False
+    domain: str,
+    scenes: int,
+    seed: int,
+    aligned: bool = False,
+    camera_view: str = DEFAULT_CAMERA_VIEW,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Images ``(N, 3, n, n)`` uint8, goal ordinals ``(N,)`` and ``(N, 2)`` ints: each view's
     distance in moves and whether it is still a grasp pose of its object (1) or empty (0).
-    ``aligned``: scenes of ``RowRealEnv(aligned_start=True)`` (objects on the move lattice)."""
-    env = make_env("row-real", domain=domain, aligned_start=aligned)
+    ``aligned``: scenes of ``RowRealEnv(aligned_start=True)`` (objects on the move lattice);
+    ``camera_view``: the world's camera view (``row_real_cameras``)."""
+    env = make_env("row-real", domain=domain, aligned_start=aligned, camera_view=camera_view)
     images, goals, meta = [], [], []
     try:
         for s in range(scenes):
@@ -119,15 +125,22 @@ def main() -> None:
     ap.add_argument(
         "--aligned", action="store_true", help="scenes with the objects on the move lattice"
     )
+    ap.add_argument(
+        "--camera-view",
+        choices=sorted(CAMERA_VIEWS),
+        default=DEFAULT_CAMERA_VIEW,
+        help="where the world's camera stands (difvar.envs.row_real_cameras)",
+    )
     ap.add_argument("--tag", default="")
     args = ap.parse_args()
     for rep in args.rep:
         if not rep_file(rep).is_file():
             ap.error(f"--rep {rep}: no Dif-VAR checkpoint there")
     t0 = time.time()
-    images, goals, meta = views(args.domain, args.scenes, args.seed, args.aligned)
+    images, goals, meta = views(args.domain, args.scenes, args.seed, args.aligned, args.camera_view)
     result = {
         "domain": args.domain,
+        "camera_view": args.camera_view,
         "aligned_start": args.aligned,
         "scenes": args.scenes,
         "seed": args.seed,
@@ -138,6 +151,7 @@ def main() -> None:
         + " ".join(f"--rep {r}" for r in args.rep)
         + f" --scenes {args.scenes} --domain {args.domain} --seed {args.seed}"
         + (" --aligned" if args.aligned else "")
+        + f" --camera-view {args.camera_view}"
         + (f" --tag {args.tag}" if args.tag else ""),
     }
     path = RESULTS / f"near_miss_probe{'_' + args.tag if args.tag else ''}.json"

@@ -37,7 +37,7 @@ from sklearn.preprocessing import StandardScaler  # noqa: E402
 
 from difvar.envs import make_env  # noqa: E402
 from difvar.envs import row_real as R  # noqa: E402
-from difvar.envs.base import Camera  # noqa: E402
+from difvar.envs.row_real_cameras import CAMERA_VIEWS, DEFAULT_CAMERA_VIEW  # noqa: E402
 from difvar.representation import load_representation  # noqa: E402
 from difvar.representation.train import rep_file  # noqa: E402
 from difvar.utils import write_json  # noqa: E402
@@ -50,21 +50,26 @@ MAX_ITER = 400
 CNN_EPOCHS = 30  # the --cnn reader's training
 CNN_BATCH = 128
 CNN_LR = 1e-3
-FIXED_FOV = float(np.mean(R.FOV_RANGE))  # --fixed-camera: the middle of the randomised range
 
 
 def views(
-    scenes: int, reach: int, seed: int, sizes: tuple[int, ...] = (), fixed_camera: bool = False
+    scenes: int,
+    reach: int,
+    seed: int,
+    sizes: tuple[int, ...] = (),
+    fixed_camera: bool = False,
+    camera_view: str = DEFAULT_CAMERA_VIEW,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[int, np.ndarray]]:
     """Images ``(N, 3, 64, 64)`` uint8, offsets ``(N, 2)`` in moves, scene ids ``(N,)`` and the
     same views rendered at each of ``sizes`` px: the gripper at each cell within ``reach``
     moves of every object's centre, at a random yaw, in the lattice world's original place;
     cells the workspace clips away are left out. ``fixed_camera``: the camera at the centre of
     its randomised range in every scene (a control: is the offset ambiguous under a varied
-    camera, the gripper travelling 15 cm above the objects?)."""
-    camera = Camera(eye=tuple(R.BASE_EYE), target=tuple(R.BASE_TARGET), fov=FIXED_FOV)
+    camera, the gripper travelling 15 cm above the objects?). ``camera_view``: where the
+    world's camera stands (:data:`~difvar.envs.row_real_cameras.CAMERA_VIEWS`)."""
+    camera = CAMERA_VIEWS[camera_view].centre() if fixed_camera else None
     env = make_env(
-        "row-real", domain="original", aligned_start=True, camera=camera if fixed_camera else None
+        "row-real", domain="original", aligned_start=True, camera=camera, camera_view=camera_view
     )
     rng = np.random.default_rng(seed)
     images, offsets, scene = [], [], []
@@ -160,7 +165,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    ap.add_argument("--rep", type=Path, required=True, help="Dif-VAR folder (or run folder)")
+    ap.add_argument(
+        "--rep",
+        type=Path,
+        help="Dif-VAR folder (or run folder) whose h^I to read; without it only the raw "
+        "images are read (a new camera view before any Dif-VAR is trained on it)",
+    )
     ap.add_argument("--scenes", type=int, default=120)
     ap.add_argument("--reach", type=int, default=2, help="moves from the centre, per axis")
     ap.add_argument("--seed", type=int, default=PROBE_SEED)
@@ -187,26 +197,38 @@ def main() -> None:
         action="store_true",
         help="the same camera pose in every scene (a control; training varies it)",
     )
+    ap.add_argument(
+        "--camera-view",
+        choices=sorted(CAMERA_VIEWS),
+        default=DEFAULT_CAMERA_VIEW,
+        help="where the world's camera stands (difvar.envs.row_real_cameras)",
+    )
     ap.add_argument("--tag", default="")
     args = ap.parse_args()
     sizes = tuple(int(x) for x in args.raw_sizes.split(",") if x.strip())
-    if not rep_file(args.rep).is_file():
+    if args.rep is not None and not rep_file(args.rep).is_file():
         ap.error(f"--rep {args.rep}: no Dif-VAR checkpoint there")
+    if args.rep is None and not (args.pixel_mlp or args.cnn):
+        ap.error("nothing to read: give --rep, or read the raw images (--cnn / --pixel-mlp)")
     t0 = time.time()
     images, offsets, scene, larger = views(
-        args.scenes, args.reach, args.seed, sizes, args.fixed_camera
+        args.scenes, args.reach, args.seed, sizes, args.fixed_camera, args.camera_view
     )
     test = scene % TEST_EVERY == TEST_EVERY - 1
-    model = load_representation(rep_file(args.rep)).eval()
-    with torch.inference_mode():
-        h = torch.cat(
-            [
-                model.embed_images_with_features(torch.as_tensor(images[i : i + 256]))[0]
-                for i in range(0, len(images), 256)
-            ]
-        ).numpy()
+    read_h: dict[str, Any] = {}
+    if args.rep is not None:
+        model = load_representation(rep_file(args.rep)).eval()
+        with torch.inference_mode():
+            h = torch.cat(
+                [
+                    model.embed_images_with_features(torch.as_tensor(images[i : i + 256]))[0]
+                    for i in range(0, len(images), 256)
+                ]
+            ).numpy()
+        read_h["h^I (the features policy's input)"] = fit(h, offsets, test, args.seed)
     result = {
-        "rep": str(args.rep),
+        "rep": None if args.rep is None else str(args.rep),
+        "camera_view": args.camera_view,
         "scenes": args.scenes,
         "reach_moves": args.reach,
         "fixed_camera": args.fixed_camera,
@@ -214,7 +236,7 @@ def main() -> None:
         "test_views": int(test.sum()),
         "chance_per_axis": round(1 / (2 * args.reach + 1), 3),
         "inputs": {
-            "h^I (the features policy's input)": fit(h, offsets, test, args.seed),
+            **read_h,
             **(
                 {
                     f"raw image, {im.shape[-1]} px": fit(
@@ -237,8 +259,10 @@ def main() -> None:
             ),
         },
         "seconds": round(time.time() - t0, 1),
-        "command": f"python benchmarks/offset_probe.py --rep {args.rep} --scenes {args.scenes} "
-        f"--reach {args.reach} --seed {args.seed}"
+        "command": "python benchmarks/offset_probe.py"
+        + ("" if args.rep is None else f" --rep {args.rep}")
+        + f" --scenes {args.scenes} --reach {args.reach} --seed {args.seed}"
+        + f" --camera-view {args.camera_view}"
         + (f" --raw-sizes {args.raw_sizes}" if sizes else "")
         + (" --cnn" if args.cnn else "")
         + ("" if args.pixel_mlp else " --no-pixel-mlp")

@@ -20,14 +20,7 @@ from rich.console import Console
 from rich.table import Table
 
 from difvar.audio.corpora import SoundSetName
-from difvar.cli_checks import (
-    check_trained_run,
-    check_world,
-    input_record,
-    run_hash,
-    same_config,
-    world_options,
-)
+from difvar.cli_checks import check_trained_run, input_record, run_hash, same_config
 from difvar.config import (
     CURRICULUM_ENVS,
     CollectConfig,
@@ -51,6 +44,7 @@ from difvar.config import (
     Voices,
     check_policy_kept,
 )
+from difvar.envs.options import check_world, world_options
 from difvar.options import OneLineErrors, config_option, fail, guard_commands, one_of
 
 NEEDS_REP = ("difvar-flat", "difvar-hier", "var")  # methods trained on a representation

@@ -187,7 +187,7 @@ def test_quiet_output_silences_pybullet_c_prints(capfd: pytest.CaptureFixture[st
 def test_world_options_are_the_env_s_keywords_read_as_json_and_checked_by_the_world(
     capsys: pytest.CaptureFixture[str],
 ) -> None:
-    from difvar.cli_checks import check_world, world_options
+    from difvar.envs.options import check_world, world_options
 
     got = world_options("home", ["visit_memory=true", "episode_length=40"])
     assert got == {"visit_memory": True, "episode_length": 40}

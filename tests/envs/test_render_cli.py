@@ -48,3 +48,21 @@ def test_render_rejects_bad_arguments(env_sounds: str, data_root: Path, tmp_path
         ],
     )
     assert r.exit_code != 0 and "intent" in r.output
+
+
+def test_render_takes_world_options(env_sounds: str, data_root: Path, tmp_path: Path) -> None:
+    corpus = str(data_root / "sounds" / env_sounds)
+    base = ["render", "--env", "row-real", "--sounds-dir", corpus, "--size", "32", "--intent", "1"]
+    frames = {}
+    for view in ("front", "side"):
+        out = tmp_path / f"{view}.gif"
+        r = CliRunner().invoke(
+            app, [*base, "--env-option", f"camera_view={view}", "--out", str(out)]
+        )
+        assert r.exit_code == 0, r.output
+        frames[view] = imageio.mimread(out)[0]
+    assert (frames["front"] != frames["side"]).any()  # the same scene seen from elsewhere
+    r = CliRunner().invoke(app, [*base, "--env-option", "camera_view=top", "--out", "x.gif"])
+    assert r.exit_code == 2 and "camera_view 'top': choose from" in " ".join(r.output.split())
+    r = CliRunner().invoke(app, [*base, "--env-option", "zoom=2", "--out", "x.gif"])
+    assert r.exit_code == 2 and "row-real has no such option" in " ".join(r.output.split())

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from difvar.envs import row_real as R
+from difvar.envs.row_real_cameras import CAMERA_VIEWS, EYE_JITTER
 
 
 @pytest.fixture()
@@ -13,7 +14,9 @@ def env(make_world) -> R.RowRealEnv:
     return make_world("row-real")
 
 
-def test_objects_are_ordered_left_to_right_in_the_image(env: R.RowRealEnv) -> None:
+@pytest.mark.parametrize("view", sorted(CAMERA_VIEWS))
+def test_objects_are_ordered_left_to_right_in_the_image(make_world, view: str) -> None:
+    env = make_world("row-real", camera_view=view)
     for seed in range(6):
         env.reset(seed=seed)
         pts = np.c_[env.block_positions(), np.full(4, 0.05)]
@@ -47,24 +50,46 @@ def test_grasp_predictor_matches_the_contact_checked_grasp(env: R.RowRealEnv) ->
     assert agree == trials and 0 < lifted < trials
 
 
-def test_domain_randomization_and_the_unseen_shift(make_world) -> None:
-    orig = make_world("row-real")
+def test_the_side_view_sees_a_move_along_the_row_across_the_image(make_world) -> None:
+    """In the side view a move along the row (y) moves the gripper's image almost only across
+    the image (u); in the front view it is partly a move in depth (v)."""
+    slant = {}
+    for view in ("front", "side"):
+        env = make_world("row-real", camera_view=view)
+        env.reset(seed=0)
+        xy = env.block_positions()[1]
+        pts = np.array([[*xy, 0.15], [xy[0], xy[1] + env.action_step[1], 0.15]])
+        du, dv = np.abs(np.diff(env.view_camera.project(pts, 64, 64), axis=0)[0])
+        slant[view] = dv / du
+    assert slant["side"] < 0.1 < slant["front"]
+
+
+def test_an_unknown_camera_view_is_refused(make_world) -> None:
+    with pytest.raises(ValueError, match="camera_view 'top': choose from front, side, high"):
+        make_world("row-real", camera_view="top")
+
+
+@pytest.mark.parametrize("view", sorted(CAMERA_VIEWS))
+def test_domain_randomization_and_the_unseen_shift(make_world, view: str) -> None:
+    cv = CAMERA_VIEWS[view]
+    orig = make_world("row-real", camera_view=view)
     cams, spacings = [], []
     for seed in range(5):
         orig.reset(seed=seed)
         cam = orig.view_camera
-        assert R.FOV_RANGE[0] <= cam.fov <= R.FOV_RANGE[1]
+        assert cv.fov_range[0] <= cam.fov <= cv.fov_range[1]
+        assert np.all(np.abs(np.array(cam.eye) - cv.eye) <= EYE_JITTER + 1e-9)
         cams.append(cam.eye)
         ys = np.sort(orig.object_positions()[:, 1])
         spacings.append(np.diff(ys))
     assert len(set(cams)) == 5
     assert np.all(np.concatenate(spacings) <= R.SPACING_RANGE[1] + 1e-9)
-    uns = make_world("row-real", domain="unseen")
+    uns = make_world("row-real", domain="unseen", camera_view=view)
     uns.reset(seed=0)
     cam = uns.view_camera
-    assert (cam.eye, cam.target, cam.fov) == (R.UNSEEN_EYE, R.UNSEEN_TARGET, R.UNSEEN_FOV)
-    assert not R.FOV_RANGE[0] <= cam.fov <= R.FOV_RANGE[1]
-    assert np.any(np.abs(np.array(cam.eye) - R.BASE_EYE) > R.EYE_JITTER)
+    assert (cam.eye, cam.target, cam.fov) == (cv.unseen_eye, cv.unseen_target, cv.unseen_fov)
+    assert not cv.fov_range[0] <= cam.fov <= cv.fov_range[1]
+    assert np.any(np.abs(np.array(cam.eye) - cv.eye) > EYE_JITTER)
     np.testing.assert_allclose(np.diff(np.sort(uns.object_positions()[:, 1])), R.UNSEEN_SPACING)
     assert R.SPACING_RANGE[1] < R.UNSEEN_SPACING
     assert not set(orig.bank.speakers) & set(uns.bank.speakers)

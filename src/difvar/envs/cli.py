@@ -39,15 +39,24 @@ def render(
     episodes: int = 1,
     seed: int = 0,
     size: int = 256,
+    env_option: Annotated[
+        list[str] | None,
+        typer.Option(
+            help="a world option KEY=VALUE (the env's keyword; VALUE as JSON), repeatable, e.g. "
+            "camera_view=side (row-real)"
+        ),
+    ] = None,
 ) -> None:
     """Record episodes of an env (scripted solver or random actions) as a video."""
     import imageio.v2 as imageio
 
     from difvar.envs import make_env
+    from difvar.envs.options import world_options
 
     if out.suffix not in (".gif", ".mp4"):
         raise typer.BadParameter(f"{out}: write a .gif or an .mp4")
-    kwargs: dict = {"domain": domain, "render_size": size}
+    options = world_options(env, env_option or [])
+    kwargs: dict = {"domain": domain, "render_size": size, **options}
     if sounds:
         kwargs["sounds"] = sounds
     if sounds_dir is not None:
@@ -56,6 +65,8 @@ def render(
         e = make_env(env, **kwargs)
     except FileNotFoundError as exc:
         raise typer.BadParameter(str(exc)) from exc
+    except (TypeError, ValueError) as exc:  # a world option's value
+        raise typer.BadParameter(f"--env-option: {exc}") from exc
     if intent is not None and not 0 <= intent < e.n_intents:
         e.close()
         raise typer.BadParameter(f"intent must be in [0, {e.n_intents}), got {intent}")

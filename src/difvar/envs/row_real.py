@@ -52,6 +52,7 @@ from difvar.envs.assets import (
 from difvar.envs.assets import KUKA_REST_POSE as REST_POSE
 from difvar.envs.base import IK_MAX_PASSES, IK_TOLERANCE, Camera, quat_down
 from difvar.envs.row import RowEnv
+from difvar.envs.row_real_cameras import DEFAULT_CAMERA_VIEW, named_view
 from difvar.envs.row_real_objects import OBJECTS, YAWS, object_urdf
 
 # Geometry (metres, robot base at the origin, table top at z = 0).
@@ -70,20 +71,13 @@ PREGRASP_JITTER = 0.02  # m: pair views of an object draw the tip this far aroun
 NEAR_MISS_MOVES = 2  # a near-miss pair view is at most this many moves from a pre-grasp pose
 NEAR_MISS_TURN = 0.2  # ... or, this share of them, the pre-grasp position at the other yaw
 
-# Domain randomization ranges (original domain) and the unseen domain's fixed values.
-BASE_EYE = np.array([0.95, -0.42, 0.78])
-BASE_TARGET = np.array([0.55, 0.0, 0.0])
-EYE_JITTER = np.array([0.04, 0.04, 0.03])
-TARGET_JITTER = np.array([0.03, 0.03, 0.0])
-FOV_RANGE = (47.0, 53.0)
+# Domain randomization ranges (original domain) and the unseen domain's fixed values; the
+# camera's are the camera view's (row_real_cameras).
 SPACING_RANGE = (0.155, 0.175)
 OFFSET_JITTER = 0.015  # perpendicular (x) offset of each object
 ROT_JITTER = math.radians(8.0)
 TABLE_HUES = ((0.55, 0.42, 0.30), (0.85, 0.74, 0.58))  # wood-like range (dark, light RGB)
 TABLE_TINT = 0.04  # per-channel jitter around the dark-light interpolation
-UNSEEN_EYE = (1.10, -0.18, 0.80)
-UNSEEN_TARGET = (0.56, 0.0, 0.0)
-UNSEEN_FOV = 56.0
 UNSEEN_SPACING = 0.19
 UNSEEN_STAGGER = 0.035  # alternate objects move +-x: a zig-zag row
 UNSEEN_TABLE = (0.35, 0.42, 0.50, 1.0)  # blue-grey, outside the wood-like range
@@ -106,6 +100,9 @@ class RowRealEnv(RowEnv):
     Args:
         action_step: gripper displacement per move action (m).
         camera: fix the camera (disables the camera randomization).
+        camera_view: where the camera stands and how training varies it, a name of
+            :data:`~difvar.envs.row_real_cameras.CAMERA_VIEWS` (``front``: the world as before;
+            ``side``: across the row, opposite the robot; ``high``: steeper).
         near_miss: share of pair-collection views that are near misses (see
             :meth:`exploration_step`); 0 = the views as before.
         near_miss_turn: share of the near misses drawn as a pre-grasp position at the other
@@ -129,6 +126,7 @@ class RowRealEnv(RowEnv):
         episode_length: int = 40,
         action_step: float = 0.03,
         camera: Camera | None = None,
+        camera_view: str = DEFAULT_CAMERA_VIEW,
         near_miss: float = 0.0,
         near_miss_turn: float = NEAR_MISS_TURN,
         aligned_start: bool = False,
@@ -143,13 +141,13 @@ class RowRealEnv(RowEnv):
         self.near_miss = near_miss
         self.near_miss_turn = near_miss_turn
         self._fixed_camera = camera
+        self.camera_view = camera_view
+        self._view = named_view(camera_view)
         self._yaw_index = 0
         self._lifted: int | None = None  # object index (not ordinal) held up by the gripper
         self._obj_yaw = np.zeros(4)
         self._lifted_from = np.zeros(2)  # where the lifted object stood on the table
-        self._episode_camera = camera or Camera(
-            eye=tuple(BASE_EYE), target=tuple(BASE_TARGET), fov=50.0
-        )
+        self._episode_camera = camera or self._view.centre()
         super().__init__(
             sounds=sounds,
             domain=domain,
@@ -214,13 +212,9 @@ class RowRealEnv(RowEnv):
         if self._fixed_camera is not None:
             self._episode_camera = self._fixed_camera
         elif unseen:
-            self._episode_camera = Camera(eye=UNSEEN_EYE, target=UNSEEN_TARGET, fov=UNSEEN_FOV)
+            self._episode_camera = self._view.unseen()
         else:
-            eye = BASE_EYE + rng.uniform(-EYE_JITTER, EYE_JITTER)
-            target = BASE_TARGET + rng.uniform(-TARGET_JITTER, TARGET_JITTER)
-            self._episode_camera = Camera(
-                eye=tuple(eye), target=tuple(target), fov=float(rng.uniform(*FOV_RANGE))
-            )
+            self._episode_camera = self._view.sample(rng)
         self.camera = self._episode_camera
         lo, hi = np.asarray(TABLE_HUES[0]), np.asarray(TABLE_HUES[1])
         wood = lo + rng.random() * (hi - lo) + rng.uniform(-TABLE_TINT, TABLE_TINT, 3)
