@@ -9,7 +9,9 @@ folder ``--run`` is small enough to commit — Dif-VAR ``rep/rep.pt``, the polic
 optimizer state in ``policy/checkpoints/``, the config and the step count — while the pairs
 file, which only Dif-VAR training and D_old need, lives in ``runs/worlds-<env>/``):
 
-1. collect ``--pairs`` pairs in the original place (training voices) and train Dif-VAR;
+1. collect ``--pairs`` pairs in the original place (training voices; the world's options,
+   ``--near-miss`` and ``--collect-env-kwargs``) and train Dif-VAR (``--rep-init`` from a
+   trained one);
 2. PPO (``difvar-flat``, ``--extractor``) in steps of ``--eval-every``; after each, success in
    the original place with unseen voices (``--curve-episodes`` per intent) -> the curve;
 3. at the end, both of the paper's settings with ``--episodes-per-intent``: Table 1 (original
@@ -30,6 +32,7 @@ the scale of h^I) and ``--sound-augment F`` (Dif-VAR hears a fraction F of its s
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import time
@@ -54,6 +57,7 @@ from difvar.experiments.finetune import finetune_experiment  # noqa: E402
 from difvar.methods import get_method  # noqa: E402
 from difvar.methods.base import eval_file_name  # noqa: E402
 from difvar.pipeline import collect, default_sounds, train_rep  # noqa: E402
+from difvar.representation.train import load_representation, rep_file  # noqa: E402
 from difvar.utils import atomic_path, read_json, write_json  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -211,6 +215,26 @@ def main() -> None:
     ap.add_argument("--n-envs", type=int, default=8)
     ap.add_argument("--pairs", type=int, default=8_000, help="Dif-VAR training pairs")
     ap.add_argument("--rep-epochs", type=int, default=30)
+    ap.add_argument("--rep-lr", type=float, default=RepTrainConfig().lr, help="Dif-VAR's lr")
+    ap.add_argument(
+        "--rep-init",
+        type=Path,
+        default=None,
+        help="train Dif-VAR from this trained one's weights (a run's rep folder or rep.pt)",
+    )
+    ap.add_argument(
+        "--near-miss",
+        type=float,
+        default=CollectConfig().near_miss,
+        help="share of the pairs that are near misses (CollectConfig; row-real)",
+    )
+    ap.add_argument(
+        "--collect-env-kwargs",
+        type=json.loads,
+        default={},
+        help="JSON dict of world options for collecting the pairs only, over --env-kwargs, "
+        "e.g. '{\"near_miss_turn\": 0.5}' (row-real)",
+    )
     ap.add_argument(
         "--sound-augment", type=float, default=0.0, help="Dif-VAR: fraction of sounds augmented"
     )
@@ -327,8 +351,10 @@ def main() -> None:
         help="folders of `difvar experiment labels` on --hier-run (its fine-tuning cells)",
     )
     args = ap.parse_args()
-    if not isinstance(args.env_kwargs, dict):
-        ap.error(f"--env-kwargs must be a JSON object, got {args.env_kwargs!r}")
+    for name in ("env_kwargs", "collect_env_kwargs"):
+        if not isinstance(getattr(args, name), dict):
+            flag = "--" + name.replace("_", "-")
+            ap.error(f"{flag} must be a JSON object, got {getattr(args, name)!r}")
     env_kwargs: dict[str, Any] = dict(args.env_kwargs)
     if args.word_bins:
         env_kwargs["word_bins"] = args.word_bins
@@ -342,19 +368,30 @@ def main() -> None:
 
     rep = run / "rep"
     if not (rep / "rep.pt").is_file():
-        pairs = work / (f"pairs-words{args.word_bins}.h5" if args.word_bins else "pairs.h5")
+        collect_cfg = CollectConfig(
+            env=args.env,
+            sounds=sounds,
+            n=args.pairs,
+            near_miss=args.near_miss,
+            word_bins=args.word_bins,
+            env_kwargs=env_kwargs | args.collect_env_kwargs,
+        )
+        # one pairs file per collection config, so a run never trains on another's pairs
+        digest = hashlib.sha1(collect_cfg.model_dump_json().encode()).hexdigest()[:10]
+        pairs = work / f"pairs-{digest}.h5"
         if not pairs.is_file():
             print(f"collecting {args.pairs} pairs in {args.env} -> {pairs}", flush=True)
-            collect(
-                CollectConfig(env=args.env, sounds=sounds, n=args.pairs, word_bins=args.word_bins),
-                pairs,
-            )
+            collect(collect_cfg, pairs)
+        init = load_representation(rep_file(args.rep_init), "cpu") if args.rep_init else None
         print(f"training Dif-VAR ({args.rep_epochs} epochs) -> {rep}", flush=True)
         train_rep(
             pairs,
             rep,
-            RepTrainConfig(epochs=args.rep_epochs, sound_augment=args.sound_augment),
+            RepTrainConfig(
+                epochs=args.rep_epochs, lr=args.rep_lr, sound_augment=args.sound_augment
+            ),
             sounds,
+            init=init,
         )
         (rep / "last.pt").unlink(missing_ok=True)  # the training checkpoint; rep.pt is the result
     t_rep = time.time() - t0
