@@ -215,7 +215,7 @@ def main() -> None:
         args.scenes, args.reach, args.seed, sizes, args.fixed_camera, args.camera_view
     )
     test = scene % TEST_EVERY == TEST_EVERY - 1
-    read_h: dict[str, Any] = {}
+    inputs: dict[str, Any] = {}  # reader -> held-out scores
     if args.rep is not None:
         model = load_representation(rep_file(args.rep)).eval()
         with torch.inference_mode():
@@ -225,7 +225,17 @@ def main() -> None:
                     for i in range(0, len(images), 256)
                 ]
             ).numpy()
-        read_h["h^I (the features policy's input)"] = fit(h, offsets, test, args.seed)
+        inputs["h^I (the features policy's input)"] = fit(h, offsets, test, args.seed)
+    raw = (images, *larger.values())  # 64 px, then each of --raw-sizes
+    if args.pixel_mlp:
+        for im in raw:
+            pixels = im.reshape(len(im), -1).astype(np.float32) / 255.0
+            inputs[f"raw image, {im.shape[-1]} px"] = fit(pixels, offsets, test, args.seed)
+    if args.cnn:
+        for im in raw:
+            inputs[f"raw image, {im.shape[-1]} px, CNN"] = fit_cnn(
+                im, offsets, test, args.reach, args.seed
+            )
     result = {
         "rep": None if args.rep is None else str(args.rep),
         "camera_view": args.camera_view,
@@ -235,29 +245,7 @@ def main() -> None:
         "views": int(len(images)),
         "test_views": int(test.sum()),
         "chance_per_axis": round(1 / (2 * args.reach + 1), 3),
-        "inputs": {
-            **read_h,
-            **(
-                {
-                    f"raw image, {im.shape[-1]} px": fit(
-                        im.reshape(len(im), -1).astype(np.float32) / 255.0, offsets, test, args.seed
-                    )
-                    for im in (images, *larger.values())
-                }
-                if args.pixel_mlp
-                else {}
-            ),
-            **(
-                {
-                    f"raw image, {im.shape[-1]} px, CNN": fit_cnn(
-                        im, offsets, test, args.reach, args.seed
-                    )
-                    for im in (images, *larger.values())
-                }
-                if args.cnn
-                else {}
-            ),
-        },
+        "inputs": inputs,
         "seconds": round(time.time() - t0, 1),
         "command": "python benchmarks/offset_probe.py"
         + ("" if args.rep is None else f" --rep {args.rep}")

@@ -19,6 +19,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from difvar.audio.cli import sound_set_option
 from difvar.audio.corpora import SoundSetName
 from difvar.cli_checks import check_trained_run, input_record, run_hash, same_config
 from difvar.config import (
@@ -44,8 +45,8 @@ from difvar.config import (
     Voices,
     check_policy_kept,
 )
-from difvar.envs.options import check_world, world_options
-from difvar.options import OneLineErrors, config_option, fail, guard_commands, one_of
+from difvar.envs.options import check_world, env_option_flag, world_options
+from difvar.options import OneLineErrors, config_option, fail, guard_commands
 
 NEEDS_REP = ("difvar-flat", "difvar-hier", "var")  # methods trained on a representation
 
@@ -81,30 +82,20 @@ def _mount() -> None:
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 
-def _sound_set_option(model: type, help: str = "sound set (default: the env's own)") -> object:
-    return config_option(
-        model, "sounds", default=None, help=one_of(help, SoundSetName), metavar="SET"
-    )
-
-
 @app.command()
 def collect(
     out: Annotated[Path, typer.Option(help="pairs file (.h5)")],
     env: EnvName = config_option(CollectConfig, "env"),
-    sounds: SoundSetName | None = _sound_set_option(CollectConfig),
+    sounds: SoundSetName | None = sound_set_option(CollectConfig),
     n: int = config_option(CollectConfig, "n"),
     domain: Domain = config_option(CollectConfig, "domain"),
     seed: int = config_option(CollectConfig, "seed"),
     image_size: int = config_option(CollectConfig, "image_size"),
     near_miss: float = config_option(CollectConfig, "near_miss"),
     word_bins: int = config_option(CollectConfig, "word_bins"),
-    env_option: Annotated[
-        list[str] | None,
-        typer.Option(
-            help="a world option KEY=VALUE (the env's keyword; VALUE as JSON), repeatable, e.g. "
-            "aligned_start=true (row-real); train-rl must get the same"
-        ),
-    ] = None,
+    env_option: list[str] | None = env_option_flag(
+        "aligned_start=true (row-real); train-rl must get the same"
+    ),
     force: Annotated[bool, typer.Option(help="replace an existing pairs file")] = False,
 ) -> None:
     """Collect (image, sound, intent) pairs with the env's exploration policy."""
@@ -175,7 +166,7 @@ def train_rep(
     lr: float = config_option(RepTrainConfig, "lr"),
     temperature: float = config_option(RepTrainConfig, "temperature"),
     norm: Norm = config_option(RepModelConfig, "norm"),
-    sounds: SoundSetName | None = _sound_set_option(
+    sounds: SoundSetName | None = sound_set_option(
         CollectConfig, "sound set for the unseen-speaker metric"
     ),
     seed: int = config_option(RepTrainConfig, "seed"),
@@ -258,7 +249,7 @@ def train_rl(
         Path | None, typer.Option(help="representation folder (`difvar train-rep`)")
     ] = None,
     env: EnvName = config_option(RLConfig, "env"),
-    sounds: SoundSetName | None = _sound_set_option(RLConfig),
+    sounds: SoundSetName | None = sound_set_option(RLConfig),
     method: MethodName = config_option(RLConfig, "method"),
     steps: int = config_option(RLConfig, "steps"),
     n_envs: int = config_option(RLConfig, "n_envs"),
@@ -286,13 +277,9 @@ def train_rl(
     ent_anneal_end: int = config_option(PPOConfig, "ent_anneal_end"),
     gamma: float = config_option(PPOConfig, "gamma"),
     gae_lambda: float = config_option(PPOConfig, "gae_lambda"),
-    env_option: Annotated[
-        list[str] | None,
-        typer.Option(
-            help="a world option KEY=VALUE (the env's keyword; VALUE as JSON), repeatable, e.g. "
-            "start_path_remaining=100 (desk), visit_memory=true (home)"
-        ),
-    ] = None,
+    env_option: list[str] | None = env_option_flag(
+        "start_path_remaining=100 (desk), visit_memory=true (home)"
+    ),
     force: Force = False,
 ) -> None:
     """Train PPO with the intrinsic reward; resumes from OUT/checkpoints."""

@@ -7,7 +7,7 @@ errors are one line and exit status 2 (:class:`difvar.options.OneLineErrors`).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 import typer
 from rich.console import Console
@@ -16,7 +16,7 @@ from rich.table import Table
 from difvar.audio.convert import FIT_POLICIES
 from difvar.audio.corpora import CORPORA, SoundSetName
 from difvar.audio.readers import DATASETS
-from difvar.options import OneLineErrors, fail, guard_commands, one_of
+from difvar.options import OneLineErrors, config_option, fail, guard_commands, one_of
 
 app = typer.Typer(
     cls=OneLineErrors, no_args_is_help=True, help="Sound corpora: build, import, check, show."
@@ -25,6 +25,14 @@ console = Console(soft_wrap=True)  # long paths stay on one line (grep-able)
 MAX_LISTED_PROBLEMS = 50
 Dataset = Literal[DATASETS]  # type: ignore[valid-type]
 FitPolicy = Literal[FIT_POLICIES]  # type: ignore[valid-type]
+
+
+def sound_set_option(model: type, help: str = "sound set (default: the env's own)") -> Any:
+    """The ``--sounds SET`` option of a command building ``model`` (a config with a ``sounds``
+    field): no default (the world's own), the sets listed in its help."""
+    return config_option(
+        model, "sounds", default=None, help=one_of(help, SoundSetName), metavar="SET"
+    )
 
 
 def _print_counts(path: Path, what: str) -> None:

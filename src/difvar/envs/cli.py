@@ -9,9 +9,11 @@ import numpy as np
 import typer
 from rich.console import Console
 
+from difvar.audio.cli import sound_set_option
 from difvar.audio.corpora import SoundSetName
 from difvar.config import CollectConfig, Domain, EnvName
-from difvar.options import config_option, one_of
+from difvar.envs.options import env_option_flag, world_options
+from difvar.options import config_option
 
 console = Console()
 
@@ -20,13 +22,7 @@ def render(
     out: Annotated[Path, typer.Option(help="FILE.mp4 or FILE.gif")],
     env: EnvName = config_option(CollectConfig, "env"),
     domain: Domain = config_option(CollectConfig, "domain", help="the place"),
-    sounds: SoundSetName | None = config_option(
-        CollectConfig,
-        "sounds",
-        default=None,
-        help=one_of("sound set (default: the env's own)", SoundSetName),
-        metavar="SET",
-    ),
+    sounds: SoundSetName | None = sound_set_option(CollectConfig),
     sounds_dir: Annotated[
         Path | None, typer.Option(help="corpus folder, if not data/sounds/<sounds>")
     ] = None,
@@ -39,19 +35,12 @@ def render(
     episodes: int = 1,
     seed: int = 0,
     size: int = 256,
-    env_option: Annotated[
-        list[str] | None,
-        typer.Option(
-            help="a world option KEY=VALUE (the env's keyword; VALUE as JSON), repeatable, e.g. "
-            "camera_view=side (row-real)"
-        ),
-    ] = None,
+    env_option: list[str] | None = env_option_flag("camera_view=side (row-real)"),
 ) -> None:
     """Record episodes of an env (scripted solver or random actions) as a video."""
     import imageio.v2 as imageio
 
     from difvar.envs import make_env
-    from difvar.envs.options import world_options
 
     if out.suffix not in (".gif", ".mp4"):
         raise typer.BadParameter(f"{out}: write a .gif or an .mp4")

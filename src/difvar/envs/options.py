@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import typer
+
 from difvar.options import fail
 
 #: env arguments that are not world options: what a run sets itself (from its config and the
@@ -21,6 +23,16 @@ RUN_SET_ENV_ARGS = frozenset(
         "render_size",
     }
 )
+
+
+def env_option_flag(examples: str) -> Any:
+    """The repeatable ``--env-option KEY=VALUE`` option that :func:`world_options` reads;
+    ``examples``: the options its help shows, e.g. ``"aligned_start=true (row-real)"``."""
+    return typer.Option(
+        None,
+        help="a world option KEY=VALUE (the env's keyword; VALUE as JSON), repeatable, e.g. "
+        + examples,
+    )
 
 
 def world_options(env: str, items: list[str]) -> dict[str, Any]:

@@ -14,6 +14,7 @@ from typing import Annotated, Literal
 import typer
 from rich.console import Console
 
+from difvar.audio.cli import sound_set_option
 from difvar.audio.corpora import SoundSetName
 from difvar.config import (
     CollectConfig,
@@ -416,13 +417,7 @@ def collect_user_pairs_cmd(
     out: Path = typer.Option(..., help="folder to write pair_NNNN.png + .wav into"),
     labels: int = typer.Option(..., help="number of pairs K"),
     domain: Domain = config_option(FinetuneConfig, "domain"),
-    sounds: SoundSetName | None = config_option(
-        CollectConfig,
-        "sounds",
-        default=None,
-        help=one_of("sound set (default: the env's own)", SoundSetName),
-        metavar="SET",
-    ),
+    sounds: SoundSetName | None = sound_set_option(CollectConfig),
     negatives: Annotated[bool, typer.Option(help="also NAME.neg.wav (VAR's triplets)")] = False,
     seed: int = config_option(CollectConfig, "seed"),
 ) -> None:
