@@ -37,6 +37,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from difvar.audio.corpora import corpus_dir  # noqa: E402
 from difvar.audio.subset import make_subset, source_of  # noqa: E402
+from difvar.audio.words import run_hearing_lm  # noqa: E402
 from difvar.config import (  # noqa: E402
     CollectConfig,
     EvalConfig,
@@ -79,8 +80,11 @@ def measure(
     success: bool = True,
 ) -> dict[str, Any]:
     """The person's accuracy; with ``success``, also success with their recordings as goals
-    and with the set's own unseen voices (original place, greedy)."""
-    mfcc, labels = recordings_mfcc(person.test)
+    and with the set's own unseen voices (original place, greedy). A run whose Dif-VAR hears
+    the recogniser's words hears the recordings so too."""
+    rl = run_config(run)
+    lm = run_hearing_lm(rl.sounds, rl.word_bins, rl.word_lm)
+    mfcc, labels = recordings_mfcc(person.test, word_bins=rl.word_bins, lm=lm)
     acc = person_accuracy(rep, mfcc, labels, intents)
     out: dict[str, Any] = {
         "person_accuracy": acc["accuracy"],
@@ -202,6 +206,7 @@ def main() -> None:
         )  # type: ignore[arg-type]
         print(f"PPO {args.rl_steps} steps (resumes)", flush=True)
         get_method(METHOD).train(cfg, run, rep=rep)
+        rl = cfg
         base = {"pairs": args.pairs, "rep_epochs": args.rep_epochs, "rl_steps": args.rl_steps}
     check_unheard(sounds, voice)
 
@@ -261,7 +266,8 @@ def main() -> None:
                 sounds=sounds,
                 seed=args.seed + k,
             )
-            user = load_user_pairs(folder)
+            lm = run_hearing_lm(sounds, rl.word_bins, rl.word_lm)
+            user = load_user_pairs(folder, word_bins=rl.word_bins, lm=lm)
             goals = goal_sounds_from_key(folder, user.names, user.sounds)
             out = work / f"finetuned-{k}"
             ft = FinetuneConfig(

@@ -39,6 +39,7 @@ import numpy as np
 import torch
 
 from difvar.audio import CORPORA, SoundBank, build_corpus, read_manifest
+from difvar.audio.words import WORD_LMS
 from difvar.config import RepModelConfig
 from difvar.representation.generalisation import ProxyConfig, sound_proxy
 from difvar.representation.losses import supcon_loss
@@ -204,6 +205,14 @@ def main() -> None:
         help="measure the proxies of the hybrid front end (MFCC + this many hashed ASR word "
         "bins, difvar.audio.words) into 'generalisation_hybrid'; 0 = the MFCC front end",
     )
+    ap.add_argument(
+        "--word-lm",
+        choices=WORD_LMS,
+        default="general",
+        help="the ASR's language model for --word-bins: pocketsphinx's general English one, or "
+        "commands = a bigram model of the set's training texts (a phrasing fold's: its own); "
+        "measured into 'generalisation_hybrid_commands'",
+    )
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
@@ -228,6 +237,8 @@ def main() -> None:
             if key in info:
                 rec[key] = info[key]
         proxy_key = "generalisation_hybrid" if args.word_bins else "generalisation"
+        if args.word_bins and args.word_lm == "commands":
+            proxy_key += "_commands"
         if args.proxy_only and name in results:
             rec = {k: v for k, v in results[name].items() if k != proxy_key}
         elif len(CORPORA[name].intents) > 1:
@@ -236,7 +247,7 @@ def main() -> None:
             rec["unseen_accuracy"] = None
             rec["note"] = "one intent: nothing to classify (used by mix-desk)"
         if args.proxy_steps > 0 and len(CORPORA[name].intents) > 1:
-            model = RepModelConfig(word_bins=args.word_bins)
+            model = RepModelConfig(word_bins=args.word_bins, word_lm=args.word_lm)
             cfg = replace(VIEW, steps=args.proxy_steps, seed=args.seed, model=model)
             rec[proxy_key] = sound_proxy(root, cfg, progress=True)
         results[name] = rec
@@ -250,7 +261,7 @@ def main() -> None:
             + (" --reuse" if args.reuse else ""),
             "proxy_command": "OMP_NUM_THREADS=1 nice -n 5 .venv/bin/python benchmarks/sound_sets.py "
             f"--reuse --proxy-only --proxy-steps {args.proxy_steps} --sets ..."
-            + (f" --word-bins {args.word_bins}" if args.word_bins else ""),
+            + (f" --word-bins {args.word_bins} --word-lm {args.word_lm}" if args.word_bins else ""),
             "steps_per_set": args.steps,
             "machine": f"{platform.machine()}, {os.cpu_count()} CPU cores, CPU only",
             "note": (
@@ -262,7 +273,8 @@ def main() -> None:
                 "(a recorded person over engines; all recorded voices), leave-phrasing-out "
                 "(texts of each intent dealt into folds; unseen speakers saying held-out texts). "
                 "generalisation_hybrid: the same with the hybrid front end (MFCC + the ASR's "
-                "hashed words, --word-bins)."
+                "hashed words, --word-bins); generalisation_hybrid_commands: the same with "
+                "the recogniser listening for the set's training texts (--word-lm commands)."
             ),
             "sets": results,
         },

@@ -7,7 +7,9 @@ of ``benchmarks/sound_sets.py``'s proxy, so the lever-free row equals its ``gene
     OMP_NUM_THREADS=1 nice -n 5 .venv/bin/python benchmarks/voice_levers.py --sets wordset
 
 writes ``benchmarks/results/voice_levers.json`` (per set, per lever: accuracy per held-out
-engine, the worst, and the mean).
+engine, the worst, and the mean). ``--word-bins 256 --word-lm commands`` measures the same
+levers with the hybrid front end (what the recogniser hears, listening for the set's training
+texts), each row named with its front end.
 """
 
 from __future__ import annotations
@@ -21,6 +23,8 @@ from pathlib import Path
 
 import torch
 
+from difvar.audio.words import WORD_LMS
+from difvar.config import RepModelConfig
 from difvar.representation.generalisation import (
     ProxyConfig,
     SetClips,
@@ -42,6 +46,13 @@ LEVERS: dict[str, dict[str, object]] = {
     "telephone line (G.711) p=0.3": {"phone_p": 0.3},
     "room p=0.5 + G.711 line p=0.3": {"room_p": 0.5, "phone_p": 0.3},
     "vtlp 0.1 + telephone p=0.3 + room p=0.5": {"vtlp": 0.1, "band_limit_p": 0.3, "room_p": 0.5},
+    # the hybrid front end's (--word-bins): views that keep only the words or only the MFCC
+    "branch dropout 0.5": {"branch_dropout": 0.5},
+    "vtlp 0.1 + telephone p=0.3 + branch dropout 0.5": {
+        "vtlp": 0.1,
+        "band_limit_p": 0.3,
+        "branch_dropout": 0.5,
+    },
 }
 
 
@@ -60,7 +71,21 @@ def main() -> None:
         action="store_true",
         help="hear the held-out engine's clips in simulated rooms (ProxyConfig.test_in_rooms)",
     )
+    ap.add_argument(
+        "--word-bins",
+        type=int,
+        default=0,
+        help="the hybrid front end: MFCC + this many hashed ASR word bins (0 = MFCC only)",
+    )
+    ap.add_argument(
+        "--word-lm",
+        choices=WORD_LMS,
+        default="general",
+        help="the ASR's language model with --word-bins (commands = the set's training texts)",
+    )
     args = ap.parse_args()
+    model = RepModelConfig(word_bins=args.word_bins, word_lm=args.word_lm)
+    front = f" + {args.word_lm} words ({args.word_bins} bins)" if args.word_bins else ""
     for name in args.sets:
         if not (args.root / name / "manifest.csv").is_file():
             ap.error(
@@ -73,9 +98,13 @@ def main() -> None:
     for name in args.sets:
         for lever in args.levers:
             cfg = replace(  # type: ignore[arg-type]
-                BASE, steps=args.steps, test_in_rooms=args.test_in_rooms, **LEVERS[lever]
+                BASE,
+                steps=args.steps,
+                test_in_rooms=args.test_in_rooms,
+                model=model,
+                **LEVERS[lever],
             )
-            sc = SetClips.load(args.root / name)
+            sc = SetClips.load(args.root / name, word_bins=args.word_bins, word_lm=args.word_lm)
             folds = [f for f in engine_folds(sc) if not args.engines or f.name in args.engines]
             if not folds:
                 ap.error(f"--engines {' '.join(args.engines)}: {name} has none of them")
@@ -89,10 +118,10 @@ def main() -> None:
                 **engines,
                 "worst": min(engines.values()),
                 "mean": round(sum(engines.values()) / len(engines), 4),
-                "settings": LEVERS[lever],
+                "settings": LEVERS[lever] | ({"front_end": front.lstrip(" +")} if front else {}),
             }
-            results.setdefault(name, {}).setdefault(lever, {}).update(row)
-            print(name, lever, row, flush=True)
+            results.setdefault(name, {}).setdefault(lever + front, {}).update(row)
+            print(name, lever + front, row, flush=True)
             write_json(
                 args.out,
                 {

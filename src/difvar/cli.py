@@ -174,6 +174,7 @@ def train_rep(
     force: Force = False,
     proxy_steps: int = config_option(RepTrainConfig, "proxy_steps"),
     sound_augment: float = config_option(RepTrainConfig, "sound_augment"),
+    sound_branch_dropout: float = config_option(RepTrainConfig, "sound_branch_dropout"),
     init: Annotated[
         Path | None,
         typer.Option(
@@ -213,6 +214,7 @@ def train_rep(
         device=device,
         proxy_steps=proxy_steps,
         sound_augment=sound_augment,
+        sound_branch_dropout=sound_branch_dropout,
         train_branches=train_branches,
     )
     info = pairs_info(pairs)
@@ -471,6 +473,7 @@ def finetune(
     force: Force = False,
 ) -> None:
     """Fine-tune a trained run with a person's image-sound pairs (Alg. 1)."""
+    from difvar.audio.words import run_hearing_lm
     from difvar.experiments.user import goal_sounds_from_key
     from difvar.methods import get_method
     from difvar.methods.finetune import check_finetune_inputs
@@ -509,7 +512,10 @@ def finetune(
         fail(str(exc))
     check_finetune_inputs(run, rl, cfg)
     try:
-        user = load_user_pairs(pairs, rl.image_size, skip_bad=skip_bad, word_bins=rl.word_bins)
+        lm = run_hearing_lm(rl.sounds, rl.word_bins, rl.word_lm)
+        user = load_user_pairs(
+            pairs, rl.image_size, skip_bad=skip_bad, word_bins=rl.word_bins, lm=lm
+        )
     except UserPairsError as exc:
         console.print(
             f"[bold red]{len(exc.problems)} problem(s)[/] in {pairs} (use --skip-bad to leave them out):"
@@ -537,6 +543,41 @@ def finetune(
     console.print(
         f"[green]fine-tuned[/] into {out}: {what}, labels used {info['label_usage']['total']}"
     )
+
+
+@app.command("keep-policy")
+def keep_policy_cmd(
+    run: Annotated[Path, typer.Option(help="trained run folder (Ours (F)); its policy is kept")],
+    rep: Annotated[
+        Path,
+        typer.Option(
+            help="a Dif-VAR trained from the run's with `train-rep --train-branches sound`"
+        ),
+    ],
+    out: Annotated[Path, typer.Option(help="new run folder")],
+    force: Force = False,
+) -> None:
+    """A trained robot with a new hearing: its policy, unchanged, beside a Dif-VAR whose sound
+    branch was retrained (e.g. to hear the recogniser's words, --word-bins)."""
+    from difvar.rl.train import keep_policy, kept_run_config
+    from difvar.utils import prepare_run_folder
+
+    rl = check_trained_run(run)
+    if rl.method != "difvar-flat":
+        fail(f"--run {run}: a {rl.method} run; keep-policy keeps one flat policy (difvar-flat)")
+    try:
+        kept_run_config(run, rep)
+    except (FileNotFoundError, ValueError) as exc:
+        fail(f"--rep {rep}: {exc}")
+    record = {
+        "command": "keep-policy",
+        "options": {},
+        "inputs": {"run": input_record(run, "run folder"), "rep": input_record(rep, "Dif-VAR")},
+    }
+    record["inputs"]["run"]["sha256"] = run_hash(run)
+    prepare_run_folder(out, record, force=force, defaults={})
+    keep_policy(run, rep, out, {"kept_policy_of": str(run), "hearing": str(rep)})
+    console.print(f"[green]kept[/] the policy of {run} with the Dif-VAR of {rep} in {out}")
 
 
 @app.command()

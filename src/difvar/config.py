@@ -38,6 +38,7 @@ from difvar.config_names import RewardSpec as RewardSpec
 from difvar.config_names import StrictModel as StrictModel
 from difvar.config_names import VecEnvKind as VecEnvKind
 from difvar.config_names import Voices as Voices
+from difvar.config_names import WordLM as WordLM
 from difvar.config_names import load_config as load_config
 from difvar.config_names import save_config as save_config
 
@@ -75,6 +76,11 @@ class RepModelConfig(StrictModel):
         description="hybrid sound front end: each sound input has this many more columns, the "
         "hashed words the ASR heard (difvar.audio.words), read by a branch of f^S beside the "
         "MFCC CNN; 0 = MFCC only (the paper)",
+    )
+    word_lm: WordLM = Field(
+        "general",
+        description="the ASR's language model for the word branch: pocketsphinx's general "
+        "English one, or commands = a bigram model of the sound set's training texts",
     )
     word_hidden: int = Field(64, ge=1, description="width of f^S's word branch")
     # Without normalisation the image encoder died (constant output) on Desk and Row-real
@@ -130,6 +136,13 @@ class RepTrainConfig(StrictModel):
     )
     sound_band_limit_p: float = Field(
         0.3, ge=0, le=1, description="sound_augment: chance a view is a telephone band"
+    )
+    sound_branch_dropout: float = Field(
+        0.0,
+        ge=0,
+        le=1,
+        description="sound_augment, hybrid front end: share of views that keep only the "
+        "ASR's words or only the MFCC (half each), so both branches learn the intents",
     )
     train_branches: RepBranches = Field(
         "both",
@@ -427,6 +440,11 @@ class RLConfig(StrictModel):
         """The hybrid sound front end's word bins of this run's worlds (env option
         ``word_bins``; 0 = MFCC only): every sound the robot hears must carry as many."""
         return int(self.env_kwargs.get("word_bins", 0))
+
+    @property
+    def word_lm(self) -> WordLM:
+        """The language model of the worlds' recogniser (env option ``word_lm``)."""
+        return self.env_kwargs.get("word_lm", "general")  # type: ignore[no-any-return]
 
 
 def check_policy_kept(rl_steps: int, train_branches: RepBranches) -> None:

@@ -40,6 +40,7 @@ ImageFeatures = Literal["hidden", "map"]
 Norm = Literal["none", "group"]
 """Normalisation after each conv of Dif-VAR's encoders."""
 RepBranches = Literal["both", "sound"]
+WordLM = Literal["general", "commands"]  # the hybrid front end's language model
 """What Dif-VAR's training changes: both branches, or the sound branch alone."""
 RewardKind = Literal["i", "ic", "i+", "ic+"]
 """Dif-VAR's intrinsic reward (Sec. 3.2); :data:`REWARD_KINDS` says what each pays."""

@@ -88,10 +88,13 @@ def train_rep(
             f"{pairs}: its sounds carry {words} word bins, the config asks for "
             f"{cfg.model.word_bins}; collect the pairs with --word-bins {cfg.model.word_bins}"
         )
-    cfg = cfg.model_copy(update={"model": cfg.model.model_copy(update={"word_bins": words})})
+    made_with = json.loads(str(data.attrs.get("env_kwargs", "{}")))
+    heard = str(made_with.get("word_lm", "general")) if words else "general"
+    model = cfg.model.model_copy(update={"word_bins": words, "word_lm": heard})
+    cfg = cfg.model_copy(update={"model": model})
     unseen = None
     if name:
-        bank = SoundBank(ensure_corpus(name), "unseen", word_bins=words)
+        bank = SoundBank(ensure_corpus(name), "unseen", word_bins=words, word_lm=heard)
         unseen = (bank.features, bank.labels)
     metrics = train_representation(data, cfg, out, unseen, init=init, progress=progress)
     metrics["pairs_file"] = str(Path(pairs).resolve())

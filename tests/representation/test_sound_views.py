@@ -1,5 +1,6 @@
 """Training views of a sound: the spectral view warps and band-limits the envelope, and the
-acoustic variants swap a clip for its room and telephone versions."""
+acoustic variants swap a clip for its room and telephone versions; a hybrid view may keep
+only its words or only its MFCC."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from difvar.audio.features import load_audio, mfcc
 from difvar.audio.manifest import read_manifest
 from difvar.config import RepModelConfig
 from difvar.representation.generalisation import ProxyConfig, sound_proxy
-from difvar.representation.sound_views import AcousticVariants, _dct, spectral_view
+from difvar.representation.sound_views import AcousticVariants, _dct, augment_mfcc, spectral_view
 
 
 def test_spectral_view_warps_the_envelope(wordset: Path) -> None:
@@ -77,3 +78,20 @@ def test_the_proxy_trains_on_rooms_and_lines(wordset: Path) -> None:
     assert all(0.0 <= r[e]["accuracy"] <= 1.0 for r in (dry, wet) for e in engines)
     # the same model (same seed and steps) hears the test clips in rooms: other predictions
     assert any(dry[e]["per_intent"] != wet[e]["per_intent"] for e in engines)
+
+
+def test_branch_dropout_leaves_each_hybrid_view_one_part_or_both() -> None:
+    gen = torch.Generator().manual_seed(0)
+    m, words_n, n = 6, 4, 400
+    mean, std = torch.linspace(-1, 1, m), torch.full((m,), 2.0)
+    x = torch.cat([torch.randn(n, 10, m), torch.ones(n, 10, words_n)], dim=-1)
+    plain = augment_mfcc(x, mean, std, torch.Generator().manual_seed(1), ProxyConfig())
+    np.testing.assert_array_equal(plain[..., m:].numpy(), x[..., m:].numpy())  # words kept
+    out = augment_mfcc(x, mean, std, gen, ProxyConfig(branch_dropout=0.5))
+    no_words = (out[..., m:] == 0).all(dim=(1, 2))
+    no_mfcc = (out[..., :m] == mean).all(dim=(1, 2))
+    assert not (no_words & no_mfcc).any()  # never both blanked
+    for share in (no_words, no_mfcc):  # a quarter of the views each
+        assert 0.17 < float(share.float().mean()) < 0.33
+    kept = ~no_words
+    np.testing.assert_array_equal(out[kept][..., m:].numpy(), 1.0)

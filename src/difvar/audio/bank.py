@@ -9,7 +9,7 @@ import numpy as np
 from difvar.audio.corpora import build_features
 from difvar.audio.features import DEFAULT_MFCC, is_silence, load_features, mfcc_key
 from difvar.audio.manifest import read_manifest
-from difvar.audio.words import with_set_words
+from difvar.audio.words import hearing_lm, with_set_words
 from difvar.config import MFCCConfig
 from difvar.utils import PathLike
 
@@ -25,6 +25,8 @@ class SoundBank:
         word_bins: the hybrid front end: each clip's MFCC followed by the ASR's word vector of
             that many bins in every frame (:mod:`difvar.audio.words`; the set is transcribed
             once); 0 = MFCC only.
+        word_lm: the recogniser's language model for those words: ``general`` English, or
+            ``commands``, the set's training texts (:func:`difvar.audio.words.hearing_lm`).
 
     Attributes:
         features: ``(N, l, m)`` float32 (``m`` = MFCC coefficients + ``word_bins``).
@@ -39,6 +41,7 @@ class SoundBank:
         intents: list[str] | None = None,
         cfg: MFCCConfig = DEFAULT_MFCC,
         word_bins: int = 0,
+        word_lm: str = "general",
     ) -> None:
         self.root = Path(root)
         clips = read_manifest(self.root / "manifest.csv")
@@ -66,6 +69,7 @@ class SoundBank:
             [c.path for c in sel],
             np.stack([feats[index[c.path]] for c in sel]).astype(np.float32),
             word_bins,
+            lm=hearing_lm(self.root, word_lm) if word_bins else None,
         )
         self.labels = np.array([self.intents.index(c.intent) for c in sel], dtype=np.int64)
         self.speakers = np.array([c.speaker for c in sel])

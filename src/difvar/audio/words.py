@@ -19,17 +19,19 @@ import functools
 import hashlib
 import re
 from pathlib import Path
+from typing import get_args
 
 import numpy as np
 
-from difvar.audio.asr import PocketSphinxASR, transcribe_clips
+from difvar.audio.asr import CommandsLM, PocketSphinxASR, transcribe_clips
 from difvar.audio.features import DEFAULT_MFCC, is_silence, mfcc
 from difvar.audio.manifest import read_manifest
 from difvar.audio.vad import prepare_recording
-from difvar.config import MFCCConfig
+from difvar.config import MFCCConfig, WordLM
 from difvar.utils import PathLike
 
-ASR_CACHE = "asr-transcripts.json"  # in a sound set's folder
+ASR_CACHE = "asr-transcripts.json"  # in a sound set's folder (the general language model)
+WORD_LMS: tuple[str, ...] = get_args(WordLM)  # English, or the taught texts
 TRIGRAM = 3
 _TOKEN = re.compile(r"[a-z']+")
 
@@ -69,50 +71,95 @@ def with_words(mfcc: np.ndarray, words: np.ndarray) -> np.ndarray:
     return np.concatenate([mfcc, frames], axis=-1).astype(np.float32)
 
 
-def set_transcripts(root: PathLike, progress: bool = True) -> dict[str, str]:
+def set_commands_lm(root: PathLike) -> CommandsLM:
+    """The commands language model of the sound set at ``root``: the texts its training
+    speakers say (never the unseen speakers' held-out wordings)."""
+    clips = read_manifest(Path(root) / "manifest.csv")
+    return CommandsLM.of([c.extra.get("text", "") for c in clips if c.split == "train"])
+
+
+def hearing_lm(root: PathLike, word_lm: str) -> CommandsLM | None:
+    """The language model named ``word_lm`` (one of :data:`WORD_LMS`) for the set at
+    ``root``: None for pocketsphinx's general English model."""
+    if word_lm not in WORD_LMS:
+        raise ValueError(f"word_lm must be one of {', '.join(WORD_LMS)}, not {word_lm!r}")
+    return set_commands_lm(root) if word_lm == "commands" else None
+
+
+def run_hearing_lm(sounds: str, word_bins: int, word_lm: str) -> CommandsLM | None:
+    """The recogniser's language model of a run whose worlds play the sound set ``sounds``
+    (its :attr:`~difvar.config.RLConfig.word_bins` and ``word_lm``): what a person's
+    recordings must be heard with. None = no words, or the general model."""
+    if not word_bins:
+        return None
+    from difvar.audio.corpora import corpus_dir
+
+    return hearing_lm(corpus_dir(sounds), word_lm)
+
+
+def set_transcripts(
+    root: PathLike, progress: bool = True, lm: CommandsLM | None = None
+) -> dict[str, str]:
     """The ASR transcript of every clip of the sound set at ``root`` (manifest path -> text),
-    transcribed once into ``root/asr-transcripts.json``."""
+    transcribed once into ``root/asr-transcripts.json`` (with a commands model ``lm``, into
+    ``root/asr-transcripts-<its digest>.json``)."""
     root = Path(root)
     paths = [c.path for c in read_manifest(root / "manifest.csv")]
-    return transcribe_clips(root, paths, root / ASR_CACHE, progress)
+    cache = ASR_CACHE if lm is None else f"asr-transcripts-{lm.digest}.json"
+    return transcribe_clips(root, paths, root / cache, progress, lm)
 
 
 def with_set_words(
-    root: PathLike, paths: list[str], mfcc: np.ndarray, word_bins: int, progress: bool = True
+    root: PathLike,
+    paths: list[str],
+    mfcc: np.ndarray,
+    word_bins: int,
+    progress: bool = True,
+    lm: CommandsLM | None = None,
 ) -> np.ndarray:
     """The hybrid input of clips ``paths`` of the sound set at ``root``: their MFCC
-    ``(N, l, m)`` with the words the recogniser heard in each (:func:`set_transcripts`),
-    ``(N, l, m + word_bins)``; unchanged when ``word_bins`` is 0."""
+    ``(N, l, m)`` with the words the recogniser heard in each (:func:`set_transcripts`, with
+    language model ``lm``; None = the general one), ``(N, l, m + word_bins)``; unchanged when
+    ``word_bins`` is 0."""
     if not word_bins:
         return mfcc
-    heard = set_transcripts(root, progress)
+    heard = set_transcripts(root, progress, lm)
     return with_words(mfcc, np.stack([word_vector(heard[p], word_bins) for p in paths]))
 
 
-@functools.lru_cache(maxsize=2)
-def _asr(sample_rate: int) -> PocketSphinxASR:
-    return PocketSphinxASR(sample_rate)  # loading the models takes about a second: once
+@functools.lru_cache(maxsize=4)
+def _asr(sample_rate: int, lm: CommandsLM | None = None) -> PocketSphinxASR:
+    return PocketSphinxASR(sample_rate, lm)  # loading the models takes about a second: once
 
 
 def recording_sound(
-    y: np.ndarray, cfg: MFCCConfig = DEFAULT_MFCC, word_bins: int = 0
+    y: np.ndarray,
+    cfg: MFCCConfig = DEFAULT_MFCC,
+    word_bins: int = 0,
+    lm: CommandsLM | None = None,
 ) -> np.ndarray:
     """A person's recording as a robot's sound input: the command found by the voice-activity
     detector (:func:`difvar.audio.vad.prepare_recording`), its MFCC ``(l, m)`` float32, and with
-    ``word_bins`` > 0 what the recogniser hears in it, ``(l, m + word_bins)``.
+    ``word_bins`` > 0 what the recogniser hears in it (language model ``lm``),
+    ``(l, m + word_bins)``.
 
     Args:
         y: ``(n,)`` float32 waveform at ``cfg.sample_rate`` Hz, any length.
     """
     clip = prepare_recording(y, cfg)
-    return add_heard_words(mfcc(clip, cfg), clip, word_bins, cfg.sample_rate)
+    return add_heard_words(mfcc(clip, cfg), clip, word_bins, cfg.sample_rate, lm)
 
 
 def add_heard_words(
-    feats: np.ndarray, clip: np.ndarray, word_bins: int, sample_rate: int = 16000
+    feats: np.ndarray,
+    clip: np.ndarray,
+    word_bins: int,
+    sample_rate: int = 16000,
+    lm: CommandsLM | None = None,
 ) -> np.ndarray:
     """MFCC ``(l, m)`` of ``clip`` (``(n,)`` float32 at ``sample_rate`` Hz) with what the
-    recogniser hears in the clip, ``(l, m + word_bins)``; unchanged when ``word_bins`` is 0."""
+    recogniser (language model ``lm``) hears in the clip, ``(l, m + word_bins)``; unchanged
+    when ``word_bins`` is 0."""
     if not word_bins:
         return feats
-    return with_words(feats, word_vector(_asr(sample_rate).transcribe(clip), word_bins))
+    return with_words(feats, word_vector(_asr(sample_rate, lm).transcribe(clip), word_bins))

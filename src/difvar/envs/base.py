@@ -27,6 +27,7 @@ import numpy as np
 
 from difvar.audio.bank import SoundBank
 from difvar.audio.corpora import corpus_dir
+from difvar.audio.words import WORD_LMS
 from difvar.envs.bullet import DirectClient, p
 
 DOMAINS = ("original", "unseen")
@@ -44,9 +45,10 @@ MFCC_BOUND = 1e4  # |MFCC| of audio in [-1, 1] stays far below this
 
 @functools.lru_cache(maxsize=16)
 def _cached_bank(
-    root: str, split: str, intents: tuple[str, ...] | None, word_bins: int
+    root: str, split: str, intents: tuple[str, ...] | None, word_bins: int, word_lm: str
 ) -> SoundBank:
-    return SoundBank(root, split, list(intents) if intents else None, word_bins=word_bins)
+    names = list(intents) if intents else None
+    return SoundBank(root, split, names, word_bins=word_bins, word_lm=word_lm)
 
 
 def load_bank(
@@ -56,15 +58,19 @@ def load_bank(
     intents: list[str] | None = None,
     voices: str | None = None,
     word_bins: int = 0,
+    word_lm: str = "general",
 ) -> SoundBank:
     """The goal/trigger sounds: the ``voices`` split (``train`` or ``unseen`` speakers).
 
     ``voices=None`` takes the domain's own (:func:`default_voices`); ``word_bins`` > 0 adds the
-    hybrid front end's word columns (:class:`SoundBank`). Banks are cached per process (env
+    hybrid front end's word columns, heard with language model ``word_lm``
+    (:class:`SoundBank`). Banks are cached per process (env
     workers share one copy per corpus and split).
     """
     if domain not in DOMAINS:
         raise ValueError(f"domain must be one of {DOMAINS}, got {domain!r}")
+    if word_lm not in WORD_LMS:
+        raise ValueError(f"word_lm must be one of {', '.join(WORD_LMS)}, got {word_lm!r}")
     voices = voices or default_voices(domain)
     if voices not in VOICES:
         raise ValueError(f"voices must be one of {VOICES}, got {voices!r}")
@@ -74,7 +80,7 @@ def load_bank(
             f"{root}: sound set {sounds!r} not built; run `difvar sounds build {sounds}`"
         )
     return _cached_bank(
-        str(root.resolve()), voices, tuple(intents) if intents else None, int(word_bins)
+        str(root.resolve()), voices, tuple(intents) if intents else None, int(word_bins), word_lm
     )
 
 
@@ -126,6 +132,8 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
         word_bins: the hybrid sound front end: every sound (goal, current) carries the ASR's
             word vector of this many bins after its MFCC (:mod:`difvar.audio.words`); it needs
             a Dif-VAR trained on such sounds. 0 = MFCC only (the paper).
+        word_lm: the recogniser's language model for those words (``general``, or
+            ``commands``: the sound set's training texts; :mod:`difvar.audio.asr`).
         goal_sounds: ``(mfcc (K, l, m), intent ids (K,))`` to draw goal commands from instead of
             the corpus (Alg. 1: RL fine-tuning with the user's own recordings). Current sounds
             S_t still come from the corpus.
@@ -160,6 +168,7 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
         goal_sounds: tuple[np.ndarray, np.ndarray] | None = None,
         voices: str | None = None,
         word_bins: int = 0,
+        word_lm: str = "general",
         action_feedback: bool = False,
     ) -> None:
         super().__init__()
@@ -175,7 +184,9 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
         self.episode_length = int(episode_length)
         self.render_mode = render_mode
         self.render_size = render_size
-        self.bank = load_bank(sounds, domain, sounds_dir, sound_intents, self.voices, word_bins)
+        self.bank = load_bank(
+            sounds, domain, sounds_dir, sound_intents, self.voices, word_bins, word_lm
+        )
         self.sounds = sounds
         if self.bank.n_intents < self.n_intents:
             raise ValueError(

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from rich.console import Console
 
+from difvar.audio.words import run_hearing_lm
 from difvar.config import (
     CollectConfig,
     EvalConfig,
@@ -86,7 +87,8 @@ def finetune_cell(
             negatives=rl.method == "var",
             env_kwargs=rl.env_kwargs,
         )
-        pairs = load_user_pairs(folder, rl.image_size, word_bins=rl.word_bins)
+        lm = run_hearing_lm(rl.sounds, rl.word_bins, rl.word_lm)
+        pairs = load_user_pairs(folder, rl.image_size, word_bins=rl.word_bins, lm=lm)
         goals = goal_sounds_from_key(folder, pairs.names, pairs.sounds)
         budgets = sorted({n for n in eval_at or [] if 0 < n < rl_steps} | {rl_steps})
         if len(budgets) > 1 and not method.finetune_continues:

@@ -23,6 +23,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from difvar.audio.asr import CommandsLM
 from difvar.audio.convert import slug
 from difvar.audio.corpora import CORPORA, SpeechCorpusSpec, corpus_dir, render_voice
 from difvar.audio.features import DEFAULT_MFCC, load_audio
@@ -137,13 +138,16 @@ def record_person(
 
 
 def recordings_mfcc(
-    recordings: list[Recording], cfg: MFCCConfig = DEFAULT_MFCC, word_bins: int = 0
+    recordings: list[Recording],
+    cfg: MFCCConfig = DEFAULT_MFCC,
+    word_bins: int = 0,
+    lm: CommandsLM | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Sounds ``(K, l, m)`` float32 (read as a user's recording is: VAD, level; with the ASR's
-    words for a hybrid front end, :func:`difvar.audio.words.recording_sound`) and intents
-    ``(K,)``."""
+    words for a hybrid front end, heard with language model ``lm``,
+    :func:`difvar.audio.words.recording_sound`) and intents ``(K,)``."""
     feats = np.stack(
-        [recording_sound(load_audio(p, cfg.sample_rate), cfg, word_bins) for _, p in recordings]
+        [recording_sound(load_audio(p, cfg.sample_rate), cfg, word_bins, lm) for _, p in recordings]
     )
     return feats.astype(np.float32), np.array([i for i, _ in recordings], dtype=np.int64)
 

@@ -25,16 +25,17 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
+from difvar.audio.asr import CommandsLM
 from difvar.audio.features import DEFAULT_MFCC, load_audio, load_features, mfcc_key
 from difvar.audio.manifest import Clip, read_manifest
-from difvar.audio.words import with_set_words
+from difvar.audio.words import hearing_lm, with_set_words
 from difvar.config import RepModelConfig
 from difvar.representation.losses import supcon_loss
 from difvar.representation.model import EMBED_BATCH, DifVAR
@@ -67,6 +68,9 @@ class ProxyConfig:
             of them, computed once per fold (:class:`~.sound_views.AcousticVariants`).
         phone_p: probability that a training clip is heard down a telephone line (G.711
             mu-law at 8 kHz, on the waveform; independent of ``room_p``).
+        branch_dropout: the hybrid front end's share of training views that keep one part
+            only (half the words alone, half the MFCC alone), so each branch learns the
+            intents (:func:`~.sound_views.augment_mfcc`).
         test_in_rooms: the test clips are heard in rooms too, each in one of ``rooms`` other
             rooms (drawn with another seed than the training rooms): how a command said
             across a real room is understood.
@@ -96,6 +100,7 @@ class ProxyConfig:
     room_variants: int = 2
     rooms: int = 32
     test_in_rooms: bool = False
+    branch_dropout: float = 0.0
     n_mels: int = 64
     sample_rate: int = 16000
 
@@ -217,13 +222,21 @@ class SetClips:
     held_phrases: set[str]
     path: np.ndarray
     root: Path
+    word_bins: int = 0
 
     @classmethod
-    def load(cls, root: PathLike, intents: list[str] | None = None, word_bins: int = 0) -> SetClips:
+    def load(
+        cls,
+        root: PathLike,
+        intents: list[str] | None = None,
+        word_bins: int = 0,
+        word_lm: str = "general",
+    ) -> SetClips:
         """Read ``root/manifest.csv`` and its MFCC cache (build the set first); with
         ``word_bins`` the hybrid front end's input, the ASR's word vector of each clip after
         its MFCC (:func:`difvar.audio.words.with_words`; transcribed once into the set's
-        folder)."""
+        folder, with the language model ``word_lm``: ``commands`` = the set's training
+        texts)."""
         root = Path(root)
         clips: list[Clip] = read_manifest(root / "manifest.csv")
         cache = root / f"features-{mfcc_key(DEFAULT_MFCC)}.npz"
@@ -246,7 +259,9 @@ class SetClips:
             held &= spec_held
         features = np.stack([feats[index[c.path]] for c in clips]).astype(np.float32)
         return cls(
-            features=with_set_words(root, [c.path for c in clips], features, word_bins, False),
+            features=with_set_words(
+                root, [c.path for c in clips], features, word_bins, False, hearing_lm(root, word_lm)
+            ),
             labels=np.array([intents.index(c.intent) for c in clips], np.int64),
             engine=np.array([c.engine for c in clips]),
             family=np.array(
@@ -258,7 +273,15 @@ class SetClips:
             held_phrases=held - {""},
             path=np.array([c.path for c in clips]),
             root=root,
+            word_bins=word_bins,
         )
+
+    def heard_with(self, lm: CommandsLM) -> SetClips:
+        """The same clips with the words heard under the commands model ``lm`` (a fold's own
+        training texts: leave-phrasing-out must not teach the recogniser the held-out ones)."""
+        mfcc = self.features[..., : self.features.shape[-1] - self.word_bins]
+        heard = with_set_words(self.root, self.path.tolist(), mfcc, self.word_bins, False, lm)
+        return replace(self, features=heard)
 
     def waves(self, idx: np.ndarray) -> list[np.ndarray]:
         """The waveforms ``(n_samples,)`` float32 of clips ``idx``, at the MFCC's rate."""
@@ -427,10 +450,12 @@ def sound_proxy(
     "worst_intent", "folds", "clips", "texts_per_fold"}, "proxy_steps"}`` (a kind with no
     valid fold is left out, e.g. one engine only).
     """
-    sc = SetClips.load(root, word_bins=cfg.model.word_bins)
+    words = cfg.model.word_bins
+    sc = SetClips.load(root, word_bins=words, word_lm=cfg.model.word_lm)
     out: dict[str, Any] = {"proxy_steps": cfg.steps, "proxy_batch": cfg.batch}
-    if cfg.model.word_bins:
-        out["front_end"] = f"mfcc+asr words ({cfg.model.word_bins} bins)"
+    if words:
+        out["front_end"] = f"mfcc+asr words ({words} bins, {cfg.model.word_lm} language model)"
+    commands = bool(words) and cfg.model.word_lm == "commands"
     t0 = time.time()
     if "speaker" in kinds and len(sc.intents) > 1:
         fold = speaker_fold(sc)
@@ -461,7 +486,8 @@ def sound_proxy(
         if folds:
             preds, labels = [], []
             for fold in folds:
-                pred, _ = run_fold(sc, fold, cfg)
+                heard = sc.heard_with(CommandsLM.of(set(sc.text[fold.train]))) if commands else sc
+                pred, _ = run_fold(heard, fold, cfg)
                 preds.append(pred)
                 labels.append(sc.labels[fold.test])
                 if progress:
@@ -484,19 +510,24 @@ def sound_proxy(
 
 
 def unseen_breakdown(
-    root: PathLike, embed: Any, centroids: np.ndarray, intents: list[str], word_bins: int = 0
+    root: PathLike,
+    embed: Any,
+    centroids: np.ndarray,
+    intents: list[str],
+    word_bins: int = 0,
+    word_lm: str = "general",
 ) -> dict[str, Any]:
     """A trained model's unseen-speaker accuracy split by engine, family and wording.
 
     Args:
         root: the sound set's folder; ``embed``: MFCC ``(N, l, m)`` -> z^S ``(N, d)``;
-        centroids: ``(M, d)``, intent order ``intents``; ``word_bins``: the model's hybrid
-        front end (:meth:`SetClips.load`).
+        centroids: ``(M, d)``, intent order ``intents``; ``word_bins`` and ``word_lm``: the
+        model's hybrid front end (:meth:`SetClips.load`).
 
     These engines were heard in training (other persons of them): this is *not* the
     leave-one-engine-out proxy (see :func:`sound_proxy`), only where the errors are.
     """
-    sc = SetClips.load(root, intents, word_bins)
+    sc = SetClips.load(root, intents, word_bins, word_lm)
     sel = np.flatnonzero(sc.split == "unseen")
     pred = nearest(embed(sc.features[sel]), centroids)
     y = sc.labels[sel]
@@ -543,7 +574,12 @@ def rep_generalisation(model: DifVAR, data: Any, cfg: Any) -> dict[str, Any]:
     cpu.load_state_dict({k: v.detach().cpu() for k, v in model.state_dict().items()})
     try:  # an extra metric must not lose a finished training run
         breakdown = unseen_breakdown(
-            root, lambda f: embed_sounds(cpu, f), centroids, intents, model.cfg.word_bins
+            root,
+            lambda f: embed_sounds(cpu, f),
+            centroids,
+            intents,
+            model.cfg.word_bins,
+            model.cfg.word_lm,
         )
     except (OSError, ValueError, KeyError) as exc:
         return {"sound_unseen_breakdown": f"not measured: {exc}"}

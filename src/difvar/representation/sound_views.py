@@ -33,11 +33,21 @@ def augment_mfcc(
     """One random view of a batch of MFCC ``(N, l, m)`` float32: rate, shift, masks, gain, noise.
 
     Works in standardised units (the encoder standardises again with the same statistics).
-    A hybrid input's word columns (those beyond ``mean``'s ``m``) are kept as they are.
+    A hybrid input's word columns (those beyond ``mean``'s ``m``) are kept as they are, but in
+    a ``cfg.branch_dropout`` share of the clips one of the two parts is blanked, half of them
+    each: the words zeroed (heard as nothing) or the MFCC set to its mean (a constant for the
+    CNN), so that each branch alone must carry the intent.
     """
     m = mean.numel()
     if x.shape[-1] > m:
-        return torch.cat([augment_mfcc(x[..., :m], mean, std, gen, cfg), x[..., m:]], dim=-1)
+        words, heard = x[..., m:], augment_mfcc(x[..., :m], mean, std, gen, cfg)
+        if cfg.branch_dropout > 0:
+            r = torch.rand(len(x), generator=gen)
+            no_words = r < cfg.branch_dropout / 2
+            no_mfcc = (r >= cfg.branch_dropout / 2) & (r < cfg.branch_dropout)
+            words = words * (~no_words).to(x.dtype)[:, None, None]
+            heard = torch.where(no_mfcc[:, None, None], mean.expand_as(heard), heard)
+        return torch.cat([heard, words], dim=-1)
     n, frames, coefs = x.shape
     if cfg.vtlp > 0 or cfg.band_limit_p > 0:
         x = spectral_view(x, gen, cfg)

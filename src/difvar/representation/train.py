@@ -82,7 +82,11 @@ def augment_sounds(
     pick = (torch.rand(len(sounds), generator=gen) < cfg.sound_augment) & has_sound
     if not pick.any():
         return sounds
-    view = ProxyConfig(vtlp=cfg.sound_vtlp, band_limit_p=cfg.sound_band_limit_p)
+    view = ProxyConfig(
+        vtlp=cfg.sound_vtlp,
+        band_limit_p=cfg.sound_band_limit_p,
+        branch_dropout=cfg.sound_branch_dropout,
+    )
     mean = model.f_sound.mfcc_mean.detach().cpu()
     std = model.f_sound.mfcc_std.detach().cpu()
     out = sounds.clone()
@@ -274,6 +278,27 @@ def finetune_loss(
     }
 
 
+def start_from(init: DifVAR, want: RepModelConfig) -> DifVAR:
+    """A copy of ``init`` to train further on pairs made for ``want``: the same network, or,
+    when the pairs carry the hybrid front end's words and ``init`` hears none, ``init``'s
+    weights with a fresh word branch (f^S adds its output to the CNN's, so what ``init``
+    learnt stays where it was). Any other front-end mismatch is a ValueError."""
+    if init.cfg.word_bins == want.word_bins:
+        model = DifVAR(init.cfg)
+        model.load_state_dict(init.state_dict())
+        return model
+    if init.cfg.word_bins:
+        raise ValueError(
+            f"the init Dif-VAR hears {init.cfg.word_bins} word bins, the pairs {want.word_bins}: "
+            "collect the pairs with the init's --word-bins"
+        )
+    words = {k: getattr(want, k) for k in ("word_bins", "word_lm", "word_hidden")}
+    model = DifVAR(init.cfg.model_copy(update=words))
+    missing, unexpected = model.load_state_dict(init.state_dict(), strict=False)
+    assert not unexpected and all(k.startswith("f_sound.words.") for k in missing), missing
+    return model
+
+
 def train_representation(
     data: PairData,
     cfg: RepTrainConfig,
@@ -309,8 +334,7 @@ def train_representation(
     train_idx, val_idx = split_by_episode(data, cfg.val_fraction, cfg.seed)
     train, val = data.subset(train_idx), data.subset(val_idx)
     if init is not None:
-        model = DifVAR(init.cfg)
-        model.load_state_dict(init.state_dict())
+        model = start_from(init, cfg.model)
     else:
         if cfg.model.image_size != data.images.shape[-1]:
             cfg.model.image_size = int(data.images.shape[-1])

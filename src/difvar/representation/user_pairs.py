@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from difvar.audio.asr import CommandsLM
 from difvar.audio.features import DEFAULT_MFCC, AudioError, SilentAudio, is_silence, load_audio
 from difvar.audio.words import recording_sound
 from difvar.config import MFCCConfig
@@ -94,16 +95,19 @@ def load_image(path: PathLike, size: int) -> np.ndarray:
 
 
 def sound_features(
-    path: PathLike, cfg: MFCCConfig = DEFAULT_MFCC, word_bins: int = 0
+    path: PathLike,
+    cfg: MFCCConfig = DEFAULT_MFCC,
+    word_bins: int = 0,
+    lm: CommandsLM | None = None,
 ) -> np.ndarray:
-    """MFCC of a user recording (and with ``word_bins`` what the ASR hears,
-    :func:`difvar.audio.words.recording_sound`); silence gives the "no sound" zeros (the empty
-    intent)."""
-    return _sound_and_warning(path, cfg, word_bins)[0]
+    """MFCC of a user recording (and with ``word_bins`` what the ASR hears with language
+    model ``lm``, :func:`difvar.audio.words.recording_sound`); silence gives the "no sound"
+    zeros (the empty intent)."""
+    return _sound_and_warning(path, cfg, word_bins, lm)[0]
 
 
 def _sound_and_warning(
-    path: PathLike, cfg: MFCCConfig, word_bins: int = 0
+    path: PathLike, cfg: MFCCConfig, word_bins: int = 0, lm: CommandsLM | None = None
 ) -> tuple[np.ndarray, str | None]:
     """Sound ``(l, m + word_bins)`` of a recording and a warning; ``AudioError`` for a refused
     one."""
@@ -121,7 +125,7 @@ def _sound_and_warning(
     warning = None
     if seconds > WARN_RECORDING_SECONDS:
         warning = f"{seconds:.1f} s long; the command was taken where the voice is"
-    return recording_sound(y, cfg, word_bins), warning
+    return recording_sound(y, cfg, word_bins, lm), warning
 
 
 def _outside(p: Path, root: Path) -> bool:
@@ -195,9 +199,11 @@ def load_user_pairs(
     *,
     skip_bad: bool = False,
     word_bins: int = 0,
+    lm: CommandsLM | None = None,
 ) -> UserPairs:
     """Read user pairs from a folder or a CSV manifest (see the module docstring);
-    ``word_bins``: the run's hybrid sound front end (:attr:`RLConfig.word_bins`)."""
+    ``word_bins`` and ``lm``: the run's hybrid sound front end (:attr:`RLConfig.word_bins`,
+    :func:`difvar.audio.words.run_hearing_lm`)."""
     root = Path(path)
     if root.is_dir():
         entries, problems = _folder_entries(root)
@@ -214,7 +220,7 @@ def load_user_pairs(
         except Exception as exc:  # PIL raises several types for broken files
             problems.append((img.name, f"unreadable image ({exc})"))
         try:
-            s, warn = _sound_and_warning(snd, cfg, word_bins)
+            s, warn = _sound_and_warning(snd, cfg, word_bins, lm)
             if warn:
                 warnings.append((snd.name, warn))
         except AudioError as exc:
@@ -222,7 +228,7 @@ def load_user_pairs(
         n = None
         if neg is not None:
             try:
-                n = _sound_and_warning(neg, cfg, word_bins)[0]
+                n = _sound_and_warning(neg, cfg, word_bins, lm)[0]
             except AudioError as exc:
                 problems.append((neg.name, exc.reason))
         if len(problems) > bad:

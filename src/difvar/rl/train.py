@@ -17,10 +17,11 @@ import shutil
 from pathlib import Path
 from typing import Any
 
+import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import VecEnv
 
-from difvar.config import RLConfig, load_config
+from difvar.config import RLConfig, load_config, save_config
 from difvar.envs import env_class
 from difvar.representation import load_representation
 from difvar.representation.train import REP_FILE, rep_file
@@ -44,6 +45,7 @@ __all__ = [
     "install_rep",
     "intrinsic_env",
     "keep_policy",
+    "kept_run_config",
     "make_ppo",
     "train_rl",
 ]
@@ -100,6 +102,11 @@ def rep_mismatches(rep_path: PathLike, cfg: RLConfig) -> list[str]:
         out.append(
             f"word bins of the hybrid front end: {model.cfg.word_bins} ({src}) vs {words} "
             f"(--env-option word_bins={model.cfg.word_bins} gives the env the rep's)"
+        )
+    elif words and model.cfg.word_lm != cfg.word_lm:
+        out.append(
+            f"language model of the hybrid front end: {model.cfg.word_lm} ({src}) vs "
+            f"{cfg.word_lm} (--env-option word_lm={model.cfg.word_lm} gives the env the rep's)"
         )
     names = list(getattr(model, "intent_names", []) or [])
     if names and names != list(env_cls.intent_names):
@@ -188,6 +195,45 @@ def train_rl(
 KEPT_POLICY_FILES = (POLICY_FILE, "config.yaml", "progress.png")
 
 
+IMAGE_BRANCH = ("f_image.", "g_image.", "b_image.")  # what the policy's inputs come from
+
+
+def image_branch_changed(a: PathLike, b: PathLike) -> list[str]:
+    """The image-branch weights (f^I, g^I, the empty head) that differ between two Dif-VAR
+    checkpoints: none when one was trained from the other with ``train_branches="sound"``."""
+    sa, sb = (
+        load_representation(rep_file(a)).state_dict(),
+        load_representation(rep_file(b)).state_dict(),
+    )
+    keys = [k for k in sa if k.startswith(IMAGE_BRANCH)]
+    return [k for k in keys if k not in sb or not torch.equal(sa[k], sb[k])]
+
+
+def kept_run_config(run_dir: PathLike, rep_path: PathLike) -> RLConfig:
+    """The config of a run that keeps ``run_dir``'s policy beside the Dif-VAR ``rep_path``
+    (its worlds play the sounds with the Dif-VAR's hybrid front end); ValueError naming why
+    the Dif-VAR does not fit (see :func:`keep_policy`)."""
+    run = Path(run_dir)
+    if not readable_zip(run / POLICY_FILE):
+        raise ValueError(f"{run / POLICY_FILE}: not a complete policy zip file; retrain that run")
+    src = rep_file(rep_path)
+    cfg = load_config(RLConfig, run / "config.yaml")
+    model = load_representation(src)
+    kwargs = {k: v for k, v in cfg.env_kwargs.items() if k not in ("word_bins", "word_lm")}
+    if model.cfg.word_bins:
+        kwargs |= {"word_bins": model.cfg.word_bins, "word_lm": model.cfg.word_lm}
+    heard = cfg.model_copy(update={"env_kwargs": kwargs})
+    bad = rep_mismatches(src, heard)
+    moved = image_branch_changed(run / REP_FILE, src) if (run / REP_FILE).is_file() else []
+    if moved:
+        bad.append(
+            f"its image branch is not the run's ({len(moved)} tensors differ, e.g. {moved[0]})"
+        )
+    if bad:
+        raise ValueError(f"{src} does not fit the run {run}: {'; '.join(bad)}")
+    return heard
+
+
 def keep_policy(
     run_dir: PathLike,
     rep_path: PathLike,
@@ -195,25 +241,27 @@ def keep_policy(
     extra_run_info: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """A run folder ``out_dir`` with ``run_dir``'s trained policy, unchanged, beside another
-    Dif-VAR (``rep_path``): a fine-tuning without RL steps, of the sound branch only
-    (``FinetuneConfig.rl_steps`` 0), whose image features the policy was trained on.
+    Dif-VAR (``rep_path``) whose image branch is the run's: a fine-tuning without RL steps, of
+    the sound branch only (``FinetuneConfig.rl_steps`` 0), or a new hearing for the robot
+    (``difvar keep-policy``), whose image features the policy was trained on.
 
     Copies the policy, its config and training curve; ``run.json`` is the trained run's with
     ``extra_run_info`` added (its ``steps`` stay the policy's). Checks that the Dif-VAR fits
-    the run (:func:`rep_mismatches`). Returns the new run info.
+    the run (:func:`rep_mismatches`), but for its hybrid front end: a Dif-VAR that hears the
+    recogniser's words (``word_bins``, ``word_lm``) gives them to the new run's worlds (the
+    policy reads v^S_g, never the sound itself), when its image branch is the run's weights
+    bit for bit (:func:`image_branch_changed`). Returns the new run info.
     """
     run, out = Path(run_dir), Path(out_dir)
-    if not readable_zip(run / POLICY_FILE):
-        raise ValueError(f"{run / POLICY_FILE}: not a complete policy zip file; retrain that run")
+    cfg, heard = load_config(RLConfig, run / "config.yaml"), kept_run_config(run, rep_path)
     src = rep_file(rep_path)
-    bad = rep_mismatches(src, load_config(RLConfig, run / "config.yaml"))
-    if bad:
-        raise ValueError(f"{src} does not fit the run {run}: {'; '.join(bad)}")
     out.mkdir(parents=True, exist_ok=True)
     for name in KEPT_POLICY_FILES:
         if (run / name).is_file():
             with atomic_path(out / name, suffix=Path(name).suffix) as tmp:
                 shutil.copyfile(run / name, tmp)
+    if heard.env_kwargs != cfg.env_kwargs:
+        save_config(heard, out / "config.yaml")
     install_rep(src, out)
     info = {**read_json_if_present(run / RUN_FILE), **(extra_run_info or {})}
     write_json(out / RUN_FILE, info)

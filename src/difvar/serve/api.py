@@ -124,7 +124,9 @@ def build_router(state: ServeState) -> APIRouter:
         run_id = run or state.active
         robot = state.robot(run_id)
         y = decode_audio(_read(audio, limit), state.mfcc, cfg)
-        sound = add_heard_words(mfcc(y, state.mfcc), y, robot.word_bins, state.mfcc.sample_rate)
+        sound = add_heard_words(
+            mfcc(y, state.mfcc), y, robot.word_bins, state.mfcc.sample_rate, robot.hearing_lm
+        )
         v, intent, sim = robot.goal(sound)
         goal_id = state.add_goal(Goal(run_id, v, intent, sim, robot.new_memory()))
         return {

@@ -29,6 +29,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from difvar.audio.words import run_hearing_lm
 from difvar.config import REVISIT_TOLERANCE, ImageFeatures, RLConfig
 from difvar.envs import CommandEnv, env_class, make_env
 from difvar.rl.evaluate import FailedActionMask, TriedActionMask, greedy_choice
@@ -186,6 +187,7 @@ class Robot:
         self.frames = int(self.cfg.ppo.frame_stack)  # views the policy remembers
         self.past_actions = int(self.cfg.ppo.action_memory)  # actions the policy remembers
         self.word_bins = self.cfg.word_bins  # a hybrid sound front end hears words too
+        self.hearing_lm = run_hearing_lm(self.cfg.sounds, self.word_bins, self.cfg.word_lm)
         self.n_actions = int(self.ppo.action_space.n)  # type: ignore[attr-defined]
         self.features = self.cfg.ppo.image_features  # what the features policy reads of f^I
         self.net = self._compile(ActNet(self.rep, self.policy, self.features).eval())

@@ -138,6 +138,7 @@ def run_job(job_dir: Path) -> dict[str, Any]:
     """Run the job in ``job_dir`` (see the module docstring); returns the final progress."""
     import torch
 
+    from difvar.audio.words import run_hearing_lm
     from difvar.config import FinetuneConfig
     from difvar.methods import get_method
     from difvar.methods.base import run_config
@@ -159,7 +160,8 @@ def run_job(job_dir: Path) -> dict[str, Any]:
         rep.phase("before")
         before = _success(run_from, opts.domain, opts.eval_episodes)
         rep.update(force=True, before=before)
-    pairs = load_user_pairs(job_dir / PAIRS_DIR, rl.image_size, word_bins=rl.word_bins)
+    lm = run_hearing_lm(rl.sounds, rl.word_bins, rl.word_lm)
+    pairs = load_user_pairs(job_dir / PAIRS_DIR, rl.image_size, word_bins=rl.word_bins, lm=lm)
     rep.update(force=True, pairs=len(pairs), nothing_pairs=int(pairs.empty.sum()))
     cfg = FinetuneConfig(
         old_pairs=opts.old_pairs,
