@@ -20,6 +20,7 @@ from difvar.envs import make_env
 from difvar.representation import load_pairs, load_representation
 from difvar.representation.train import start_from
 from difvar.representation.user_pairs import sound_features
+from difvar.utils import read_json
 
 BINS = 16
 M = DEFAULT_MFCC.n_mfcc
@@ -141,6 +142,7 @@ def test_a_robot_that_listens_for_its_commands(wordset: Path, tmp_path: Path) ->
     res = runner.invoke(app, [*keep, str(hearing)])
     assert res.exit_code == 0, res.output
     assert (kept / "policy.zip").read_bytes() == (old_run / "policy.zip").read_bytes()
+    assert read_json(kept / "run.json")["pairs_file"] == str(heard.resolve())  # D_old has words
     kept_cfg = load_config(RLConfig, kept / "config.yaml")
     assert (kept_cfg.word_bins, kept_cfg.word_lm) == (BINS, "commands")
     res = runner.invoke(

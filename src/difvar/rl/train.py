@@ -264,6 +264,11 @@ def keep_policy(
         save_config(heard, out / "config.yaml")
     install_rep(src, out)
     info = {**read_json_if_present(run / RUN_FILE), **(extra_run_info or {})}
+    if heard.env_kwargs != cfg.env_kwargs:  # D_old must be heard as the new run hears
+        made = read_json_if_present(src.parent / "rep-metrics.json").get("pairs_file")
+        info["pairs_file"] = made
+        if made is None:
+            info.pop("pairs_file")
     write_json(out / RUN_FILE, info)
     return info
 
