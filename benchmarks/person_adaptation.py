@@ -61,14 +61,17 @@ from difvar.methods import get_method  # noqa: E402
 from difvar.methods.base import run_config  # noqa: E402
 from difvar.methods.finetune import finetune_representation  # noqa: E402
 from difvar.pipeline import collect, train_rep  # noqa: E402
+from difvar.representation import load_representation  # noqa: E402
 from difvar.representation.train import REP_FILE  # noqa: E402
 from difvar.representation.user_pairs import load_user_pairs  # noqa: E402
+from difvar.rl.train import keep_policy  # noqa: E402
 from difvar.utils import read_json, write_json  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 METHOD = "difvar-flat"
 EMPTY_PER_RECORDINGS = 4  # one silent "nothing here" view per this many recordings
+HEARING_BINS, HEARING_EPOCHS, HEARING_LR = 256, 10, 5e-4  # --hearing commands (hearing-words.md)
 
 
 def measure(
@@ -107,6 +110,32 @@ def measure(
         "success_unseen_voices": others["success_rate"],
         "episodes_per_intent": episodes,
     }
+
+
+def commands_hearing(run: Path, work: Path, n_pairs: int, seed: int) -> Path:
+    """The robot ``run`` with a Dif-VAR that also hears the recogniser's words (the commands
+    language model): ``n_pairs`` pairs in its world, its sound branch trained on them with
+    branch dropout, its policy kept (``difvar keep-policy``). Each step resumes."""
+    rl = run_config(run)
+    pairs, rep, out = work / "pairs-words.h5", work / "rep-hear", work / "policy-hear"
+    if not pairs.is_file():
+        print(f"collecting {n_pairs} pairs that hear the commands' words", flush=True)
+        kwargs = {**rl.env_kwargs, "word_lm": "commands"}
+        cfg = CollectConfig(
+            env=rl.env, sounds=rl.sounds, n=n_pairs, seed=seed, word_bins=HEARING_BINS,
+            env_kwargs=kwargs,
+        )  # fmt: skip
+        collect(cfg, pairs)
+    if not (rep / REP_FILE).is_file():
+        print("training the hearing (sound branch only)", flush=True)
+        hearing = RepTrainConfig(
+            epochs=HEARING_EPOCHS, lr=HEARING_LR, sound_augment=1.0, sound_branch_dropout=0.5,
+            train_branches="sound", seed=seed,
+        )  # fmt: skip
+        train_rep(pairs, rep, hearing, rl.sounds, init=load_representation(run / REP_FILE))
+    if not (out / "policy.zip").is_file():
+        keep_policy(run, rep, out, {"kept_policy_of": str(run), "hearing": str(rep)})
+    return out
 
 
 def command_line(args: argparse.Namespace) -> str:
@@ -162,6 +191,14 @@ def main() -> None:
         choices=("any", "held-out"),
         help="held-out: the person says only the set's held-out phrasings (their own words)",
     )
+    ap.add_argument(
+        "--hearing",
+        choices=("mfcc", "commands"),
+        default="mfcc",
+        help="commands: first give the robot a Dif-VAR that also hears the recogniser's words "
+        "(listening for the set's training texts; its sound branch retrained on --pairs pairs, "
+        "its policy kept: docs/hearing-words.md), then adapt that robot",
+    )
     ap.add_argument("--work", type=Path, default=ROOT / "runs" / "person-row")
     ap.add_argument("--out", type=Path, default=RESULTS / "person_adaptation.json")
     args = ap.parse_args()
@@ -208,6 +245,10 @@ def main() -> None:
         get_method(METHOD).train(cfg, run, rep=rep)
         rl = cfg
         base = {"pairs": args.pairs, "rep_epochs": args.rep_epochs, "rl_steps": args.rl_steps}
+    if args.hearing == "commands":
+        run = commands_hearing(run, work, args.pairs, args.seed)
+        rl = run_config(run)
+        base["hearing"] = {"word_bins": rl.word_bins, "word_lm": rl.word_lm, "run": str(run)}
     check_unheard(sounds, voice)
 
     intents = tuple(read_json(corpus_dir(sounds) / "corpus.json")["intents"])
