@@ -88,3 +88,13 @@ def test_each_language_model_has_its_own_transcript_cache(wordset: Path, tmp_pat
     full = set_transcripts(wordset, progress=False, lm=set_commands_lm(wordset))
     assert (wordset / f"asr-transcripts-{set_commands_lm(wordset).digest}.json").is_file()
     assert set(paths) <= set(full)
+
+
+def test_a_set_without_texts_has_no_commands_model(wordset: Path, tmp_path: Path) -> None:
+    rows = (wordset / "manifest.csv").read_text().splitlines()
+    head = rows[0].split(",")
+    text = head.index("text")
+    blank = [",".join("" if i == text else v for i, v in enumerate(r.split(","))) for r in rows[1:]]
+    (tmp_path / "manifest.csv").write_text("\n".join([rows[0], *blank]) + "\n")
+    with pytest.raises(ValueError, match="no texts .* use word_lm=general"):
+        set_commands_lm(tmp_path)

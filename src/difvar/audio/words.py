@@ -75,7 +75,13 @@ def set_commands_lm(root: PathLike) -> CommandsLM:
     """The commands language model of the sound set at ``root``: the texts its training
     speakers say (never the unseen speakers' held-out wordings)."""
     clips = read_manifest(Path(root) / "manifest.csv")
-    return CommandsLM.of([c.extra.get("text", "") for c in clips if c.split == "train"])
+    try:
+        return CommandsLM.of([c.extra.get("text", "") for c in clips if c.split == "train"])
+    except ValueError:
+        raise ValueError(
+            f"{root}: its training clips have no texts (a non-speech set), so there is no "
+            "commands language model: use word_lm=general"
+        ) from None
 
 
 def hearing_lm(root: PathLike, word_lm: str) -> CommandsLM | None:
