@@ -629,3 +629,27 @@ def test_the_tried_action_mask_answers_a_new_move_from_a_view_seen_again(tiny_ru
         memory = robot.new_memory()
         assert robot.act(image, state, goal, memory).action == first
         assert (robot.act(nudged, state, goal, memory).action == first) is again
+
+
+def test_a_robot_that_hears_words_hears_a_spoken_goal_with_its_commands_model(
+    wordset: Path, tmp_path: Path
+) -> None:
+    """The committed Row robot with the commands hearing: /goal hears the recording through the
+    run's commands language model, as the run computed here does."""
+    from difvar.audio.features import DEFAULT_MFCC, mfcc
+    from difvar.audio.words import add_heard_words, set_commands_lm
+    from difvar.serve.robot import Robot
+    from difvar.serve.settings import ServeConfig
+    from difvar.serve.uploads import decode_audio
+
+    run = CHECKPOINT.parent / "row-wordset-hear" / "policy"
+    robot = Robot(run)
+    assert robot.word_bins == 256 and robot.hearing_lm == set_commands_lm(wordset)
+    with running_server(tmp_path / "pairs", tmp_path / "state", run=run) as (base, _):
+        for word in ("zero", "two"):
+            data = corpus_clip(wordset, word).read_bytes()
+            y = decode_audio(data, DEFAULT_MFCC, ServeConfig())
+            heard = add_heard_words(mfcc(y, DEFAULT_MFCC), y, 256, 16000, robot.hearing_lm)
+            _, intent, sim = robot.goal(heard)
+            g = http.post(base + "/api/v1/goal", files={"audio": ("c.wav", data)}).json()
+            assert g["intent_id"] == intent and g["similarity"] == pytest.approx(sim, abs=1e-5)
