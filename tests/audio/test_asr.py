@@ -82,9 +82,12 @@ def test_each_language_model_has_its_own_transcript_cache(wordset: Path, tmp_pat
     assert read_json(cache)["asr"] == only.name
     assert all(set(t.split()) <= {"zero", "one"} for t in heard.values())
     assert transcribe_clips(wordset, paths, cache, progress=False, lm=only) == heard
-    assert hearing_lm(wordset, "general") is None and hearing_lm(wordset, "commands") is not None
+    assert (
+        hearing_lm(wordset, 8, "general") is None and hearing_lm(wordset, 8, "commands") is not None
+    )
+    assert hearing_lm(wordset, 0, "commands") is None  # no words, no model
     with pytest.raises(ValueError, match="word_lm must be one of general, commands"):
-        hearing_lm(wordset, "english")
+        hearing_lm(wordset, 8, "english")
     full = set_transcripts(wordset, progress=False, lm=set_commands_lm(wordset))
     assert (wordset / f"asr-transcripts-{set_commands_lm(wordset).digest}.json").is_file()
     assert set(paths) <= set(full)

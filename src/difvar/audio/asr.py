@@ -21,6 +21,7 @@ import re
 import tempfile
 from collections import Counter
 from dataclasses import dataclass
+from itertools import islice
 from pathlib import Path
 
 import numpy as np
@@ -162,15 +163,15 @@ class PocketSphinxASR:
         d.end_utt()
         hyp = d.hyp()
         text = hyp.hypstr.strip().lower() if hyp is not None else ""
-        if self.lm is None or text_words(text):
-            return " ".join(text_words(text)) if self.lm is not None else text
-        for i, h in enumerate(d.nbest()):  # heard as silence: the best hypothesis with words
-            if i >= NBEST_FALLBACK:
-                break
-            words = text_words(h.hypstr) if h is not None else []
-            if words:
-                return " ".join(words)
-        return ""
+        if self.lm is None:
+            return text
+        words = text_words(text)
+        if not words:  # heard as silence: the best hypothesis with words
+            for h in islice(d.nbest(), NBEST_FALLBACK):
+                words = text_words(h.hypstr) if h is not None else []
+                if words:
+                    break
+        return " ".join(words)
 
 
 def cache_key(root: Path, path: str) -> str:

@@ -69,7 +69,7 @@ class SoundBank:
             [c.path for c in sel],
             np.stack([feats[index[c.path]] for c in sel]).astype(np.float32),
             word_bins,
-            lm=hearing_lm(self.root, word_lm) if word_bins else None,
+            lm=hearing_lm(self.root, word_bins, word_lm),
         )
         self.labels = np.array([self.intents.index(c.intent) for c in sel], dtype=np.int64)
         self.speakers = np.array([c.speaker for c in sel])

@@ -17,13 +17,12 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import re
 from pathlib import Path
 from typing import get_args
 
 import numpy as np
 
-from difvar.audio.asr import CommandsLM, PocketSphinxASR, transcribe_clips
+from difvar.audio.asr import CommandsLM, PocketSphinxASR, text_words, transcribe_clips
 from difvar.audio.features import DEFAULT_MFCC, is_silence, mfcc
 from difvar.audio.manifest import read_manifest
 from difvar.audio.vad import prepare_recording
@@ -33,7 +32,6 @@ from difvar.utils import PathLike
 ASR_CACHE = "asr-transcripts.json"  # in a sound set's folder (the general language model)
 WORD_LMS: tuple[str, ...] = get_args(WordLM)  # English, or the taught texts
 TRIGRAM = 3
-_TOKEN = re.compile(r"[a-z']+")
 
 
 def _bin(token: str, n_bins: int) -> int:
@@ -45,7 +43,7 @@ def text_tokens(text: str) -> list[str]:
     """The hashed units of a transcript: each word (``w:light``) and each character trigram of
     the word padded with spaces (``c: li``, ``c:lig``, ...), lower case."""
     out: list[str] = []
-    for word in _TOKEN.findall(text.lower()):
+    for word in text_words(text):
         out.append(f"w:{word}")
         padded = f" {word} "
         out += [f"c:{padded[i : i + TRIGRAM]}" for i in range(len(padded) - TRIGRAM + 1)]
@@ -84,23 +82,27 @@ def set_commands_lm(root: PathLike) -> CommandsLM:
         ) from None
 
 
-def hearing_lm(root: PathLike, word_lm: str) -> CommandsLM | None:
-    """The language model named ``word_lm`` (one of :data:`WORD_LMS`) for the set at
-    ``root``: None for pocketsphinx's general English model."""
+def check_word_lm(word_lm: str) -> None:
+    """ValueError unless ``word_lm`` names a language model (:data:`WORD_LMS`)."""
     if word_lm not in WORD_LMS:
         raise ValueError(f"word_lm must be one of {', '.join(WORD_LMS)}, not {word_lm!r}")
-    return set_commands_lm(root) if word_lm == "commands" else None
+
+
+def hearing_lm(root: PathLike, word_bins: int, word_lm: str) -> CommandsLM | None:
+    """The language model that the hybrid front end (``word_bins`` > 0) hears the set at
+    ``root`` with: its commands model for ``word_lm="commands"``; None for no words or for
+    pocketsphinx's general English model."""
+    check_word_lm(word_lm)
+    return set_commands_lm(root) if word_bins and word_lm == "commands" else None
 
 
 def run_hearing_lm(sounds: str, word_bins: int, word_lm: str) -> CommandsLM | None:
     """The recogniser's language model of a run whose worlds play the sound set ``sounds``
     (its :attr:`~difvar.config.RLConfig.word_bins` and ``word_lm``): what a person's
     recordings must be heard with. None = no words, or the general model."""
-    if not word_bins:
-        return None
     from difvar.audio.corpora import corpus_dir
 
-    return hearing_lm(corpus_dir(sounds), word_lm)
+    return hearing_lm(corpus_dir(sounds), word_bins, word_lm)
 
 
 def set_transcripts(

@@ -27,7 +27,7 @@ import numpy as np
 
 from difvar.audio.bank import SoundBank
 from difvar.audio.corpora import corpus_dir
-from difvar.audio.words import WORD_LMS
+from difvar.audio.words import check_word_lm
 from difvar.envs.bullet import DirectClient, p
 
 DOMAINS = ("original", "unseen")
@@ -69,8 +69,7 @@ def load_bank(
     """
     if domain not in DOMAINS:
         raise ValueError(f"domain must be one of {DOMAINS}, got {domain!r}")
-    if word_lm not in WORD_LMS:
-        raise ValueError(f"word_lm must be one of {', '.join(WORD_LMS)}, got {word_lm!r}")
+    check_word_lm(word_lm)
     voices = voices or default_voices(domain)
     if voices not in VOICES:
         raise ValueError(f"voices must be one of {VOICES}, got {voices!r}")

@@ -260,7 +260,12 @@ class SetClips:
         features = np.stack([feats[index[c.path]] for c in clips]).astype(np.float32)
         return cls(
             features=with_set_words(
-                root, [c.path for c in clips], features, word_bins, False, hearing_lm(root, word_lm)
+                root,
+                [c.path for c in clips],
+                features,
+                word_bins,
+                False,
+                hearing_lm(root, word_bins, word_lm),
             ),
             labels=np.array([intents.index(c.intent) for c in clips], np.int64),
             engine=np.array([c.engine for c in clips]),

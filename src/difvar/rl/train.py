@@ -260,15 +260,14 @@ def keep_policy(
         if (run / name).is_file():
             with atomic_path(out / name, suffix=Path(name).suffix) as tmp:
                 shutil.copyfile(run / name, tmp)
-    if heard.env_kwargs != cfg.env_kwargs:
-        save_config(heard, out / "config.yaml")
     install_rep(src, out)
     info = {**read_json_if_present(run / RUN_FILE), **(extra_run_info or {})}
-    if heard.env_kwargs != cfg.env_kwargs:  # D_old must be heard as the new run hears
+    if heard.env_kwargs != cfg.env_kwargs:  # a new hearing: D_old must be heard as it hears
+        save_config(heard, out / "config.yaml")
+        info.pop("pairs_file", None)
         made = read_json_if_present(src.parent / "rep-metrics.json").get("pairs_file")
-        info["pairs_file"] = made
-        if made is None:
-            info.pop("pairs_file")
+        if made:
+            info["pairs_file"] = made
     write_json(out / RUN_FILE, info)
     return info
 
