@@ -59,6 +59,7 @@ def views(
     sizes: tuple[int, ...] = (),
     fixed_camera: bool = False,
     camera_view: str = DEFAULT_CAMERA_VIEW,
+    env_kwargs: dict[str, Any] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[int, np.ndarray]]:
     """Images ``(N, 3, 64, 64)`` uint8, offsets ``(N, 2)`` in moves, scene ids ``(N,)`` and the
     same views rendered at each of ``sizes`` px: the gripper at each cell within ``reach``
@@ -66,10 +67,16 @@ def views(
     cells the workspace clips away are left out. ``fixed_camera``: the camera at the centre of
     its randomised range in every scene (a control: is the offset ambiguous under a varied
     camera, the gripper travelling 15 cm above the objects?). ``camera_view``: where the
-    world's camera stands (:data:`~difvar.envs.row_real_cameras.CAMERA_VIEWS`)."""
+    world's camera stands (:data:`~difvar.envs.row_real_cameras.CAMERA_VIEWS`); ``env_kwargs``:
+    more world options (e.g. ``travel_height``)."""
     camera = CAMERA_VIEWS[camera_view].centre() if fixed_camera else None
     env = make_env(
-        "row-real", domain="original", aligned_start=True, camera=camera, camera_view=camera_view
+        "row-real",
+        domain="original",
+        aligned_start=True,
+        camera=camera,
+        camera_view=camera_view,
+        **(env_kwargs or {}),
     )
     rng = np.random.default_rng(seed)
     images, offsets, scene = [], [], []
@@ -203,6 +210,12 @@ def main() -> None:
         default=DEFAULT_CAMERA_VIEW,
         help="where the world's camera stands (difvar.envs.row_real_cameras)",
     )
+    ap.add_argument(
+        "--env-kwargs",
+        type=json.loads,
+        default={},
+        help='more Row-real world options as JSON, e.g. \'{"travel_height": 0.12}\'',
+    )
     ap.add_argument("--tag", default="")
     args = ap.parse_args()
     sizes = tuple(int(x) for x in args.raw_sizes.split(",") if x.strip())
@@ -212,7 +225,13 @@ def main() -> None:
         ap.error("nothing to read: give --rep, or read the raw images (--cnn / --pixel-mlp)")
     t0 = time.time()
     images, offsets, scene, larger = views(
-        args.scenes, args.reach, args.seed, sizes, args.fixed_camera, args.camera_view
+        args.scenes,
+        args.reach,
+        args.seed,
+        sizes,
+        args.fixed_camera,
+        args.camera_view,
+        args.env_kwargs,
     )
     test = scene % TEST_EVERY == TEST_EVERY - 1
     inputs: dict[str, Any] = {}  # reader -> held-out scores
@@ -242,6 +261,7 @@ def main() -> None:
         "scenes": args.scenes,
         "reach_moves": args.reach,
         "fixed_camera": args.fixed_camera,
+        "env_kwargs": args.env_kwargs,
         "views": int(len(images)),
         "test_views": int(test.sum()),
         "chance_per_axis": round(1 / (2 * args.reach + 1), 3),
@@ -255,6 +275,7 @@ def main() -> None:
         + (" --cnn" if args.cnn else "")
         + ("" if args.pixel_mlp else " --no-pixel-mlp")
         + (" --fixed-camera" if args.fixed_camera else "")
+        + (f" --env-kwargs '{json.dumps(args.env_kwargs)}'" if args.env_kwargs else "")
         + (f" --tag {args.tag}" if args.tag else ""),
         "machine": "2-core CPU (developer machine)",
     }

@@ -50,6 +50,22 @@ def test_grasp_predictor_matches_the_contact_checked_grasp(env: R.RowRealEnv) ->
     assert agree == trials and 0 < lifted < trials
 
 
+def test_a_lower_travel_height_still_grasps_and_is_checked(make_world) -> None:
+    """The tip moves at the travel height and the grasp descends from there: from every
+    pre-grasp pose the contact-checked grasp lifts what the predictor says, as at 15 cm."""
+    low = make_world("row-real", travel_height=0.115)
+    low.reset(seed=7)
+    assert abs(low.tip_position()[2] - 0.115) < 2e-3
+    for k, spec in enumerate(R.OBJECTS):
+        low.reset(seed=7)
+        low.teleport(low.object_positions()[k], spec.pregrasp_yaws[0])
+        assert low.grasp_would_lift() == k
+        assert low.grasp() == k, spec.name
+    for bad in (0.09, 0.25):
+        with pytest.raises(ValueError, match="travel_height is the tool tip's height"):
+            make_world("row-real", travel_height=bad)
+
+
 def test_the_side_view_sees_a_move_along_the_row_across_the_image(make_world) -> None:
     """In the side view a move along the row (y) moves the gripper's image almost only across
     the image (u); in the front view it is partly a move in depth (v)."""

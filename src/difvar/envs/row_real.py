@@ -57,6 +57,7 @@ from difvar.envs.row_real_objects import OBJECTS, YAWS, object_urdf
 
 # Geometry (metres, robot base at the origin, table top at z = 0).
 TIP_HEIGHT = 0.15  # travel height of the tool tip (above the tallest object)
+TALLEST_OBJECT = 0.10  # m: the soup can; a travel height must clear it
 GRASP_HEIGHT = 0.01  # the tool tip (finger tips) stops this far above the table
 LIFT_HEIGHT = 0.20  # tool tip height after lifting
 LIFTED_MIN = 0.05  # an object counts as lifted when its bottom is this far above the table
@@ -110,6 +111,9 @@ class RowRealEnv(RowEnv):
             the rest are moved 1 to ``NEAR_MISS_MOVES`` moves. Default ``NEAR_MISS_TURN``.
         aligned_start: objects on the action lattice and the gripper starting on it (see the
             module docstring); pair views are drawn on it too. ``False``: the world as before.
+        travel_height: height (m) of the tool tip while it moves, above the tallest object
+            (``TALLEST_OBJECT``) and below the lift; the grasp descends from there. Lower, the
+            gripper over an object and one move beside it differ more in the image.
     """
 
     intent_names = ("first object", "second object", "third object", "fourth object")
@@ -130,8 +134,15 @@ class RowRealEnv(RowEnv):
         near_miss: float = 0.0,
         near_miss_turn: float = NEAR_MISS_TURN,
         aligned_start: bool = False,
+        travel_height: float = TIP_HEIGHT,
         **kwargs: Any,
     ) -> None:
+        if not TALLEST_OBJECT < travel_height < LIFT_HEIGHT:
+            raise ValueError(
+                f"travel_height is the tool tip's height while it moves, in "
+                f"({TALLEST_OBJECT}, {LIFT_HEIGHT}) m, got {travel_height}"
+            )
+        self.travel_height = float(travel_height)
         if not 0.0 <= near_miss <= 1.0:
             raise ValueError(f"near_miss is a share of the views, in [0, 1], got {near_miss}")
         if not 0.0 <= near_miss_turn <= 1.0:
@@ -302,10 +313,12 @@ class RowRealEnv(RowEnv):
         self._grasp()
         return self._lifted
 
-    def _move_tip(self, xy: np.ndarray, height: float = TIP_HEIGHT) -> None:
-        """Put the tool tip at ``xy`` (clipped to the workspace) and ``height``, by IK."""
+    def _move_tip(self, xy: np.ndarray, height: float | None = None) -> None:
+        """Put the tool tip at ``xy`` (clipped to the workspace) and ``height`` (m; default the
+        travel height), by IK."""
         target = np.clip(xy, WORKSPACE_LO, WORKSPACE_HI)
-        self._ik([float(target[0]), float(target[1]), height])
+        z = self.travel_height if height is None else height
+        self._ik([float(target[0]), float(target[1]), z])
         self._tip = target
 
     def _ik(self, goal: list[float]) -> None:
@@ -359,7 +372,7 @@ class RowRealEnv(RowEnv):
     def _grasp(self) -> None:
         """Lower, close, lift (the end-of-episode grasp). Sets ``_lifted`` when it holds."""
         self._set_fingers(KUKA_FINGER_MAX_OPENING)
-        z, blocked = TIP_HEIGHT, False
+        z, blocked = self.travel_height, False
         while z > GRASP_HEIGHT + 1e-9:
             z_next = max(z - DESCENT_STEP, GRASP_HEIGHT)
             self._ik([float(self._tip[0]), float(self._tip[1]), z_next])
