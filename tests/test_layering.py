@@ -12,24 +12,26 @@ PACKAGE = Path(difvar.__file__).parent
 
 # Each top-level module or package of difvar and its layer: a module may import only its own
 # package and lower layers; utils, then options (the one-line error helpers), sit below config,
-# and config_names (the names, limits and YAML functions config re-exports) just below it.
+# and config_names (the names, limits and YAML functions config re-exports) just below it,
+# then config_eval (evaluation's and the demo's configs, re-exported by config too).
 LAYERS: dict[str, int] = {
     "utils": 0,
     "options": 1,
     "config_names": 2,
-    "config": 3,
-    "config_methods": 4,
-    "audio": 5,
-    "envs": 6,
-    "representation": 7,
-    "rl": 8,
-    "methods": 9,
-    "pipeline": 10,
-    "experiments": 11,
-    "serve": 11,
-    "cli_checks": 12,
-    "cli": 13,
-    "__init__": 14,
+    "config_eval": 3,
+    "config": 4,
+    "config_methods": 5,
+    "audio": 6,
+    "envs": 7,
+    "representation": 8,
+    "rl": 9,
+    "methods": 10,
+    "pipeline": 11,
+    "experiments": 12,
+    "serve": 12,
+    "cli_checks": 13,
+    "cli": 14,
+    "__init__": 15,
 }
 
 
