@@ -74,6 +74,20 @@ def test_listening_for_the_commands_hears_them_better(wordset: Path) -> None:
     assert right["commands"] > right["general"], right
 
 
+@pytest.mark.parametrize("word_lm", ["general", "commands"])
+def test_a_clip_is_heard_alike_whatever_was_heard_before(wordset: Path, word_lm: str) -> None:
+    """pocketsphinx carries its noise and cepstral-mean estimates from one utterance to the
+    next; the recogniser resets them, so a long-lived one hears each clip as a fresh one does."""
+    lm = set_commands_lm(wordset) if word_lm == "commands" else None
+    clips = [load_audio(wordset / c.path, 16000) for c in read_manifest(wordset / "manifest.csv")]
+    clips = clips[:16]
+    long_lived = PocketSphinxASR(lm=lm)
+    in_order = [long_lived.transcribe(y) for y in clips]
+    backwards = [long_lived.transcribe(y) for y in clips[::-1]][::-1]
+    fresh = [PocketSphinxASR(lm=lm).transcribe(y) for y in clips]
+    assert in_order == backwards == fresh
+
+
 def test_each_language_model_has_its_own_transcript_cache(wordset: Path, tmp_path: Path) -> None:
     paths = [c.path for c in read_manifest(wordset / "manifest.csv")][:6]
     only = CommandsLM.of(["zero", "one"])  # a fold that was never taught "two" and "three"

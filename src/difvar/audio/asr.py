@@ -30,7 +30,10 @@ from rich.progress import Progress
 from difvar.audio.features import load_audio
 from difvar.utils import read_json, write_json
 
-ASR_NAME = "pocketsphinx-5-en-us"
+# "per-clip": each clip is decoded as by a fresh recogniser (its noise and cepstral-mean
+# estimates reset), so a transcript never depends on the clips decoded before it; caches of the
+# earlier decoding, which carried them over, are not reused.
+ASR_NAME = "pocketsphinx-5-en-us-per-clip"
 ASR_SAMPLE_RATE = 16000
 PCM_SCALE = 32767  # float [-1, 1] -> int16
 CACHE_SAVE_EVERY = 200  # clips between writes of the cache during a long transcription
@@ -155,9 +158,12 @@ class PocketSphinxASR:
         return self.lm.name if self.lm is not None else ASR_NAME
 
     def transcribe(self, waveform: np.ndarray) -> str:
-        """``(n,)`` float32 audio in [-1, 1] at ``sample_rate`` Hz -> lower-case text."""
+        """``(n,)`` float32 audio in [-1, 1] at ``sample_rate`` Hz -> lower-case text, the same
+        whatever this recogniser heard before (a long-lived one, as the web app's, and a batch
+        over a set hear a clip alike)."""
         pcm = (np.clip(waveform, -1.0, 1.0) * PCM_SCALE).astype(np.int16).tobytes()
         d = self._decoder
+        d.reinit_feat()  # forget the last clips' noise and cepstral-mean estimates
         d.start_utt()
         d.process_raw(pcm, full_utt=True)
         d.end_utt()
