@@ -13,7 +13,10 @@ with the solver's action. A fresh policy of the run's architecture (``PPOConfig`
 widths, scaled embeddings) is fitted to those labels by cross-entropy on 4 of 5 episodes; the
 fifth are held out. Reported: held-out accuracy, and the greedy success of the fitted policy
 with unseen and with training voices (``--episodes`` per intent each). ``--image-features map``
-fits a policy that reads Dif-VAR's convolution map instead of the run's h^I.
+fits a policy that reads Dif-VAR's convolution map instead of the run's h^I. ``--dagger R``
+adds R rounds of DAgger (Ross et al. 2011): the fitted policy drives, the solver labels, and
+the policy is fitted again to all states, so compounding errors off the solver's path are
+taught too and the result measures what the inputs can represent.
 
 Writes ``benchmarks/results/imitation_probe[_TAG].json`` and prints it.
 """
@@ -52,26 +55,40 @@ LR = 1e-3
 
 
 def collect(
-    venv: VecEnv, steps: int, noise: float
+    venv: VecEnv,
+    steps: int,
+    noise: float,
+    learner: ActorCriticPolicy | None = None,
+    seed: int = COLLECT_SEED,
+    first_episode: int = 0,
 ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
     """Observations (dict of ``(N, ...)``), solver actions ``(N,)`` and episode ids ``(N,)``
-    from ``steps`` vector steps of ``venv`` (one env per intent, the run's observations)."""
+    from ``steps`` vector steps of ``venv`` (one env per intent, the run's observations).
+
+    The solver labels every state; the env is driven by the solver or, with ``learner`` (a
+    DAgger round), by the learner's greedy action, a random one with probability ``noise``.
+    Episode ids start at ``first_episode``."""
     n = venv.num_envs
-    rng = np.random.default_rng(COLLECT_SEED)
+    rng = np.random.default_rng(seed)
     n_actions = int(venv.action_space.n)
     obs = venv.reset()
     xs: dict[str, list[np.ndarray]] = {k: [] for k in obs}
     labels, episodes = [], []
-    episode = np.arange(n)
-    next_id = n
+    episode = first_episode + np.arange(n)
+    next_id = first_episode + n
     for _ in range(steps):
         expert = np.array(venv.env_method("oracle_action"))
         for k, v in obs.items():
             xs[k].append(v.copy())
         labels.append(expert)
         episodes.append(episode.copy())
+        if learner is None:
+            chosen = expert
+        else:
+            with torch.no_grad():
+                chosen = learner.predict(obs, deterministic=True)[0]
         explore = rng.random(n) < noise
-        obs, _, dones, _ = venv.step(np.where(explore, rng.integers(0, n_actions, n), expert))
+        obs, _, dones, _ = venv.step(np.where(explore, rng.integers(0, n_actions, n), chosen))
         for i in np.flatnonzero(dones):
             episode[i] = next_id
             next_id += 1
@@ -133,6 +150,13 @@ def main() -> None:
         help="what the fitted features policy reads of Dif-VAR's image encoder (default: "
         "the run's PPOConfig.image_features)",
     )
+    ap.add_argument(
+        "--dagger",
+        type=int,
+        default=0,
+        help="DAgger rounds: each drives the envs with the fitted policy for --steps more "
+        "vector steps, the solver labels them, and a fresh policy is fitted to all states",
+    )
     ap.add_argument("--tag", default="")
     args = ap.parse_args()
     torch.set_num_threads(1)
@@ -149,6 +173,20 @@ def main() -> None:
     obs, labels, episodes = collect(venv, args.steps, args.noise)
     train = episodes % HELD_OUT_EVERY != 0
     policy = fit(rl, venv, obs, labels, train, args.epochs)
+    rounds = []
+    for r in range(1, args.dagger + 1):
+        more = collect(
+            venv, args.steps, args.noise, policy, COLLECT_SEED + r, int(episodes.max()) + 1
+        )
+        with torch.no_grad():
+            agree = float(np.mean(policy.predict(more[0], deterministic=True)[0] == more[1]))
+        obs = {k: np.concatenate([obs[k], more[0][k]]) for k in obs}
+        labels = np.concatenate([labels, more[1]])
+        episodes = np.concatenate([episodes, more[2]])
+        train = episodes % HELD_OUT_EVERY != 0
+        policy = fit(rl, venv, obs, labels, train, args.epochs)
+        rounds.append({"round": r, "states": int(len(labels)), "agreement_on_own_states": agree})
+        print(f"DAgger round {r}: {len(labels)} states, the policy agreed on {agree:.1%}")
     venv.close()
     with torch.no_grad():
         pred = policy.predict(obs, deterministic=True)[0]
@@ -172,6 +210,7 @@ def main() -> None:
         "states": int(len(labels)),
         "noise": args.noise,
         "epochs": args.epochs,
+        "dagger_rounds": rounds,
         "train_accuracy": float(np.mean(pred[train] == labels[train])),
         "held_out_accuracy": float(np.mean(pred[~train] == labels[~train])),
         "success_original_place_unseen_voices": float(np.mean(flags)),
