@@ -139,7 +139,7 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=20, help="test episodes per intent")
     ap.add_argument(
         "--extractor",
-        choices=["features", "keypoints", "nature"],
+        choices=["features", "features-keypoints", "keypoints", "nature"],
         default=None,
         help="the fitted policy's extractor (default: the run's)",
     )

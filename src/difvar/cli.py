@@ -24,6 +24,7 @@ from difvar.audio.corpora import SoundSetName
 from difvar.cli_checks import check_trained_run, input_record, run_hash, same_config
 from difvar.config import (
     CURRICULUM_ENVS,
+    FEATURE_EXTRACTORS,
     CollectConfig,
     DemoBudget,
     Domain,
@@ -293,13 +294,11 @@ def train_rl(
 
     if rep is None and method in NEEDS_REP:
         fail(f"--method {method} needs --rep: a folder from `difvar train-rep`")
-    if frame_stack > 1 and extractor != "features":
-        fail(f"--frame-stack {frame_stack} needs --extractor features (it stacks h^I)")
-    if image_features != "hidden" and extractor != "features":
-        fail(
-            f"--image-features {image_features} needs --extractor features (it chooses what "
-            "that extractor reads of Dif-VAR's image encoder)"
-        )
+    reads_h = " or ".join(FEATURE_EXTRACTORS)
+    if frame_stack > 1 and extractor not in FEATURE_EXTRACTORS:
+        fail(f"--frame-stack {frame_stack} needs --extractor {reads_h} (it stacks h^I)")
+    if image_features != "hidden" and extractor not in FEATURE_EXTRACTORS:
+        fail(f"--image-features {image_features} needs --extractor {reads_h} (what it reads)")
     if ent_coef_final is not None and ent_anneal_end <= ent_anneal_start:
         fail(
             f"--ent-coef-final needs --ent-anneal-end (now {ent_anneal_end}) after "

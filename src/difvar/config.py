@@ -23,12 +23,14 @@ from difvar.config_eval import EvalConfig as EvalConfig
 # every config name is imported from here.
 from difvar.config_names import CHECKPOINTS_PER_RUN as CHECKPOINTS_PER_RUN
 from difvar.config_names import EVAL_SEED_STRIDE as EVAL_SEED_STRIDE
+from difvar.config_names import FEATURE_EXTRACTORS as FEATURE_EXTRACTORS
 from difvar.config_names import MAX_ACTION_MEMORY as MAX_ACTION_MEMORY
 from difvar.config_names import MAX_CHECKPOINT_EVERY as MAX_CHECKPOINT_EVERY
 from difvar.config_names import MAX_ENVS as MAX_ENVS
 from difvar.config_names import MAX_FRAME_STACK as MAX_FRAME_STACK
 from difvar.config_names import MAX_IMAGE_SIZE as MAX_IMAGE_SIZE
 from difvar.config_names import MIN_IMAGE_SIZE as MIN_IMAGE_SIZE
+from difvar.config_names import PIXEL_EXTRACTORS as PIXEL_EXTRACTORS
 from difvar.config_names import REWARD_HELP as REWARD_HELP
 from difvar.config_names import REWARD_KINDS as REWARD_KINDS
 from difvar.config_names import Domain as Domain
@@ -237,9 +239,13 @@ class PPOConfig(StrictModel):
     extractor: Extractor = Field(
         "keypoints",
         description="image features: SB3 NatureCNN, a CNN with spatial soft-argmax keypoints, "
-        "or an MLP layer on the frozen Dif-VAR image features h^I (difvar.rl.policy)",
+        "an MLP layer on the frozen Dif-VAR image features h^I, or that layer reading h^I and "
+        "the keypoints of its own CNN on the raw image (features-keypoints: where things are, "
+        "which h^I does not tell; difvar.rl.policy)",
     )
-    keypoints: int = Field(32, ge=1, description="soft-argmax maps of the keypoints extractor")
+    keypoints: int = Field(
+        32, ge=1, description="soft-argmax maps of the keypoints (and features-keypoints) extractor"
+    )
     appearance_dim: int = Field(
         64, ge=1, description="keypoints extractor: pooled appearance vector"
     )
@@ -321,7 +327,7 @@ class PPOConfig(StrictModel):
 
     @model_validator(mode="after")
     def _stack_needs_features(self) -> PPOConfig:
-        if self.frame_stack > 1 and self.extractor != "features":
+        if self.frame_stack > 1 and self.extractor not in FEATURE_EXTRACTORS:
             raise ValueError(
                 f"frame_stack {self.frame_stack} needs extractor 'features' (it stacks "
                 f"Dif-VAR's image features), not {self.extractor!r}"

@@ -12,6 +12,7 @@ from difvar.rl.policy import (
     extractor_width,
     policy_kwargs,
     uses_image_features,
+    uses_raw_image,
 )
 
 
@@ -125,3 +126,34 @@ def test_scaled_embeddings_enter_the_layer_on_the_scale_of_h_image() -> None:
     assert kw["features_extractor_kwargs"] == {"width": 8, "scale_embeddings": True}
     ppo = PPOConfig(extractor="features", scale_embeddings=True)
     assert policy_kwargs(ppo)["features_extractor_kwargs"]["scale_embeddings"] is True
+
+
+def test_features_keypoints_extractor_reads_h_image_and_where_things_are_in_the_image() -> None:
+    """``features-keypoints``: the features layer also reads K keypoints of its own CNN on the
+    raw image, so a change of the image alone (h^I the same) changes its output, and the CNN
+    is trained by the policy's loss."""
+    space = gym.spaces.Dict(
+        {**_feature_space().spaces, "image": gym.spaces.Box(0, 255, (3, 32, 32), np.uint8)}
+    )
+    ppo = PPOConfig(extractor="features-keypoints", features_width=8, keypoints=4)
+    assert uses_image_features(ppo.extractor) and uses_raw_image(ppo.extractor)
+    assert not uses_raw_image("features") and uses_raw_image("keypoints")
+    kw = policy_kwargs(ppo)
+    assert kw["features_extractor_class"] is ImageFeatureExtractor
+    assert kw["features_extractor_kwargs"] == {"width": 8, "keypoints": 4}
+    ex = ImageFeatureExtractor(space, **kw["features_extractor_kwargs"])
+    assert ex.features_dim == 8 and ex.net[0].in_features == 16 + 2 + 4 + 4 + 2 * 4
+    rng = np.random.default_rng(2)
+    obs = {k: torch.as_tensor(space[k].sample()[None].repeat(3, 0)) for k in space}
+    obs["image"] = torch.as_tensor(rng.integers(0, 256, (3, 3, 32, 32), dtype=np.uint8))
+    out = ex(obs)
+    assert out.shape == (3, 8)
+    other = {**obs, "image": torch.flip(obs["image"], dims=(3,))}
+    assert not torch.allclose(ex(other), out)  # only the image moved
+    out.sum().backward()
+    assert all(p.grad is not None for p in ex.conv.parameters())
+    # the raw image is read only by the keypoints branch: never silently ignored
+    with pytest.raises(ValueError, match="features-keypoints"):
+        ImageFeatureExtractor(space, width=8)
+    with pytest.raises(ValueError, match="features-keypoints"):
+        ImageFeatureExtractor(_feature_space(), width=8, keypoints=4)

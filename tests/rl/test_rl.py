@@ -1,6 +1,7 @@
 import json
 from pathlib import Path
 
+import torch
 from checks import assert_rates_add_up
 from rl_budgets import TINY_PPO, tiny_rl
 
@@ -82,6 +83,38 @@ def test_features_policy_trains_resumes_and_evaluates(tiny_rep: Path, tmp_path: 
     )
     assert train_voices["voices"] == "train"
     assert (run / "eval-original-train-voices.json").is_file()
+
+
+def test_features_keypoints_policy_trains_and_evaluates(tiny_rep: Path, tmp_path: Path) -> None:
+    """``features-keypoints`` end to end: the policy sees h^I and the raw image, trains,
+    evaluates, and the served robot's one-module step gives the policy's own greedy action."""
+    from stable_baselines3 import PPO
+
+    from difvar.representation import load_representation
+    from difvar.serve.robot import ActNet
+
+    method = get_method("difvar-flat")
+    ppo = TINY_PPO.model_copy(update={"extractor": "features-keypoints", "keypoints": 4})
+    run = tmp_path / "run"
+    assert method.train(tiny_rl(ppo=ppo), run, rep=tiny_rep, progress=False)["steps"] >= 64
+    policy = PPO.load(run / "policy.zip")
+    assert {"h_image", "image"} <= set(policy.observation_space.spaces)
+    res = method.evaluate(
+        run, EvalConfig(domain="original", episodes_per_intent=1, seeds=1), progress=False
+    )
+    assert res["episodes"] == 4
+    rep = load_representation(tiny_rep)
+    net = ActNet(rep, policy.policy)
+    space = policy.observation_space
+    image = torch.as_tensor(space["image"].sample()[None])
+    robot = torch.as_tensor(space["robot"].sample()[None])
+    goal = torch.as_tensor(space["v_goal"].sample()[None])
+    empty = torch.zeros(1, 0)
+    with torch.no_grad():
+        logits, _, _, h, v = net(image, robot, goal, empty, empty, empty)
+        obs = {"h_image": h, "image": image, "robot": robot, "v_image": v, "v_goal": goal}
+        want = policy.policy.get_distribution(obs).distribution.logits
+    torch.testing.assert_close(torch.log_softmax(logits, dim=1), want)  # SB3 normalises
 
 
 def test_entropy_annealing_follows_its_schedule_across_a_resume(

@@ -11,6 +11,10 @@
   where h^I_t is the frozen Dif-VAR image encoder's output, computed once per step by the reward
   wrapper (``IntrinsicRewardVecEnv(image_features=True)``). No convolution is trained by PPO, so
   an update costs a fraction of the image extractors' and the rollout buffer holds vectors.
+* ``"features-keypoints"``: the same layer reading h^I_t *and* the K keypoints of its own small
+  CNN on the raw image (the keypoints extractor's convolutions). h^I is trained to tell which
+  intent a view shows, not where an object lies (Desk's pill case, placed anywhere in a
+  region: ``benchmarks/case_probe.py``); the keypoints give the policy the place.
 """
 
 from __future__ import annotations
@@ -22,7 +26,7 @@ import torch
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, CombinedExtractor
 from torch import nn
 
-from difvar.config import Extractor, PPOConfig
+from difvar.config import FEATURE_EXTRACTORS, PIXEL_EXTRACTORS, Extractor, PPOConfig
 
 EXTRACTORS = get_args(Extractor)
 IMAGE_FEATURES_KEY = "h_image"
@@ -31,8 +35,13 @@ STACKED_EMBEDDING = "v_image"  # the embedding that holds the last k views (fram
 
 
 def uses_image_features(extractor: str) -> bool:
-    """Whether policy ``extractor`` reads h^I (``h_image``) instead of the raw image."""
-    return extractor == "features"
+    """Whether policy ``extractor`` reads h^I (``h_image``)."""
+    return extractor in FEATURE_EXTRACTORS
+
+
+def uses_raw_image(extractor: str) -> bool:
+    """Whether policy ``extractor`` reads the raw image (``image``)."""
+    return extractor in PIXEL_EXTRACTORS
 
 
 class SpatialSoftArgmax(nn.Module):
@@ -55,6 +64,25 @@ class SpatialSoftArgmax(nn.Module):
         return (attn @ self.grid).reshape(b, 2 * k)
 
 
+def keypoint_conv(channels: int, keypoints: int) -> nn.Sequential:
+    """The keypoints CNN: ``(B, channels, H, W)`` -> ``(B, keypoints, H / 4, W / 4)`` maps."""
+    return nn.Sequential(
+        nn.Conv2d(channels, 16, 5, stride=2, padding=2),
+        nn.ReLU(),
+        nn.Conv2d(16, 32, 3, stride=2, padding=1),
+        nn.ReLU(),
+        nn.Conv2d(32, keypoints, 3, stride=1, padding=1),
+    )
+
+
+def _image_shape(observation_space: gym.spaces.Dict, who: str) -> tuple[int, int, int]:
+    image = observation_space["image"]
+    if len(image.shape) != 3:
+        raise ValueError(f"{who} needs a (3, H, W) image, got {image.shape}")
+    c, h, w = image.shape
+    return int(c), int(h), int(w)
+
+
 class KeypointExtractor(BaseFeaturesExtractor):
     """Image -> conv -> K keypoints ``(x, y)`` and a pooled appearance vector; vectors appended.
 
@@ -68,23 +96,14 @@ class KeypointExtractor(BaseFeaturesExtractor):
     def __init__(
         self, observation_space: gym.spaces.Dict, keypoints: int = 32, appearance_dim: int = 64
     ) -> None:
-        image = observation_space["image"]
-        if len(image.shape) != 3:
-            raise ValueError(f"KeypointExtractor needs a (3, H, W) image, got {image.shape}")
-        c, h, w = image.shape
+        c, h, w = _image_shape(observation_space, "KeypointExtractor")
         vector_keys = [k for k in observation_space.spaces if k != "image"]
         vector_dim = sum(int(observation_space[k].shape[0]) for k in vector_keys)
         super().__init__(
             observation_space, features_dim=2 * keypoints + appearance_dim + vector_dim
         )
         self.vector_keys = vector_keys
-        self.conv = nn.Sequential(
-            nn.Conv2d(c, 16, 5, stride=2, padding=2),
-            nn.ReLU(),
-            nn.Conv2d(16, 32, 3, stride=2, padding=1),
-            nn.ReLU(),
-            nn.Conv2d(32, keypoints, 3, stride=1, padding=1),
-        )
+        self.conv = keypoint_conv(c, keypoints)
         with torch.no_grad():
             fh, fw = self.conv(torch.zeros(1, c, h, w)).shape[-2:]
         self.soft_argmax = SpatialSoftArgmax(int(fh), int(fw))
@@ -110,14 +129,19 @@ class ImageFeatureExtractor(BaseFeaturesExtractor):
     layer-normalised first: each of its dimensions has unit variance. The embeddings v^I and
     v^S_g are unit vectors of d dimensions (about 1 / sqrt(d) each), so at ``s = 1`` the command
     carries 1 / d of the energy of one h^I dimension per dimension; ``scale_embeddings`` sets
-    ``s = sqrt(d)``, the same scale as h^I. The robot state is used as it is.
+    ``s = sqrt(d)``, the same scale as h^I. The robot state is used as it is. With
+    ``keypoints = K > 0`` (the ``features-keypoints`` extractor) the layer also reads the
+    ``(x, y)`` in [-1, 1] of K soft-argmax keypoints of a CNN of its own on the current raw
+    ``image`` (:func:`keypoint_conv`), trained by the policy's loss: where things are.
 
     Args:
-        observation_space: Dict with ``h_image`` and any number of other flat Boxes.
+        observation_space: Dict with ``h_image``, with ``keypoints`` an ``image`` (3, H, W)
+            uint8, and any number of other flat Boxes.
         width: output size.
         scale_embeddings: multiply ``v_image`` and ``v_goal`` by ``sqrt(d)``.
         frames: views in ``h_image`` and ``v_image`` (``PPOConfig.frame_stack``); each view's
             h^I is layer-normalised on its own.
+        keypoints: K, soft-argmax maps on the raw image (0: the image is not read).
     """
 
     def __init__(
@@ -126,21 +150,38 @@ class ImageFeatureExtractor(BaseFeaturesExtractor):
         width: int = 256,
         scale_embeddings: bool = False,
         frames: int = 1,
+        keypoints: int = 0,
     ) -> None:
         if IMAGE_FEATURES_KEY not in observation_space.spaces:
             raise ValueError(
                 f"the 'features' extractor needs an {IMAGE_FEATURES_KEY!r} observation "
                 "(IntrinsicRewardVecEnv(image_features=True))"
             )
+        has_image = "image" in observation_space.spaces
+        if has_image != (keypoints > 0):
+            raise ValueError(
+                "the features extractor reads the raw image only with keypoints > 0 (the "
+                f"'features-keypoints' extractor); got keypoints={keypoints} and "
+                f"{'an' if has_image else 'no'} 'image' observation"
+            )
         super().__init__(observation_space, features_dim=width)
-        self.vector_keys = [k for k in observation_space.spaces if k != IMAGE_FEATURES_KEY]
+        self.vector_keys = [
+            k for k in observation_space.spaces if k not in (IMAGE_FEATURES_KEY, "image")
+        ]
         h_dim = int(observation_space[IMAGE_FEATURES_KEY].shape[0])
         if h_dim % frames:
             raise ValueError(f"h_image of {h_dim} floats does not hold {frames} views")
         vec_dim = sum(int(observation_space[k].shape[0]) for k in self.vector_keys)
         self.frames = frames
         self.norm = nn.LayerNorm(h_dim // frames)
-        self.net = nn.Sequential(nn.Linear(h_dim + vec_dim, width), nn.ReLU())
+        self.conv: nn.Module | None = None
+        if keypoints:
+            c, h, w = _image_shape(observation_space, "the features-keypoints extractor")
+            self.conv = keypoint_conv(c, keypoints)
+            with torch.no_grad():
+                fh, fw = self.conv(torch.zeros(1, c, h, w)).shape[-2:]
+            self.soft_argmax = SpatialSoftArgmax(int(fh), int(fw))
+        self.net = nn.Sequential(nn.Linear(h_dim + vec_dim + 2 * keypoints, width), nn.ReLU())
         per_view = {k: frames if k == STACKED_EMBEDDING else 1 for k in self.vector_keys}
         self.gains = {
             k: (float(observation_space[k].shape[0]) / per_view[k]) ** 0.5
@@ -153,6 +194,8 @@ class ImageFeatureExtractor(BaseFeaturesExtractor):
         h = observations[IMAGE_FEATURES_KEY].float()
         parts = [self.norm(h.reshape(h.shape[0], self.frames, -1)).flatten(1)]
         parts += [observations[k].flatten(1).float() * self.gains[k] for k in self.vector_keys]
+        if self.conv is not None:
+            parts.append(self.soft_argmax(self.conv(observations["image"].float())))
         return self.net(torch.cat(parts, dim=1))
 
 
@@ -162,6 +205,7 @@ def extractor_width(ppo: PPOConfig) -> int:
         "nature": ppo.features_dim,
         "keypoints": ppo.appearance_dim,
         "features": ppo.features_width,
+        "features-keypoints": ppo.features_width,
     }[ppo.extractor]
 
 
@@ -174,12 +218,13 @@ def extractor_kwargs(
     extractor's appearance vector, or the features extractor's layer (the hierarchical policy
     sizes it to match parameter counts).
     """
-    if name == "features":
+    if name in FEATURE_EXTRACTORS:
         return {
             "features_extractor_class": ImageFeatureExtractor,
             "features_extractor_kwargs": {"width": width}
             | ({"scale_embeddings": True} if scale_embeddings else {})
-            | ({"frames": frames} if frames > 1 else {}),
+            | ({"frames": frames} if frames > 1 else {})
+            | ({"keypoints": keypoints} if name == "features-keypoints" else {}),
         }
     if name == "nature":
         return {

@@ -38,7 +38,7 @@ from difvar.config import REWARD_KINDS, ImageFeatures, RepTrainConfig, RewardKin
 from difvar.representation import RewardModel
 from difvar.representation.generalisation import ProxyConfig
 from difvar.representation.sound_views import augment_mfcc
-from difvar.rl.policy import uses_image_features
+from difvar.rl.policy import uses_image_features, uses_raw_image
 from difvar.rl.vec import rewrite_terminal_observations
 
 POLICY_KEYS = ("image", "robot")
@@ -65,6 +65,8 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         reward: ``"i"`` (Eq. 4), ``"ic"`` (Eq. 5), or their rectified forms ``"i+"``, ``"ic+"``.
         device: torch device for the forward passes.
         image_features: replace ``image`` by ``h_image`` in the policy's observation.
+        keep_image: with ``image_features``, keep the raw ``image`` beside ``h_image`` (the
+            ``features-keypoints`` policy, which reads both).
         features: what ``h_image`` holds of the image encoder: ``"hidden"`` (h^I) or
             ``"map"`` (its last convolution map; ``PPOConfig.image_features``).
         history: views in ``h_image`` and ``v_image`` (``PPOConfig.frame_stack``).
@@ -85,6 +87,7 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         image_features: bool = False,
         features: ImageFeatures = "hidden",
         history: int = 1,
+        keep_image: bool = False,
         actions: int = 0,
         goal_augment: float = 0.0,
         seed: int = 0,
@@ -100,6 +103,10 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
             raise ValueError(
                 f"features={features!r} chooses what h_image holds; it needs image_features=True "
                 "(the 'features' policy extractor)"
+            )
+        if keep_image and not image_features:
+            raise ValueError(
+                "keep_image keeps the raw image beside h_image; it needs image_features"
             )
         if history > 1 and not image_features:
             raise ValueError(
@@ -135,6 +142,9 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
             if image_features
             else {"image": space["image"]}
         )
+        self.keep_image = keep_image
+        if keep_image:
+            first["image"] = space["image"]
         if actions and not isinstance(venv.action_space, gym.spaces.Discrete):
             raise ValueError(f"a memory of {actions} actions needs a discrete action space")
         n_actions = int(venv.action_space.n) if actions else 0  # type: ignore[attr-defined]
@@ -254,6 +264,8 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         (``h_image`` and ``v_image``: the view history's, flattened; one view when k = 1)
         and, with an action memory (k > 0), the past actions."""
         first = {"h_image": h_image} if self.image_features else {"image": image}
+        if self.keep_image:
+            first["image"] = image
         memory = {PAST_ACTIONS_KEY: past_actions} if self._actions.k else {}
         return {**first, "robot": robot, "v_image": v_image, "v_goal": v_goal.copy(), **memory}
 
@@ -345,6 +357,7 @@ def run_reward_env(
         image_features=uses_image_features(rl.ppo.extractor),
         features=rl.ppo.image_features,
         history=rl.ppo.frame_stack,
+        keep_image=uses_image_features(rl.ppo.extractor) and uses_raw_image(rl.ppo.extractor),
         actions=rl.ppo.action_memory,
         goal_augment=rl.goal_augment if training else 0.0,
         seed=rl.seed,

@@ -86,6 +86,7 @@ class ActNet(nn.Module):
         self.features: ImageFeatures = features  # what h_image holds (PPOConfig.image_features)
         # the 'features' policy reads h^I from the same forward pass instead of the image
         self.image_features = IMAGE_FEATURES_KEY in policy.observation_space.spaces
+        self.reads_image = "image" in policy.observation_space.spaces  # features-keypoints too
         self.action_memory = PAST_ACTIONS_KEY in policy.observation_space.spaces
 
     def forward(
@@ -100,10 +101,9 @@ class ActNet(nn.Module):
         h, z, e = self.rep.encode_image(image, self.features)
         nonempty = (e >= 0.0).float().unsqueeze(1)  # sigmoid(b^I) >= 0.5 (Eq. 3)
         v_image = z * nonempty
-        if self.image_features:
-            first = {IMAGE_FEATURES_KEY: torch.cat([h, past_h], dim=1)}
-        else:
-            first = {"image": image}
+        first = {IMAGE_FEATURES_KEY: torch.cat([h, past_h], dim=1)} if self.image_features else {}
+        if self.reads_image:
+            first["image"] = image
         views = torch.cat([v_image, past_v], dim=1)
         obs = {**first, "robot": robot, "v_image": views, "v_goal": goal}
         if self.action_memory:
