@@ -214,7 +214,7 @@ def main() -> None:
         "--env-kwargs",
         type=json.loads,
         default={},
-        help='more Row-real world options as JSON, e.g. \'{"travel_height": 0.12}\'',
+        help="more Row-real world options as JSON, e.g. '{\"travel_height\": 0.12}'",
     )
     ap.add_argument("--tag", default="")
     args = ap.parse_args()

@@ -211,7 +211,9 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=500_000, help="PPO steps of the base policy")
     ap.add_argument("--eval-every", type=int, default=100_000, help="PPO steps between points")
     ap.add_argument("--curve-episodes", type=int, default=20, help="episodes/intent per point")
-    ap.add_argument("--extractor", default="features", help="features, features-keypoints, keypoints or nature")
+    ap.add_argument(
+        "--extractor", default="features", help="features, features-keypoints, keypoints or nature"
+    )
     ap.add_argument("--n-envs", type=int, default=8)
     ap.add_argument("--pairs", type=int, default=8_000, help="Dif-VAR training pairs")
     ap.add_argument("--rep-epochs", type=int, default=30)

@@ -186,6 +186,10 @@ def test_a_view_history_remembers_the_episode_and_forgets_at_its_end(tiny_rep: P
     one.close()
     with pytest.raises(ValueError, match="features"):
         IntrinsicRewardVecEnv(make_vec_env("row", 1, seed=0, kind="dummy"), model, "ic+", history=2)
+    with pytest.raises(ValueError, match="keep_image"):
+        IntrinsicRewardVecEnv(
+            make_vec_env("row", 1, seed=0, kind="dummy"), model, "ic+", keep_image=True
+        )
 
 
 def test_an_action_memory_holds_the_episode_s_last_actions_and_forgets_at_its_end(

@@ -65,11 +65,11 @@ class IntrinsicRewardVecEnv(VecEnvWrapper):
         reward: ``"i"`` (Eq. 4), ``"ic"`` (Eq. 5), or their rectified forms ``"i+"``, ``"ic+"``.
         device: torch device for the forward passes.
         image_features: replace ``image`` by ``h_image`` in the policy's observation.
-        keep_image: with ``image_features``, keep the raw ``image`` beside ``h_image`` (the
-            ``features-keypoints`` policy, which reads both).
         features: what ``h_image`` holds of the image encoder: ``"hidden"`` (h^I) or
             ``"map"`` (its last convolution map; ``PPOConfig.image_features``).
         history: views in ``h_image`` and ``v_image`` (``PPOConfig.frame_stack``).
+        keep_image: with ``image_features``, keep the raw ``image`` beside ``h_image`` (the
+            ``features-keypoints`` policy, which reads both).
         actions: past actions in ``past_actions`` (``PPOConfig.action_memory``; 0 = none).
         goal_augment: share of episodes whose ``v_goal`` the policy gets from a random
             augmented view of the goal clip (:func:`difvar.representation.sound_views.
