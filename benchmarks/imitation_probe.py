@@ -16,7 +16,9 @@ with unseen and with training voices (``--episodes`` per intent each). ``--image
 fits a policy that reads Dif-VAR's convolution map instead of the run's h^I. ``--dagger R``
 adds R rounds of DAgger (Ross et al. 2011): the fitted policy drives, the solver labels, and
 the policy is fitted again to all states, so compounding errors off the solver's path are
-taught too and the result measures what the inputs can represent.
+taught too and the result measures what the inputs can represent. ``--save DIR`` writes the
+fitted policy as a policy folder (``policy.zip``, ``config.yaml``, ``rep.pt``) for the other
+policy probes (e.g. ``benchmarks/desk_starts.py --run DIR``: where its episodes fail).
 
 Writes ``benchmarks/results/imitation_probe[_TAG].json`` and prints it.
 """
@@ -25,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import tempfile
 import time
 from pathlib import Path
@@ -33,16 +36,18 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
+from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.policies import ActorCriticPolicy  # noqa: E402
 from stable_baselines3.common.vec_env import VecEnv  # noqa: E402
 from torch import nn  # noqa: E402
 
-from difvar.config import EvalConfig, RLConfig  # noqa: E402
+from difvar.config import EvalConfig, RLConfig, save_config  # noqa: E402
 from difvar.envs import env_class  # noqa: E402
 from difvar.methods.base import run_config  # noqa: E402
 from difvar.representation import load_representation  # noqa: E402
 from difvar.representation.train import REP_FILE  # noqa: E402
 from difvar.rl.evaluate import intrinsic_eval_env, run_episodes  # noqa: E402
+from difvar.rl.ppo import POLICY_FILE  # noqa: E402
 from difvar.rl.train import make_ppo  # noqa: E402
 from difvar.utils import write_json  # noqa: E402
 
@@ -106,10 +111,12 @@ def fit(
     labels: np.ndarray,
     train: np.ndarray,
     epochs: int,
-) -> ActorCriticPolicy:
-    """A fresh policy of the run's architecture fitted to the labels of the ``train`` rows."""
+) -> PPO:
+    """A fresh PPO model of the run's architecture whose policy is fitted to the labels of the
+    ``train`` rows."""
     with tempfile.TemporaryDirectory() as tmp:  # PPO's log folder; nothing is logged
-        policy = make_ppo(rl, venv, Path(tmp), "cpu").policy
+        model = make_ppo(rl, venv, Path(tmp), "cpu")
+    policy = model.policy
     opt = torch.optim.Adam(policy.parameters(), lr=LR)
     tensors = {k: torch.as_tensor(v) for k, v in obs.items()}
     target = torch.as_tensor(labels)
@@ -127,7 +134,7 @@ def fit(
             loss.backward()
             opt.step()
     policy.eval()
-    return policy
+    return model
 
 
 def main() -> None:
@@ -157,6 +164,7 @@ def main() -> None:
         help="DAgger rounds: each drives the envs with the fitted policy for --steps more "
         "vector steps, the solver labels them, and a fresh policy is fitted to all states",
     )
+    ap.add_argument("--save", type=Path, default=None, help="write the fitted policy folder here")
     ap.add_argument("--tag", default="")
     args = ap.parse_args()
     torch.set_num_threads(1)
@@ -172,22 +180,30 @@ def main() -> None:
     venv = intrinsic_eval_env(rl, rep, len(names), cfg, COLLECT_SEED, "cpu")
     obs, labels, episodes = collect(venv, args.steps, args.noise)
     train = episodes % HELD_OUT_EVERY != 0
-    policy = fit(rl, venv, obs, labels, train, args.epochs)
+    if args.save is not None and args.save.exists():
+        raise SystemExit(f"--save {args.save}: exists; name a new folder")
+    model = fit(rl, venv, obs, labels, train, args.epochs)
     rounds = []
     for r in range(1, args.dagger + 1):
         more = collect(
-            venv, args.steps, args.noise, policy, COLLECT_SEED + r, int(episodes.max()) + 1
+            venv, args.steps, args.noise, model.policy, COLLECT_SEED + r, int(episodes.max()) + 1
         )
         with torch.no_grad():
-            agree = float(np.mean(policy.predict(more[0], deterministic=True)[0] == more[1]))
+            agree = float(np.mean(model.policy.predict(more[0], deterministic=True)[0] == more[1]))
         obs = {k: np.concatenate([obs[k], more[0][k]]) for k in obs}
         labels = np.concatenate([labels, more[1]])
         episodes = np.concatenate([episodes, more[2]])
         train = episodes % HELD_OUT_EVERY != 0
-        policy = fit(rl, venv, obs, labels, train, args.epochs)
+        model = fit(rl, venv, obs, labels, train, args.epochs)
         rounds.append({"round": r, "states": int(len(labels)), "agreement_on_own_states": agree})
         print(f"DAgger round {r}: {len(labels)} states, the policy agreed on {agree:.1%}")
     venv.close()
+    policy = model.policy
+    if args.save is not None:
+        args.save.mkdir(parents=True)
+        model.save(args.save / POLICY_FILE)
+        save_config(rl, args.save / "config.yaml")
+        shutil.copyfile(args.run / REP_FILE, args.save / REP_FILE)
     with torch.no_grad():
         pred = policy.predict(obs, deterministic=True)[0]
     success = {}
