@@ -1,7 +1,7 @@
 env: desk
 sounds: mix-desk
 method: difvar-flat
-steps: 2900000
+steps: 3000000
 n_envs: 8
 vec_env: sharded
 reward: ic+
