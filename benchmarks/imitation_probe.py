@@ -167,6 +167,8 @@ def main() -> None:
     ap.add_argument("--save", type=Path, default=None, help="write the fitted policy folder here")
     ap.add_argument("--tag", default="")
     args = ap.parse_args()
+    if args.save is not None and args.save.exists():
+        raise SystemExit(f"--save {args.save}: exists; name a new folder")
     torch.set_num_threads(1)
     torch.manual_seed(0)
     t0 = time.time()
@@ -180,8 +182,6 @@ def main() -> None:
     venv = intrinsic_eval_env(rl, rep, len(names), cfg, COLLECT_SEED, "cpu")
     obs, labels, episodes = collect(venv, args.steps, args.noise)
     train = episodes % HELD_OUT_EVERY != 0
-    if args.save is not None and args.save.exists():
-        raise SystemExit(f"--save {args.save}: exists; name a new folder")
     model = fit(rl, venv, obs, labels, train, args.epochs)
     rounds = []
     for r in range(1, args.dagger + 1):
