@@ -19,6 +19,7 @@ the policy is fitted again to all states, so compounding errors off the solver's
 taught too and the result measures what the inputs can represent. ``--save DIR`` writes the
 fitted policy as a policy folder (``policy.zip``, ``config.yaml``, ``rep.pt``) for the other
 policy probes (e.g. ``benchmarks/desk_starts.py --run DIR``: where its episodes fail).
+``--env-kwargs`` probes a changed world (e.g. Desk's ``aligned_start``) with the run's inputs.
 
 Writes ``benchmarks/results/imitation_probe[_TAG].json`` and prints it.
 """
@@ -26,6 +27,7 @@ Writes ``benchmarks/results/imitation_probe[_TAG].json`` and prints it.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import shutil
 import tempfile
@@ -164,18 +166,32 @@ def main() -> None:
         help="DAgger rounds: each drives the envs with the fitted policy for --steps more "
         "vector steps, the solver labels them, and a fresh policy is fitted to all states",
     )
+    ap.add_argument(
+        "--env-kwargs",
+        type=json.loads,
+        default={},
+        help="JSON dict of world options over the run's, e.g. '{\"aligned_start\": true}' "
+        "(the saved policy folder records them)",
+    )
     ap.add_argument("--save", type=Path, default=None, help="write the fitted policy folder here")
     ap.add_argument("--tag", default="")
     args = ap.parse_args()
     if args.save is not None and args.save.exists():
         raise SystemExit(f"--save {args.save}: exists; name a new folder")
+    if not isinstance(args.env_kwargs, dict):
+        raise SystemExit(f"--env-kwargs must be a JSON object, got {args.env_kwargs!r}")
     torch.set_num_threads(1)
     torch.manual_seed(0)
     t0 = time.time()
     rl = run_config(args.run)
     ppo = {"extractor": args.extractor, "image_features": args.image_features}
     ppo = {k: v for k, v in ppo.items() if v is not None}
-    rl = rl.model_copy(update={"ppo": rl.ppo.model_copy(update=ppo)})
+    rl = rl.model_copy(
+        update={
+            "ppo": rl.ppo.model_copy(update=ppo),
+            "env_kwargs": {**rl.env_kwargs, **args.env_kwargs},
+        }
+    )
     rep = load_representation(args.run / REP_FILE, "cpu")
     names = env_class(rl.env).intent_names
     cfg = EvalConfig(domain="original", voices="train", episodes_per_intent=1, seeds=1)
@@ -223,6 +239,7 @@ def main() -> None:
         "env": rl.env,
         "extractor": rl.ppo.extractor,
         "image_features": rl.ppo.image_features,
+        "env_kwargs": rl.env_kwargs,
         "states": int(len(labels)),
         "noise": args.noise,
         "epochs": args.epochs,

@@ -95,7 +95,7 @@ def collect(
     near_miss: float = config_option(CollectConfig, "near_miss"),
     word_bins: int = config_option(CollectConfig, "word_bins"),
     env_option: list[str] | None = env_option_flag(
-        "aligned_start=true (row-real); train-rl must get the same"
+        "aligned_start=true (row-real, desk); train-rl must get the same"
     ),
     force: Annotated[bool, typer.Option(help="replace an existing pairs file")] = False,
 ) -> None:

@@ -206,7 +206,7 @@ class CollectConfig(StrictModel):
     env_kwargs: dict[str, Any] = Field(
         default_factory=dict,
         description="more keywords of the world's constructor (`--env-option KEY=VALUE`), e.g. "
-        "aligned_start=true (row-real); the policy's run must name the same ones",
+        "aligned_start=true (row-real, desk); the policy's run must name the same ones",
     )
 
 

@@ -264,3 +264,38 @@ def test_the_training_curriculum_starts_on_the_goals_own_path(make_world) -> Non
         e.set_start_curriculum(0.5, [4] * 4, frontier=0.5, lows=[5, 1, 1, 1])
     with pytest.raises(ValueError, match="curriculum frontier"):
         e.set_start_curriculum(0.5, [4] * 4, frontier=2.0)
+
+
+def test_an_aligned_start_puts_the_case_on_the_lattice_of_the_moves(make_world) -> None:
+    """aligned_start: whatever the start kind, the fingertip's offset from the pill case's centre
+    is a whole number of moves on x and y, so the solver closes the fingers exactly over the
+    case's centre; the solver still does every task. Off, the offsets are not whole."""
+    e = make_world("desk", aligned_start=True, start_near_task=0.5, start_on_path=0.3)
+    step, kinds = e.action_step, set()
+    for ep in range(24):
+        e.reset(seed=ep, options={"goal": ep % e.n_intents})
+        kinds.add(e.start_kind)
+        m = e.mechanics
+        off = (m.tip[:2] - m.case_xyz[:2]) / step
+        assert np.allclose(off, np.round(off), atol=1e-6), (ep, e.start_kind, off)
+        assert np.all(m.tip >= D.WS_LO - 1e-9) and np.all(m.tip <= D.WS_HI + 1e-9)
+    assert {"free", "near", "path"} <= kinds
+    for goal in range(e.n_intents):
+        for seed in range(3):
+            e.reset(seed=100 + seed, options={"goal": goal})
+            for _ in range(e.episode_length):
+                action = e.oracle_action()
+                if goal == D.INTENT_PICK and action == D.ACT_CLOSE and e.mechanics.held is None:
+                    dy = e.mechanics.tip[1] - e.mechanics.case_xyz[1]
+                    assert abs(dy) < 1e-6 or e.mechanics.case_parent == "drawer"
+                _, _, _, _, info = e.step(action)
+                if info["is_success"]:
+                    break
+            assert info["is_success"], (goal, seed)
+    plain = make_world("desk")
+    offsets = []
+    for ep in range(8):
+        plain.reset(seed=ep)
+        m = plain.mechanics
+        offsets.append((m.tip[:2] - m.case_xyz[:2]) / step)
+    assert not np.allclose(np.array(offsets), np.round(offsets), atol=1e-3)

@@ -88,6 +88,15 @@ class DeskEnv(CommandEnv):
         guarded_down: "down" lowers the fingers until they touch what is below them (a
             guarded move, as an arm controller's move-until-contact), instead of one
             ``action_step``; the other moves are unchanged.
+        aligned_start: the fingertip starts on the lattice of its moves that passes through
+            the pill case (its offset from the case's centre a whole number of ``action_step``
+            on x and y, :meth:`DeskMechanics.on_case_lattice`), as Row-real's objects stand on
+            its lattice: the grasp point is then one of the views the moves reach, and the
+            approach needs the case's place to within half a move, not to the grasp's 2.25 cm
+            margin. Every start kind (free, near a task, along a path, the curriculum) draws
+            its point as before and is then moved onto the lattice; a case in the drawer lies a
+            whole number of moves off the drawer's knob along y (the fingers centre on the
+            knob when they grasp it). Off by default.
 
     With ``action_feedback`` (:class:`CommandEnv`) a move against the workspace's bounds or a
     surface, opening open fingers, closing closed ones and "stay" did nothing.
@@ -123,6 +132,7 @@ class DeskEnv(CommandEnv):
         start_on_path: float = START_ON_PATH,
         start_path_remaining: int = START_PATH_REMAINING,
         guarded_down: bool = False,
+        aligned_start: bool = False,
         **kwargs: Any,
     ) -> None:
         if start_path_remaining < 1:
@@ -143,6 +153,7 @@ class DeskEnv(CommandEnv):
             raise ValueError(f"domain must be one of {tuple(LAYOUTS)}, got {domain!r}")
         self.layout = LAYOUTS[domain]
         self.action_step = float(action_step)
+        self.aligned_start = bool(aligned_start)
         self.camera = camera or DESK_CAMERA
         self.action_space = gym.spaces.Discrete(N_ACTIONS)
         self.mechanics = DeskMechanics(self.layout, guarded_down=bool(guarded_down))
@@ -241,8 +252,8 @@ class DeskEnv(CommandEnv):
         m.sliders["drawer"].q = (
             0.0 if in_drawer or rng.random() < 0.5 else float(rng.uniform(0, DRAWER.max_open))
         )
-        m.place_case(in_drawer, rng)
-        m.tip = m.free_start(rng)
+        m.place_case(in_drawer, rng, self.action_step if self.aligned_start else None)
+        m.tip = self._start_point(m.free_start(rng))
         self.start_kind, self.start_task = "free", None
         if self.curriculum_share > 0 and rng.random() < self.curriculum_share:
             frontier = self.curriculum_frontier > 0 and rng.random() < self.curriculum_frontier
@@ -304,7 +315,11 @@ class DeskEnv(CommandEnv):
         if rng.random() < 0.5:
             m.opening = 0.0
         tip = np.clip(target + offset * self.action_step, WS_LO, WS_HI)
-        return m.free_start(rng, tip, tip)
+        return self._start_point(m.free_start(rng, tip, tip))  # the same draws as before
+
+    def _start_point(self, tip: np.ndarray) -> np.ndarray:
+        """A drawn start point ``(3,)`` m, moved onto the case's lattice with ``aligned_start``."""
+        return self.mechanics.on_case_lattice(tip, self.action_step) if self.aligned_start else tip
 
     def set_start_curriculum(
         self, share: float, reaches: Any, frontier: float = 0.0, lows: Any = None

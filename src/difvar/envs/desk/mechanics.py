@@ -280,12 +280,22 @@ class DeskMechanics:
         end = SWITCH.travel if on else 0.0
         self.sliders["switch"].q = end if rng.random() < 0.7 else float(rng.uniform(lo, hi))
 
-    def place_case(self, in_drawer: bool, rng: np.random.Generator) -> None:
-        """Put the pill case at random in the drawer or in the layout's region of the desk."""
+    def place_case(
+        self, in_drawer: bool, rng: np.random.Generator, lattice_step: float | None = None
+    ) -> None:
+        """Put the pill case at random in the drawer or in the layout's region of the desk.
+
+        With ``lattice_step`` (m) a case in the drawer lies a whole number of such moves off
+        the drawer's centre line along y, where the fingers centre on its knob: the lattice
+        of moves that passes through the knob passes through the case."""
         sx, sy, sz = self.layout.case_size
         if in_drawer:
             dx = float(rng.uniform(CASE_DRAWER_DX[0], CASE_DRAWER_DX[1]))
-            dy = float(rng.uniform(-CASE_DRAWER_DY, CASE_DRAWER_DY))
+            if lattice_step is None:
+                dy = float(rng.uniform(-CASE_DRAWER_DY, CASE_DRAWER_DY))
+            else:
+                n = int(CASE_DRAWER_DY / lattice_step + 1e-9)
+                dy = float(rng.integers(-n, n + 1)) * lattice_step
             self.case_parent = "drawer"
             self.case_drawer_dx = dx
             self.case_xyz = np.array(
@@ -301,11 +311,28 @@ class DeskMechanics:
         self, rng: np.random.Generator, lo: np.ndarray = START_LO, hi: np.ndarray = START_HI
     ) -> np.ndarray:
         """A random fingertip point in a box, lifted above anything below the fingers."""
-        tip = rng.uniform(lo, hi)
-        cols = self.columns()
-        floor, _ = self.support(self.finger_rects(tip, self.opening), cols)
+        return self.lifted(rng.uniform(lo, hi))
+
+    def lifted(self, tip: np.ndarray) -> np.ndarray:
+        """``tip`` ``(3,)`` m raised, if need be, to clear what lies below the open fingers."""
+        floor, _ = self.support(self.finger_rects(tip, self.opening), self.columns())
         tip[2] = min(max(tip[2], floor + GRIPPER.tip_clearance), WS_HI[2])
         return tip
+
+    def on_case_lattice(self, tip: np.ndarray, step: float) -> np.ndarray:
+        """``tip`` ``(3,)`` m moved by at most ``step / 2`` along x and along y so that its
+        offset from the pill case's centre is a whole number of moves of ``step`` m on both
+        axes (staying in the workspace), then lifted as :meth:`lifted`: the lattice of the
+        fingertip's moves passes through the case."""
+        out = np.asarray(tip, dtype=np.float64).copy()
+        for axis in (0, 1):
+            c = float(self.case_xyz[axis])
+            k = round((out[axis] - c) / step)
+            for kk in (k, k - 1, k + 1):  # the nearest lattice line inside the workspace
+                if WS_LO[axis] <= c + kk * step <= WS_HI[axis]:
+                    out[axis] = c + kk * step
+                    break
+        return self.lifted(out)
 
     def move(self, d: np.ndarray) -> None:
         """Move the fingertip by ``d`` (m, one axis): a held knob slides along its rail only,
