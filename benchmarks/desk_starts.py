@@ -15,8 +15,9 @@ solver instead, to check that the reward pays for every task.
 
 ``--steps-short J,...`` instead starts every episode exactly J solver steps short of the goal's
 own task done (the training curriculum's frontier starts, ``DeskEnv.set_start_curriculum``) and
-records, per goal and J, success and the action a failed episode repeats over its last 10
-steps (if one does): where along its path a task stops being learnt, and how it fails there.
+records, per goal and J, success (also by where the pill case lay at the start, on the desk
+or in the drawer), how often the policy's first action is the solver's, and the action a
+failed episode repeats over its last 10 steps (if one does): where along its path a task stops being learnt, and how it fails there.
 With ``--domain unseen`` those starts are in the unseen place (its desk, with every object
 somewhere else): whether a fine-tuned policy can finish a task there at all.
 
@@ -127,26 +128,47 @@ def probe_steps_short(
         obs, done = venv.reset(), np.zeros(venv.num_envs, int)
         recent: list[list[int]] = [[] for _ in range(venv.num_envs)]
         wins: dict[int, list[bool]] = defaultdict(list)
+        places: dict[int, list[str]] = defaultdict(list)  # where each episode's case started
+        agrees: dict[int, list[bool]] = defaultdict(list)  # first action == the solver's
         repeated: dict[int, dict[int, int]] = defaultdict(lambda: defaultdict(int))
+        first = np.ones(venv.num_envs, bool)
+        place = [m.case_parent for m in venv.get_attr("mechanics")]
         with torch.inference_mode():
             while done.min() < episodes:
                 act = policy.predict(obs, deterministic=not stochastic)[0]
+                expert = np.array(venv.env_method("oracle_action"))
                 obs, _, dones, infos = venv.step(act)
                 for i, a in enumerate(act):
                     recent[i] = [*recent[i][-(LAST_STEPS - 1) :], int(a)]
+                    if first[i] and done[i] < episodes:
+                        agrees[i].append(bool(a == expert[i]))
+                first[:] = False
                 for i in np.flatnonzero(dones):
                     if done[i] < episodes:
                         ok = bool(infos[i].get("is_success"))
                         wins[i].append(ok)
+                        places[i].append(place[i])
                         if not ok and len(set(recent[i])) == 1:
                             repeated[i][recent[i][0]] += 1
                         done[i] += 1
                     recent[i] = []
+                    first[i] = True
+                if dones.any():  # the envs reset themselves: where do the new cases lie
+                    place = [m.case_parent for m in venv.get_attr("mechanics")]
         venv.close()
         for i, name in enumerate(names):
+            by_place = {
+                where: float(
+                    np.mean([w for w, p in zip(wins[i], places[i], strict=True) if p == where])
+                )
+                for where in sorted(set(places[i]))
+            }
             out.setdefault(name, {})[str(j)] = {
                 "episodes": len(wins[i]),
                 "success_rate": float(np.mean(wins[i])),
+                "success_by_case_place": by_place,
+                "case_place_episodes": {w: places[i].count(w) for w in sorted(set(places[i]))},
+                "first_action_is_the_solvers": float(np.mean(agrees[i])),
                 "failures_repeating": {ACTION_NAMES[a]: n for a, n in sorted(repeated[i].items())},
             }
     return out
