@@ -314,7 +314,7 @@ class DeskMechanics:
         return self.lifted(rng.uniform(lo, hi))
 
     def lifted(self, tip: np.ndarray) -> np.ndarray:
-        """``tip`` ``(3,)`` m raised, if need be, to clear what lies below the open fingers."""
+        """``tip`` ``(3,)`` m raised, if need be, to clear what lies below the fingers."""
         floor, _ = self.support(self.finger_rects(tip, self.opening), self.columns())
         tip[2] = min(max(tip[2], floor + GRIPPER.tip_clearance), WS_HI[2])
         return tip
