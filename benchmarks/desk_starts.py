@@ -17,7 +17,8 @@ solver instead, to check that the reward pays for every task.
 own task done (the training curriculum's frontier starts, ``DeskEnv.set_start_curriculum``) and
 records, per goal and J, success (also by where the pill case lay at the start, on the desk
 or in the drawer), how often the policy's first action is the solver's, and the action a
-failed episode repeats over its last 10 steps (if one does): where along its path a task stops being learnt, and how it fails there.
+failed episode repeats over its last 10 steps (if one does): where along its path a task
+stops being learnt, and how it fails there.
 With ``--domain unseen`` those starts are in the unseen place (its desk, with every object
 somewhere else): whether a fine-tuned policy can finish a task there at all.
 
@@ -136,13 +137,14 @@ def probe_steps_short(
         with torch.inference_mode():
             while done.min() < episodes:
                 act = policy.predict(obs, deterministic=not stochastic)[0]
-                expert = np.array(venv.env_method("oracle_action"))
+                if first.any():  # the solver's action, at each episode's first step only
+                    expert = venv.env_method("oracle_action")
+                    for i in np.flatnonzero(first & (done < episodes)):
+                        agrees[i].append(bool(act[i] == expert[i]))
+                    first[:] = False
                 obs, _, dones, infos = venv.step(act)
                 for i, a in enumerate(act):
                     recent[i] = [*recent[i][-(LAST_STEPS - 1) :], int(a)]
-                    if first[i] and done[i] < episodes:
-                        agrees[i].append(bool(a == expert[i]))
-                first[:] = False
                 for i in np.flatnonzero(dones):
                     if done[i] < episodes:
                         ok = bool(infos[i].get("is_success"))
@@ -157,17 +159,16 @@ def probe_steps_short(
                     place = [m.case_parent for m in venv.get_attr("mechanics")]
         venv.close()
         for i, name in enumerate(names):
-            by_place = {
-                where: float(
-                    np.mean([w for w, p in zip(wins[i], places[i], strict=True) if p == where])
-                )
-                for where in sorted(set(places[i]))
-            }
+            by_place: dict[str, list[bool]] = defaultdict(list)
+            for won, where in zip(wins[i], places[i], strict=True):
+                by_place[where].append(won)
             out.setdefault(name, {})[str(j)] = {
                 "episodes": len(wins[i]),
                 "success_rate": float(np.mean(wins[i])),
-                "success_by_case_place": by_place,
-                "case_place_episodes": {w: places[i].count(w) for w in sorted(set(places[i]))},
+                "success_by_case_place": {
+                    w: float(np.mean(v)) for w, v in sorted(by_place.items())
+                },
+                "case_place_episodes": {w: len(v) for w, v in sorted(by_place.items())},
                 "first_action_is_the_solvers": float(np.mean(agrees[i])),
                 "failures_repeating": {ACTION_NAMES[a]: n for a, n in sorted(repeated[i].items())},
             }
