@@ -1,0 +1,234 @@
+"""Can the camera show the last moves of Desk's *pick up*? The approach to the case, read from pixels.
+
+    python benchmarks/approach_probe.py [--episodes 600] [--sizes 64,128] [--camera EX,EY,EZ,TX,TY,TZ,FOV] [--tag T]
+
+Every Desk policy so far, trained by PPO or fitted to the scripted solver, does the light, the
+switch and the alarm but stops a few moves from the pill case (docs/desk-curriculum.md). This
+asks whether the robot's camera shows those moves at all. The scripted solver does *pick up* in
+the original place (`aligned_start` and `guarded_down` on, the world of the current run, so the
+fingertip's offset from the case is a whole number of moves); every state of its approach
+(the fingertip over the desk, at most ``--reach`` moves from the case on each axis, the case on
+the desk) is recorded with its offset in moves ``(dx, dy)``, the solver's action and how many of
+the case's pixels the camera sees (its segmentation mask; the arm can hide it). A small CNN
+reading the raw image and the robot's own position (as the policy does) is trained on 4 of 5
+episodes to tell the offset (one class per move on each axis) and the solver's action, and
+tested on the fifth, once per image size in ``--sizes`` (the same states rendered at each size).
+``--camera`` puts the world's static camera elsewhere (eye and target in metres, vertical field
+of view in degrees; the world's own is ``DESK_CAMERA``): does another view show the moves better?
+Episodes are drawn as the world draws them (`PROBE_SEED`); one move is 3 cm.
+
+Writes ``benchmarks/results/approach_probe[_TAG].json`` and prints it: held-out accuracy of dx,
+dy, both, and the solver's action, per image size, overall and by the offset's distance
+(Chebyshev, in moves), and the share of states where the case is hidden or nearly so.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+import pybullet as p  # noqa: E402
+import torch  # noqa: E402
+from torch import nn  # noqa: E402
+
+from difvar.envs.base import Camera  # noqa: E402
+from difvar.envs.desk import DESK_CAMERA, DeskEnv  # noqa: E402
+from difvar.envs.desk.layout import (  # noqa: E402
+    GRIPPER,  # noqa: E402
+    INTENT_PICK,
+    WS_HI,
+    WS_LO,
+)
+from difvar.envs.desk.solver import oracle_action  # noqa: E402
+from difvar.utils import write_json  # noqa: E402
+
+RESULTS = Path(__file__).parent / "results"
+PROBE_SEED = 8383  # episodes apart from training (seed 0) and the other probes
+TEST_EVERY = 5  # every fifth episode is held out
+EPOCHS = 30
+BATCH = 64
+LR = 1e-3
+HIDDEN = 128
+N_ACTIONS = 9  # Desk's action space (difvar.envs.desk.ACTION_NAMES)
+HIDDEN_PIXELS = 2  # the case counts as hidden when the camera sees fewer of its pixels
+
+
+def case_pixels(env: DeskEnv, size: int) -> int:
+    """How many pixels of a ``size`` px view show the pill case (PyBullet's segmentation)."""
+    view, proj = env.view_camera.matrices(size, size)
+    _, _, _, _, seg = env.client.getCameraImage(
+        size, size, view, proj, shadow=0, renderer=p.ER_TINY_RENDERER
+    )
+    return int((np.asarray(seg).reshape(size, size) == env.case).sum())
+
+
+def approach_states(
+    episodes: int, sizes: list[int], reach: int, camera: Camera | None = None
+) -> dict[str, np.ndarray]:
+    """The solver's *pick up* approach states: ``image_<size>`` ``(N, 3, size, size)`` uint8,
+    ``robot`` ``(N, 4)`` float32 (the fingertip scaled to [-1, 1] over the workspace, and the
+    fingers' opening as a share of their widest),
+    ``offset`` ``(N, 2)`` int (case minus fingertip, in moves), ``action`` ``(N,)`` int (the
+    solver's), ``episode`` ``(N,)`` int, ``case_pixels`` ``(N,)`` int (at the first size)."""
+    env = DeskEnv(aligned_start=True, guarded_down=True, camera=camera)
+    out: dict[str, list[Any]] = {k: [] for k in ("robot", "offset", "action", "episode")}
+    out["case_pixels"] = []
+    for s in sizes:
+        out[f"image_{s}"] = []
+    step = float(env.action_step)
+    try:
+        for e in range(episodes):
+            env.reset(seed=PROBE_SEED + e, options={"goal": INTENT_PICK})
+            m = env.mechanics
+            if m.case_parent != "desk":
+                continue
+            for _ in range(env.episode_length):
+                a = oracle_action(m, INTENT_PICK, step)
+                off = (m.case_xyz[:2] - m.tip[:2]) / step
+                if m.held is None and np.abs(off).max() <= reach + 0.5:
+                    tip = 2 * (m.tip - WS_LO) / (WS_HI - WS_LO) - 1
+                    out["robot"].append(np.r_[tip, m.opening / GRIPPER.max_opening])
+                    out["offset"].append(np.rint(off).astype(int))
+                    out["action"].append(a)
+                    out["episode"].append(e)
+                    for s in sizes:
+                        out[f"image_{s}"].append(env.camera_image(s))
+                    out["case_pixels"].append(case_pixels(env, sizes[0]))
+                _, _, done, _, info = env.step(a)
+                if done or info.get("is_success"):
+                    break
+    finally:
+        env.close()
+    return {k: np.stack(v) for k, v in out.items()}
+
+
+class Reader(nn.Module):
+    """A small CNN on the image, with the robot's state beside its features, and three heads:
+    dx and dy (``2 * reach + 1`` classes each) and the solver's action. Stride-2 convolutions
+    take a ``size`` px image down to 8 x 8 cells (one more per doubling of 64 px), so a larger
+    image is not averaged away."""
+
+    def __init__(self, size: int, reach: int) -> None:
+        super().__init__()
+        layers: list[nn.Module] = [nn.Conv2d(3, 32, 5, stride=2, padding=2), nn.ReLU()]
+        layers += [nn.Conv2d(32, 64, 3, stride=2, padding=1), nn.ReLU()]
+        cells = size // 4
+        while cells > 8:
+            layers += [nn.Conv2d(64, 64, 3, stride=2, padding=1), nn.ReLU()]
+            cells //= 2
+        self.conv = nn.Sequential(*layers, nn.AdaptiveAvgPool2d(8), nn.Flatten())
+        self.body = nn.Sequential(nn.Linear(64 * 8 * 8 + 4, HIDDEN), nn.ReLU())
+        self.dx = nn.Linear(HIDDEN, 2 * reach + 1)
+        self.dy = nn.Linear(HIDDEN, 2 * reach + 1)
+        self.act = nn.Linear(HIDDEN, N_ACTIONS)
+
+    def forward(self, image: torch.Tensor, robot: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        h = self.body(torch.cat([self.conv(image), robot], 1))
+        return self.dx(h), self.dy(h), self.act(h)
+
+
+def fit_reader(data: dict[str, np.ndarray], size: int, reach: int) -> dict[str, Any]:
+    """Held-out accuracies of a :class:`Reader` on the ``size`` px images."""
+    torch.manual_seed(0)
+    test = data["episode"] % TEST_EVERY == 0
+    x = torch.as_tensor(data[f"image_{size}"]).float() / 255.0
+    r = torch.as_tensor(data["robot"]).float()
+    cls = torch.as_tensor(np.clip(data["offset"], -reach, reach) + reach)
+    act = torch.as_tensor(data["action"])
+    net = Reader(size, reach)
+    opt = torch.optim.Adam(net.parameters(), lr=LR)
+    train = np.flatnonzero(~test)
+    rng = np.random.default_rng(0)
+    ce = nn.functional.cross_entropy
+    for _ in range(EPOCHS):
+        order = rng.permutation(train)
+        for b in range(0, len(order), BATCH):
+            i = torch.as_tensor(order[b : b + BATCH])
+            px, py, pa = net(x[i], r[i])
+            loss = ce(px, cls[i, 0]) + ce(py, cls[i, 1]) + ce(pa, act[i])
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+    held = torch.as_tensor(np.flatnonzero(test))
+    with torch.no_grad():
+        px, py, pa = net(x[held], r[held])
+    ok_x = (px.argmax(1) == cls[held, 0]).numpy()
+    ok_y = (py.argmax(1) == cls[held, 1]).numpy()
+    ok_a = (pa.argmax(1) == act[held]).numpy()
+    dist = np.abs(data["offset"][test]).max(1)
+
+    def scores(sel: np.ndarray) -> dict[str, float]:
+        return {
+            "states": int(sel.sum()),
+            "dx": round(float(ok_x[sel].mean()), 3),
+            "dy": round(float(ok_y[sel].mean()), 3),
+            "both": round(float((ok_x & ok_y)[sel].mean()), 3),
+            "solver_action": round(float(ok_a[sel].mean()), 3),
+        }
+
+    every = np.ones(len(dist), bool)
+    return {
+        **scores(every),
+        "by_distance_in_moves": {str(d): scores(dist == d) for d in np.unique(dist)},
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--episodes", type=int, default=600, help="solver episodes (case anywhere)")
+    ap.add_argument("--sizes", default="64,128", help="comma-separated image sizes (px)")
+    ap.add_argument("--reach", type=int, default=3, help="moves from the case on each axis")
+    ap.add_argument("--camera", default="", help="EX,EY,EZ,TX,TY,TZ,FOV: another static camera")
+    ap.add_argument("--tag", default="")
+    args = ap.parse_args()
+    camera = DESK_CAMERA
+    if args.camera:
+        try:
+            v = [float(x) for x in args.camera.split(",")]
+        except ValueError:
+            v = []
+        if len(v) != 7 or not 5.0 <= v[6] <= 120.0:
+            ap.error(
+                f"--camera: 7 numbers EX,EY,EZ,TX,TY,TZ,FOV (FOV 5-120 deg), got {args.camera!r}"
+            )
+        camera = Camera(eye=tuple(v[:3]), target=tuple(v[3:6]), fov=v[6], far=DESK_CAMERA.far)
+    try:
+        sizes = [int(s) for s in args.sizes.split(",")]
+    except ValueError:
+        ap.error(f"--sizes: comma-separated integers, got {args.sizes!r}")
+    if args.episodes < TEST_EVERY or args.reach < 1 or min(sizes) < 16:
+        ap.error(f"--episodes >= {TEST_EVERY}, --reach >= 1 and every size >= 16")
+    torch.set_num_threads(1)
+    t0 = time.time()
+    data = approach_states(args.episodes, sizes, args.reach, camera)
+    hidden = data["case_pixels"] < HIDDEN_PIXELS
+    print(f"{len(data['action'])} approach states from {len(np.unique(data['episode']))} episodes")
+    res: dict[str, Any] = {
+        "world": {"env": "desk", "domain": "original", "aligned_start": True, "guarded_down": True},
+        "camera": {"eye": list(camera.eye), "target": list(camera.target), "fov": camera.fov},
+        "episodes": args.episodes,
+        "episodes_case_on_desk": int(len(np.unique(data["episode"]))),
+        "states": int(len(data["action"])),
+        "reach_moves": args.reach,
+        "case_pixels_at_first_size": {
+            "size": sizes[0],
+            "median": float(np.median(data["case_pixels"])),
+            "hidden_share": round(float(hidden.mean()), 3),
+        },
+        "readers": {f"cnn_{s}px": fit_reader(data, s, args.reach) for s in sizes},
+    }
+    res["wall_seconds"] = round(time.time() - t0, 1)
+    out = RESULTS / f"approach_probe{'_' + args.tag if args.tag else ''}.json"
+    write_json(out, res)
+    print(res)
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()
