@@ -105,7 +105,7 @@ def collect(
     from difvar.pipeline import collect as do_collect
     from difvar.pipeline import default_sounds, takes_near_miss
     from difvar.representation import load_pairs
-    from difvar.representation.pairs import pairs_info
+    from difvar.representation.pairs import pairs_differences
     from difvar.utils import check_destination
 
     sounds = sounds or default_sounds(env)
@@ -126,23 +126,13 @@ def collect(
         fail(f"--near-miss {near_miss}: {env} draws no near-miss views; only row-real does")
     check_destination(out, folder=False, what="pairs")
     if out.is_file() and not force:
+        want = {"env_name": env, "sounds": sounds, "domain": domain, "seed": seed, "n": n}
+        want |= {"image_size": image_size, "near_miss": near_miss, "word_bins": word_bins}
+        want["env_option"] = json.dumps(env_kwargs, sort_keys=True)
         try:
-            have = pairs_info(out)
+            diffs = pairs_differences(out, want)
         except ValueError:
             fail(f"{out}: exists and is not a readable pairs file; pass --force to replace it")
-        want = {"env_name": env, "sounds": sounds, "domain": domain, "seed": seed, "n": n}
-        want["image_size"] = image_size
-        have.setdefault("near_miss", 0.0)  # files from before the option
-        want["near_miss"] = near_miss
-        have.setdefault("word_bins", 0)
-        want["word_bins"] = word_bins
-        have["env_option"] = have.pop("env_kwargs", "{}")  # "{}": files from before it
-        want["env_option"] = json.dumps(env_kwargs, sort_keys=True)
-        diffs = [
-            f"--{k.replace('_', '-')}: {have.get(k)} (in {out}) vs {v}"
-            for k, v in want.items()
-            if have.get(k) != v
-        ]
         if diffs:
             fail(
                 f"{out} holds other pairs ({'; '.join(diffs)}); pass --force to replace it "

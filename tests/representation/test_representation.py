@@ -54,6 +54,27 @@ def test_pairs_roundtrip_and_errors(row_pairs, tmp_path: Path) -> None:
         load_pairs(tmp_path / "missing.h5")
 
 
+def test_pairs_from_before_an_option_match_its_default(row_pairs, tmp_path: Path) -> None:
+    """A pairs file written before --near-miss, --word-bins and --env-option existed holds
+    what a collection with their defaults would write; another value is named."""
+    from difvar.representation.pairs import pairs_differences
+
+    path = tmp_path / "old.h5"
+    old = row_pairs.subset(np.arange(4))
+    old.attrs = {k: v for k, v in old.attrs.items() if k not in ("near_miss", "word_bins")}
+    old.attrs.pop("env_kwargs", None)
+    save_pairs(path, old)
+    want = {"n": 4, "near_miss": 0.0, "word_bins": 0, "env_option": "{}"}
+    assert pairs_differences(path, want) == []
+    diffs = pairs_differences(path, {**want, "word_bins": 256, "env_option": '{"a": 1}'})
+    assert diffs == [
+        f"--word-bins: 0 (in {path}) vs 256",
+        f'--env-option: {{}} (in {path}) vs {{"a": 1}}',
+    ]
+    with pytest.raises(FileNotFoundError, match="missing.h5"):
+        pairs_differences(tmp_path / "missing.h5", want)
+
+
 def test_train_writes_checkpoint_metrics_and_resumes(
     tiny_rep: Path, row_pairs, wordset: Path
 ) -> None:

@@ -204,3 +204,23 @@ def pairs_info(path: PathLike) -> dict[str, object]:
             "collect it again with `difvar collect`"
         ) from exc
     return info
+
+
+# Attributes that pairs files written before their option lack, read as the option's default.
+ATTRIBUTE_DEFAULTS: dict[str, object] = {"near_miss": 0.0, "word_bins": 0, "env_kwargs": "{}"}
+
+
+def pairs_differences(path: PathLike, want: dict[str, object]) -> list[str]:
+    """How the pairs file at ``path`` differs from the collection ``want`` describes (keys:
+    attribute names, ``env_option`` for the world's options as sorted JSON): one line
+    ``"--key: held (in path) vs wanted"`` per difference, empty when it holds those pairs.
+
+    Raises the errors of :func:`pairs_info` for a missing or unreadable file.
+    """
+    have = {**ATTRIBUTE_DEFAULTS, **pairs_info(path)}
+    have["env_option"] = have.pop("env_kwargs")
+    return [
+        f"--{k.replace('_', '-')}: {have.get(k)} (in {path}) vs {v}"
+        for k, v in want.items()
+        if have.get(k) != v
+    ]
