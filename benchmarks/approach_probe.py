@@ -35,6 +35,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 import pybullet as p  # noqa: E402
 import torch  # noqa: E402
+from policy_probe_args import write_probe_result  # noqa: E402
 from torch import nn  # noqa: E402
 
 from difvar.envs.base import Camera  # noqa: E402
@@ -46,7 +47,6 @@ from difvar.envs.desk.layout import (  # noqa: E402
     WS_LO,
 )
 from difvar.envs.desk.solver import oracle_action  # noqa: E402
-from difvar.utils import write_json  # noqa: E402
 
 RESULTS = Path(__file__).parent / "results"
 PROBE_SEED = 8383  # episodes apart from training (seed 0) and the other probes
@@ -223,11 +223,7 @@ def main() -> None:
         },
         "readers": {f"cnn_{s}px": fit_reader(data, s, args.reach) for s in sizes},
     }
-    res["wall_seconds"] = round(time.time() - t0, 1)
-    out = RESULTS / f"approach_probe{'_' + args.tag if args.tag else ''}.json"
-    write_json(out, res)
-    print(res)
-    print(f"wrote {out}")
+    write_probe_result(RESULTS, "approach_probe", args.tag, res, t0)
 
 
 if __name__ == "__main__":

@@ -31,6 +31,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
+from policy_probe_args import write_probe_result  # noqa: E402
 from sklearn.neural_network import MLPClassifier, MLPRegressor  # noqa: E402
 from sklearn.preprocessing import StandardScaler  # noqa: E402
 from torch import nn  # noqa: E402
@@ -38,7 +39,6 @@ from torch import nn  # noqa: E402
 from difvar.envs import make_env  # noqa: E402
 from difvar.representation import load_representation  # noqa: E402
 from difvar.representation.train import rep_file  # noqa: E402
-from difvar.utils import write_json  # noqa: E402
 
 RESULTS = Path(__file__).parent / "results"
 PROBE_SEED = 6262  # scenes apart from training (seed 0) and the other probes
@@ -181,11 +181,7 @@ def main() -> None:
     }
     if args.cnn:
         res["readers"]["cnn_raw_image"] = fit_cnn(data, test)
-    res["wall_seconds"] = round(time.time() - t0, 1)
-    out = RESULTS / f"case_probe{'_' + args.tag if args.tag else ''}.json"
-    write_json(out, res)
-    print(res)
-    print(f"wrote {out}")
+    write_probe_result(RESULTS, "case_probe", args.tag, res, t0)
 
 
 if __name__ == "__main__":

@@ -1,9 +1,11 @@
 """The command-line options, and the loading of a run, shared by the scripts that drive a
-trained policy (``desk_starts.py``, ``stuck_probe.py``, ``row_real_endings.py``)."""
+trained policy (``desk_starts.py``, ``stuck_probe.py``, ``row_real_endings.py``), and the
+writing of a probe's result JSON (also ``case_probe.py``, ``approach_probe.py``)."""
 
 from __future__ import annotations
 
 import argparse
+import time
 from pathlib import Path
 from typing import Any
 
@@ -16,6 +18,7 @@ from difvar.methods.base import run_config
 from difvar.representation import load_representation
 from difvar.representation.train import REP_FILE
 from difvar.rl.ppo import POLICY_FILE
+from difvar.utils import write_json
 
 
 def policy_probe_parser(doc: str, what: str, episodes: int) -> argparse.ArgumentParser:
@@ -43,6 +46,17 @@ def probe_header(args: argparse.Namespace, actions: str) -> dict[str, Any]:
 def result_path(results: Path, name: str, tag: str) -> Path:
     """``results/<name>[_<tag>].json``."""
     return results / f"{name}{'_' + tag if tag else ''}.json"
+
+
+def write_probe_result(results: Path, name: str, tag: str, res: dict[str, Any], t0: float) -> Path:
+    """Add ``wall_seconds`` since ``t0`` (``time.time()``) to ``res``, write it to
+    :func:`result_path` atomically, print it and where it went; returns the path."""
+    res["wall_seconds"] = round(time.time() - t0, 1)
+    out = result_path(results, name, tag)
+    write_json(out, res)
+    print(res)
+    print(f"wrote {out}")
+    return out
 
 
 def load_policy_run(
