@@ -106,13 +106,17 @@ def run_hearing_lm(sounds: str, word_bins: int, word_lm: str) -> CommandsLM | No
 
 
 def set_transcripts(
-    root: PathLike, progress: bool = True, lm: CommandsLM | None = None
+    root: PathLike,
+    progress: bool = True,
+    lm: CommandsLM | None = None,
+    paths: list[str] | None = None,
 ) -> dict[str, str]:
     """The ASR transcript of every clip of the sound set at ``root`` (manifest path -> text),
-    transcribed once into ``root/asr-transcripts.json`` (with a commands model ``lm``, into
-    ``root/asr-transcripts-<its digest>.json``)."""
+    or of its clips ``paths`` only, transcribed once into ``root/asr-transcripts.json`` (with a
+    commands model ``lm``, into ``root/asr-transcripts-<its digest>.json``)."""
     root = Path(root)
-    paths = [c.path for c in read_manifest(root / "manifest.csv")]
+    if paths is None:
+        paths = [c.path for c in read_manifest(root / "manifest.csv")]
     cache = ASR_CACHE if lm is None else f"asr-transcripts-{lm.digest}.json"
     return transcribe_clips(root, paths, root / cache, progress, lm)
 

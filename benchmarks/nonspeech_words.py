@@ -1,0 +1,105 @@
+"""What does the speech recogniser hear in commands that are not speech?
+
+    python benchmarks/nonspeech_words.py [--root data/sounds] [--sets mix-desk] [--tag T]
+
+The hybrid front end adds to the MFCC what pocketsphinx hears (docs/hearing-words.md); its
+commands language model is a bigram model of the set's training texts, and a clip heard as
+silence under it gets its best non-empty hypothesis. Mixed sets (``mix-desk``) also hold
+intents that are sounds, not words (an alarm ringing for "mute alarm"). For every clip of
+those intents (no text in the manifest) this transcribes it under the general English model
+and, where the set has texts, under its commands model, and counts: clips heard as words at
+all, clips heard as words of the set's commands, the spoken intent those words name (the
+intent whose training texts share most of them), and the commonest transcripts. A hybrid
+front end that is on by default would feed those words to Dif-VAR's sound branch.
+
+Transcripts are cached in the set's folder as for training (``asr-transcripts*.json``).
+Writes ``benchmarks/results/nonspeech_words[_TAG].json`` and prints it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+from policy_probe_args import write_probe_result  # noqa: E402
+
+from difvar.audio import read_manifest  # noqa: E402
+from difvar.audio.asr import text_words  # noqa: E402
+from difvar.audio.words import set_commands_lm, set_transcripts  # noqa: E402
+
+RESULTS = Path(__file__).parent / "results"
+TOP = 8  # commonest transcripts listed
+
+
+def intent_words(root: Path) -> dict[str, set[str]]:
+    """The words of each spoken intent's training texts (intent name -> words)."""
+    words: dict[str, set[str]] = {}
+    for c in read_manifest(root / "manifest.csv"):
+        text = c.extra.get("text", "")
+        if c.split == "train" and text:
+            words.setdefault(c.intent, set()).update(text_words(text))
+    return words
+
+
+def named_intent(heard: str, words: dict[str, set[str]]) -> str | None:
+    """The spoken intent whose training words the transcript shares most of; None if none."""
+    said = set(text_words(heard))
+    best = max(words, key=lambda i: len(said & words[i]), default=None)
+    return best if best is not None and said & words[best] else None
+
+
+def heard_summary(transcripts: list[str], words: dict[str, set[str]]) -> dict[str, Any]:
+    """Counts over the transcripts of one non-speech intent's clips."""
+    vocab = set().union(*words.values()) if words else set()
+    named = Counter(named_intent(t, words) for t in transcripts if t)
+    n = len(transcripts)
+    return {
+        "clips": n,
+        "heard_as_words": round(sum(bool(t) for t in transcripts) / n, 3),
+        "heard_as_command_words": round(
+            sum(bool(set(text_words(t)) & vocab) for t in transcripts) / n, 3
+        ),
+        "named_spoken_intent": {k: round(v / n, 3) for k, v in named.most_common() if k},
+        "commonest": Counter(transcripts).most_common(TOP),
+    }
+
+
+def measure(root: Path) -> dict[str, Any]:
+    """The set at ``root``: per non-speech intent, what each language model hears."""
+    clips = read_manifest(root / "manifest.csv")
+    quiet = sorted({c.intent for c in clips if not c.extra.get("text", "")})
+    words = intent_words(root)
+    models: dict[str, Any] = {"general": None}
+    if words:
+        models["commands"] = set_commands_lm(root)
+    out: dict[str, Any] = {"non_speech_intents": quiet, "spoken_intents": sorted(words)}
+    for name, lm in models.items():
+        heard = set_transcripts(root, lm=lm, paths=[c.path for c in clips if c.intent in quiet])
+        out[name] = {
+            i: heard_summary([heard[c.path] for c in clips if c.intent == i], words) for i in quiet
+        }
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--root", type=Path, default=Path("data/sounds"))
+    ap.add_argument("--sets", nargs="+", default=["mix-desk"])
+    ap.add_argument("--tag", default="")
+    args = ap.parse_args()
+    for s in args.sets:
+        if not (args.root / s / "manifest.csv").is_file():
+            ap.error(f"--sets {s}: no {args.root / s / 'manifest.csv'} (difvar sounds build {s})")
+    t0 = time.time()
+    res = {"root": str(args.root), "sets": {s: measure(args.root / s) for s in args.sets}}
+    write_probe_result(RESULTS, "nonspeech_words", args.tag, res, t0)
+
+
+if __name__ == "__main__":
+    main()
