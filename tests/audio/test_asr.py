@@ -105,6 +105,10 @@ def test_each_language_model_has_its_own_transcript_cache(wordset: Path, tmp_pat
     full = set_transcripts(wordset, progress=False, lm=set_commands_lm(wordset))
     assert (wordset / f"asr-transcripts-{set_commands_lm(wordset).digest}.json").is_file()
     assert set(paths) <= set(full)
+    some = sorted(full)[:3]  # a subset of the clips: from the same cache, heard alike
+    assert set_transcripts(wordset, False, set_commands_lm(wordset), some) == {
+        p: full[p] for p in some
+    }
 
 
 def test_a_set_without_texts_has_no_commands_model(wordset: Path, tmp_path: Path) -> None:
