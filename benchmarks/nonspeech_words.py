@@ -10,7 +10,10 @@ those intents (no text in the manifest) this transcribes it under the general En
 and, where the set has texts, under its commands model, and counts: clips heard as words at
 all, clips heard as words of the set's commands, the spoken intent those words name (the
 intent whose training texts share most of them), and the commonest transcripts. A hybrid
-front end that is on by default would feed those words to Dif-VAR's sound branch.
+front end that is on by default would feed those words to Dif-VAR's sound branch. As a
+candidate gate, it also gives the share of each clip's frames that WebRTC's voice-activity
+detector (``difvar.audio.vad.speech_flags``) calls speech, for the non-speech clips and for
+the spoken ones.
 
 Transcripts are cached in the set's folder as for training (``asr-transcripts*.json``).
 Writes ``benchmarks/results/nonspeech_words[_TAG].json`` and prints it.
@@ -27,14 +30,19 @@ from typing import Any
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
+import numpy as np  # noqa: E402
 from policy_probe_args import write_probe_result  # noqa: E402
 
 from difvar.audio import read_manifest  # noqa: E402
 from difvar.audio.asr import text_words  # noqa: E402
+from difvar.audio.features import load_audio  # noqa: E402
+from difvar.audio.vad import speech_flags  # noqa: E402
 from difvar.audio.words import set_commands_lm, set_transcripts  # noqa: E402
 
 RESULTS = Path(__file__).parent / "results"
 TOP = 8  # commonest transcripts listed
+VAD_RATE = 16000  # Hz, a rate WebRTC's detector takes
+QUANTILES = (10, 25, 50, 75, 90)
 
 
 def intent_words(root: Path) -> dict[str, set[str]]:
@@ -70,6 +78,19 @@ def heard_summary(transcripts: list[str], words: dict[str, set[str]]) -> dict[st
     }
 
 
+def vad_speech_share(root: Path, paths: list[str]) -> dict[str, Any]:
+    """Quantiles over clips ``paths`` of the share of their frames the VAD calls speech."""
+    share = []
+    for p in paths:
+        flags = speech_flags(load_audio(root / p, VAD_RATE), VAD_RATE)
+        share.append(float(flags.mean()) if len(flags) else 0.0)
+    q = np.percentile(share, QUANTILES)
+    return {
+        "clips": len(paths),
+        **{f"p{k}": round(float(v), 3) for k, v in zip(QUANTILES, q, strict=True)},
+    }
+
+
 def measure(root: Path) -> dict[str, Any]:
     """The set at ``root``: per non-speech intent, what each language model hears."""
     clips = read_manifest(root / "manifest.csv")
@@ -84,6 +105,10 @@ def measure(root: Path) -> dict[str, Any]:
         out[name] = {
             i: heard_summary([heard[c.path] for c in clips if c.intent == i], words) for i in quiet
         }
+    out["vad_speech_frames"] = {
+        "non_speech": vad_speech_share(root, [c.path for c in clips if c.intent in quiet]),
+        "spoken": vad_speech_share(root, [c.path for c in clips if c.intent not in quiet]),
+    }
     return out
 
 
