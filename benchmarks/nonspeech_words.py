@@ -80,6 +80,8 @@ def heard_summary(transcripts: list[str], words: dict[str, set[str]]) -> dict[st
 
 def vad_speech_share(root: Path, paths: list[str]) -> dict[str, Any]:
     """Quantiles over clips ``paths`` of the share of their frames the VAD calls speech."""
+    if not paths:
+        return {"clips": 0}
     share = []
     for p in paths:
         flags = speech_flags(load_audio(root / p, VAD_RATE), VAD_RATE)

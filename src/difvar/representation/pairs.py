@@ -27,6 +27,9 @@ import numpy as np
 from difvar.audio.features import is_silence
 from difvar.utils import PathLike, atomic_path, remove_stale_temps
 
+# Attributes that pairs files written before their option lack, read as the option's default.
+ATTRIBUTE_DEFAULTS: dict[str, object] = {"near_miss": 0.0, "word_bins": 0, "env_kwargs": "{}"}
+
 
 @dataclass
 class PairData:
@@ -204,10 +207,6 @@ def pairs_info(path: PathLike) -> dict[str, object]:
             "collect it again with `difvar collect`"
         ) from exc
     return info
-
-
-# Attributes that pairs files written before their option lack, read as the option's default.
-ATTRIBUTE_DEFAULTS: dict[str, object] = {"near_miss": 0.0, "word_bins": 0, "env_kwargs": "{}"}
 
 
 def pairs_differences(path: PathLike, want: dict[str, object]) -> list[str]:
