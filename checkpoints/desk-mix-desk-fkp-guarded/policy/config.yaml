@@ -1,7 +1,7 @@
 env: desk
 sounds: mix-desk
 method: difvar-flat
-steps: 1400000
+steps: 1600000
 n_envs: 8
 vec_env: sharded
 reward: ic+
