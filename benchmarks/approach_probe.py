@@ -33,20 +33,13 @@ from typing import Any
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
-import pybullet as p  # noqa: E402
 import torch  # noqa: E402
 from policy_probe_args import write_probe_result  # noqa: E402
 from torch import nn  # noqa: E402
 
 from difvar.envs.base import Camera  # noqa: E402
 from difvar.envs.desk import DESK_CAMERA, DeskEnv  # noqa: E402
-from difvar.envs.desk.layout import (  # noqa: E402
-    GRIPPER,  # noqa: E402
-    INTENT_PICK,
-    WS_HI,
-    WS_LO,
-)
-from difvar.envs.desk.solver import oracle_action  # noqa: E402
+from difvar.envs.desk.layout import INTENT_PICK  # noqa: E402
 
 RESULTS = Path(__file__).parent / "results"
 PROBE_SEED = 8383  # episodes apart from training (seed 0) and the other probes
@@ -59,21 +52,12 @@ N_ACTIONS = 9  # Desk's action space (difvar.envs.desk.ACTION_NAMES)
 HIDDEN_PIXELS = 2  # the case counts as hidden when the camera sees fewer of its pixels
 
 
-def case_pixels(env: DeskEnv, size: int) -> int:
-    """How many pixels of a ``size`` px view show the pill case (PyBullet's segmentation)."""
-    view, proj = env.view_camera.matrices(size, size)
-    _, _, _, _, seg = env.client.getCameraImage(
-        size, size, view, proj, shadow=0, renderer=p.ER_TINY_RENDERER
-    )
-    return int((np.asarray(seg).reshape(size, size) == env.case).sum())
-
-
 def approach_states(
     episodes: int, sizes: list[int], reach: int, camera: Camera | None = None
 ) -> dict[str, np.ndarray]:
     """The solver's *pick up* approach states: ``image_<size>`` ``(N, 3, size, size)`` uint8,
-    ``robot`` ``(N, 4)`` float32 (the fingertip scaled to [-1, 1] over the workspace, and the
-    fingers' opening as a share of their widest),
+    ``robot`` ``(N, 4)`` float32 (M_t: the fingertip and the fingers' opening, as the policy
+    reads them),
     ``offset`` ``(N, 2)`` int (case minus fingertip, in moves), ``action`` ``(N,)`` int (the
     solver's), ``episode`` ``(N,)`` int, ``case_pixels`` ``(N,)`` int (at the first size)."""
     env = DeskEnv(aligned_start=True, guarded_down=True, camera=camera)
@@ -84,23 +68,24 @@ def approach_states(
     step = float(env.action_step)
     try:
         for e in range(episodes):
-            env.reset(seed=PROBE_SEED + e, options={"goal": INTENT_PICK})
+            obs, _ = env.reset(seed=PROBE_SEED + e, options={"goal": INTENT_PICK})
             m = env.mechanics
             if m.case_parent != "desk":
                 continue
             for _ in range(env.episode_length):
-                a = oracle_action(m, INTENT_PICK, step)
+                a = env.oracle_action()
                 off = (m.case_xyz[:2] - m.tip[:2]) / step
                 if m.held is None and np.abs(off).max() <= reach + 0.5:
-                    tip = 2 * (m.tip - WS_LO) / (WS_HI - WS_LO) - 1
-                    out["robot"].append(np.r_[tip, m.opening / GRIPPER.max_opening])
+                    out["robot"].append(obs["robot"])
                     out["offset"].append(np.rint(off).astype(int))
                     out["action"].append(a)
                     out["episode"].append(e)
-                    for s in sizes:
+                    image, bodies = env.camera_image_and_bodies(sizes[0])
+                    out[f"image_{sizes[0]}"].append(image)
+                    out["case_pixels"].append(int((bodies == env.case).sum()))
+                    for s in sizes[1:]:
                         out[f"image_{s}"].append(env.camera_image(s))
-                    out["case_pixels"].append(case_pixels(env, sizes[0]))
-                _, _, done, _, info = env.step(a)
+                obs, _, done, _, info = env.step(a)
                 if done or info.get("is_success"):
                     break
     finally:

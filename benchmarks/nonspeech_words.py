@@ -36,6 +36,7 @@ from policy_probe_args import write_probe_result  # noqa: E402
 from difvar.audio import read_manifest  # noqa: E402
 from difvar.audio.asr import text_words  # noqa: E402
 from difvar.audio.features import load_audio  # noqa: E402
+from difvar.audio.manifest import Clip  # noqa: E402
 from difvar.audio.vad import speech_flags  # noqa: E402
 from difvar.audio.words import set_commands_lm, set_transcripts  # noqa: E402
 
@@ -45,10 +46,10 @@ VAD_RATE = 16000  # Hz, a rate WebRTC's detector takes
 QUANTILES = (10, 25, 50, 75, 90)
 
 
-def intent_words(root: Path) -> dict[str, set[str]]:
+def intent_words(clips: list[Clip]) -> dict[str, set[str]]:
     """The words of each spoken intent's training texts (intent name -> words)."""
     words: dict[str, set[str]] = {}
-    for c in read_manifest(root / "manifest.csv"):
+    for c in clips:
         text = c.extra.get("text", "")
         if c.split == "train" and text:
             words.setdefault(c.intent, set()).update(text_words(text))
@@ -97,7 +98,7 @@ def measure(root: Path) -> dict[str, Any]:
     """The set at ``root``: per non-speech intent, what each language model hears."""
     clips = read_manifest(root / "manifest.csv")
     quiet = sorted({c.intent for c in clips if not c.extra.get("text", "")})
-    words = intent_words(root)
+    words = intent_words(clips)
     models: dict[str, Any] = {"general": None}
     if words:
         models["commands"] = set_commands_lm(root)

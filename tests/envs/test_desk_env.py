@@ -269,7 +269,8 @@ def test_the_training_curriculum_starts_on_the_goals_own_path(make_world) -> Non
 def test_an_aligned_start_puts_the_case_on_the_lattice_of_the_moves(make_world) -> None:
     """aligned_start: whatever the start kind, the fingertip's offset from the pill case's centre
     is a whole number of moves on x and y, so the solver closes the fingers exactly over the
-    case's centre, on the desk and in the drawer; the solver still does every task. Off, the offsets are not whole."""
+    case's centre, on the desk and in the drawer; the solver still does every task. Off, the
+    offsets are not whole."""
     e = make_world("desk", aligned_start=True, start_near_task=0.5, start_on_path=0.3)
     step, kinds = e.action_step, set()
     for ep in range(24):

@@ -144,6 +144,11 @@ def test_observation_and_info(world, make_world, clip_index) -> None:
         obs, info = env.reset(seed=seed)
         assert obs["image"].dtype == np.uint8 and obs["image"].shape == (3, 64, 64)
         np.testing.assert_array_equal(obs["image"], env.camera_image())
+        image, bodies = env.camera_image_and_bodies()  # one render, the same view
+        np.testing.assert_array_equal(image, obs["image"])
+        c = env.client
+        ids = {-1, *(c.getBodyUniqueId(i) for i in range(c.getNumBodies()))}
+        assert bodies.shape == (64, 64) and set(np.unique(bodies).tolist()) <= ids
         assert obs["robot"].dtype == np.float32 and obs["robot"].shape == (world.robot_dim,)
         if world.robot_state is not None:
             np.testing.assert_allclose(obs["robot"], world.robot_state(env), atol=1e-6)

@@ -381,19 +381,29 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
     # ----------------------------------------------------------------- rendering
     def camera_image(self, size: int | None = None) -> np.ndarray:
         """The robot's camera view, ``(3, size, size)`` uint8 (TinyRenderer, no shadows)."""
-        size = size or self.image_size
+        return self._render_view(size or self.image_size, bodies=False)[0]
+
+    def camera_image_and_bodies(self, size: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The camera view (as :meth:`camera_image`) and, from the same render, the PyBullet
+        body id seen at each pixel, ``(size, size)`` int32 (-1 where no body is)."""
+        img, seg = self._render_view(size or self.image_size, bodies=True)
+        assert seg is not None
+        return img, seg
+
+    def _render_view(self, size: int, bodies: bool) -> tuple[np.ndarray, np.ndarray | None]:
         view, proj = self._current_camera().matrices(size, size)
-        _, _, rgba, _, _ = self.client.getCameraImage(
+        _, _, rgba, _, seg = self.client.getCameraImage(
             size,
             size,
             view,
             proj,
             shadow=0,
             renderer=p.ER_TINY_RENDERER,
-            flags=p.ER_NO_SEGMENTATION_MASK,
+            flags=0 if bodies else p.ER_NO_SEGMENTATION_MASK,
         )
         img = np.asarray(rgba, dtype=np.uint8).reshape(size, size, 4)[:, :, :3]
-        return np.ascontiguousarray(img.transpose(2, 0, 1))
+        ids = np.asarray(seg, dtype=np.int32).reshape(size, size) if bodies else None
+        return np.ascontiguousarray(img.transpose(2, 0, 1)), ids
 
     def render(self) -> np.ndarray:
         """A larger camera frame for videos, ``(H, W, 3)`` uint8."""

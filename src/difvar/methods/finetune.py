@@ -78,9 +78,9 @@ def check_finetune_inputs(run: Path, rl: RLConfig, cfg: FinetuneConfig) -> None:
                 f"{path} (the run's training pairs, D_old) holds the sound set {have['sounds']} "
                 f"but the run {run} uses {rl.sounds}; the run's run.json names the wrong file"
             )
-        if int(have.get("word_bins", 0)) != rl.word_bins:
+        if int(have["word_bins"]) != rl.word_bins:
             raise ValueError(
-                f"{path} (D_old) carries {have.get('word_bins', 0)} word bins but the run {run} "
+                f"{path} (D_old) carries {have['word_bins']} word bins but the run {run} "
                 f"hears {rl.word_bins}; the run's run.json names the wrong file"
             )
         if have["image_size"] != rl.image_size:

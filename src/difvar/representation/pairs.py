@@ -187,7 +187,9 @@ def collect_pairs(
 
 
 def pairs_info(path: PathLike) -> dict[str, object]:
-    """A pairs file's attributes plus ``n`` and ``image_size``, without reading its arrays.
+    """A pairs file's attributes plus ``n`` and ``image_size``, without reading its arrays; an
+    attribute that files from before its option lack reads as its default
+    (:data:`ATTRIBUTE_DEFAULTS`).
 
     Raises the same one-line errors as :func:`load_pairs` for a missing or unreadable file.
     """
@@ -198,7 +200,10 @@ def pairs_info(path: PathLike) -> dict[str, object]:
         with h5py.File(p, "r") as f:
             if "images" not in f or "intents" not in f:
                 raise ValueError(f"{p}: not a difvar pairs file (no images / intents)")
-            info = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in f.attrs.items()}
+            info = dict(ATTRIBUTE_DEFAULTS)
+            info.update(
+                {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in f.attrs.items()}
+            )
             info["n"] = int(len(f["intents"]))
             info["image_size"] = int(f["images"].shape[-1])
     except OSError as exc:
@@ -216,7 +221,7 @@ def pairs_differences(path: PathLike, want: dict[str, object]) -> list[str]:
 
     Raises the errors of :func:`pairs_info` for a missing or unreadable file.
     """
-    have = {**ATTRIBUTE_DEFAULTS, **pairs_info(path)}
+    have = pairs_info(path)
     have["env_option"] = have.pop("env_kwargs")
     return [
         f"--{k.replace('_', '-')}: {have.get(k)} (in {path}) vs {v}"
