@@ -1,6 +1,7 @@
 """Can the camera show the last moves of Desk's *pick up*? The approach to the case, read from pixels.
 
-    python benchmarks/approach_probe.py [--episodes 600] [--sizes 64,128] [--camera EX,EY,EZ,TX,TY,TZ,FOV] [--tag T]
+    python benchmarks/approach_probe.py [--episodes 600] [--sizes 64,128] [--camera EX,EY,EZ,TX,TY,TZ,FOV]
+        [--second-camera EX,EY,EZ,TX,TY,TZ,FOV] [--back-view] [--tag T]
 
 Every Desk policy so far, trained by PPO or fitted to the scripted solver, does the light, the
 switch and the alarm but stops a few moves from the pill case (docs/desk-curriculum.md). This
@@ -15,6 +16,10 @@ episodes to tell the offset (one class per move on each axis) and the solver's a
 tested on the fifth, once per image size in ``--sizes`` (the same states rendered at each size).
 ``--camera`` puts the world's static camera elsewhere (eye and target in metres, vertical field
 of view in degrees; the world's own is ``DESK_CAMERA``): does another view show the moves better?
+``--second-camera`` adds a second static view of the same state, its image stacked on the
+first's channels (6 channels): do two views together tell both axes? ``--back-view`` reads the
+world's own two-view image (DeskEnv's ``back_view`` option: the side and the back camera, each
+in half of the image's rows).
 Episodes are drawn as the world draws them (`PROBE_SEED`); one move is 3 cm.
 
 Writes ``benchmarks/results/approach_probe[_TAG].json`` and prints it: held-out accuracy of dx,
@@ -39,6 +44,7 @@ from torch import nn  # noqa: E402
 
 from difvar.envs.base import Camera  # noqa: E402
 from difvar.envs.desk import DESK_CAMERA, DeskEnv  # noqa: E402
+from difvar.envs.desk.env import DESK_SIDE_STRIP  # noqa: E402
 from difvar.envs.desk.layout import INTENT_PICK  # noqa: E402
 
 RESULTS = Path(__file__).parent / "results"
@@ -52,20 +58,41 @@ N_ACTIONS = 9  # Desk's action space (difvar.envs.desk.ACTION_NAMES)
 HIDDEN_PIXELS = 2  # the case counts as hidden when the camera sees fewer of its pixels
 
 
+def views(env: DeskEnv, cameras: list[Camera], size: int) -> np.ndarray:
+    """``(3 * len(cameras), size, size)`` uint8: the state seen by each camera, stacked on the
+    channels (the env's camera is put back)."""
+    own = env.camera
+    try:
+        out = []
+        for c in cameras:
+            env.camera = c
+            out.append(env.camera_image(size))
+    finally:
+        env.camera = own
+    return np.concatenate(out, 0)
+
+
 def approach_states(
-    episodes: int, sizes: list[int], reach: int, camera: Camera | None = None
+    episodes: int,
+    sizes: list[int],
+    reach: int,
+    camera: Camera | None = None,
+    second: Camera | None = None,
+    back_view: bool = False,
 ) -> dict[str, np.ndarray]:
-    """The solver's *pick up* approach states: ``image_<size>`` ``(N, 3, size, size)`` uint8,
+    """The solver's *pick up* approach states: ``image_<size>`` ``(N, 3, size, size)`` uint8
+    (``(N, 6, size, size)`` with a ``second`` camera: its view on the next channels),
     ``robot`` ``(N, 4)`` float32 (M_t: the fingertip and the fingers' opening, as the policy
     reads them),
     ``offset`` ``(N, 2)`` int (case minus fingertip, in moves), ``action`` ``(N,)`` int (the
     solver's), ``episode`` ``(N,)`` int, ``case_pixels`` ``(N,)`` int (at the first size)."""
-    env = DeskEnv(aligned_start=True, guarded_down=True, camera=camera)
+    env = DeskEnv(aligned_start=True, guarded_down=True, camera=camera, back_view=back_view)
     out: dict[str, list[Any]] = {k: [] for k in ("robot", "offset", "action", "episode")}
     out["case_pixels"] = []
     for s in sizes:
         out[f"image_{s}"] = []
     step = float(env.action_step)
+    extra = [second] if second is not None else []
     try:
         for e in range(episodes):
             obs, _ = env.reset(seed=PROBE_SEED + e, options={"goal": INTENT_PICK})
@@ -81,10 +108,12 @@ def approach_states(
                     out["action"].append(a)
                     out["episode"].append(e)
                     image, bodies = env.camera_image_and_bodies(sizes[0])
+                    if second is not None:
+                        image = np.concatenate([image, views(env, [second], sizes[0])], 0)
                     out[f"image_{sizes[0]}"].append(image)
                     out["case_pixels"].append(int((bodies == env.case).sum()))
                     for s in sizes[1:]:
-                        out[f"image_{s}"].append(env.camera_image(s))
+                        out[f"image_{s}"].append(views(env, [env.camera, *extra], s))
                 obs, _, done, _, info = env.step(a)
                 if done or info.get("is_success"):
                     break
@@ -99,9 +128,9 @@ class Reader(nn.Module):
     take a ``size`` px image down to 8 x 8 cells (one more per doubling of 64 px), so a larger
     image is not averaged away."""
 
-    def __init__(self, size: int, reach: int) -> None:
+    def __init__(self, size: int, reach: int, channels: int = 3) -> None:
         super().__init__()
-        layers: list[nn.Module] = [nn.Conv2d(3, 32, 5, stride=2, padding=2), nn.ReLU()]
+        layers: list[nn.Module] = [nn.Conv2d(channels, 32, 5, stride=2, padding=2), nn.ReLU()]
         layers += [nn.Conv2d(32, 64, 3, stride=2, padding=1), nn.ReLU()]
         cells = size // 4
         while cells > 8:
@@ -126,7 +155,7 @@ def fit_reader(data: dict[str, np.ndarray], size: int, reach: int) -> dict[str, 
     r = torch.as_tensor(data["robot"]).float()
     cls = torch.as_tensor(np.clip(data["offset"], -reach, reach) + reach)
     act = torch.as_tensor(data["action"])
-    net = Reader(size, reach)
+    net = Reader(size, reach, channels=x.shape[1])
     opt = torch.optim.Adam(net.parameters(), lr=LR)
     train = np.flatnonzero(~test)
     rng = np.random.default_rng(0)
@@ -170,19 +199,24 @@ def main() -> None:
     ap.add_argument("--sizes", default="64,128", help="comma-separated image sizes (px)")
     ap.add_argument("--reach", type=int, default=3, help="moves from the case on each axis")
     ap.add_argument("--camera", default="", help="EX,EY,EZ,TX,TY,TZ,FOV: another static camera")
+    ap.add_argument(
+        "--second-camera", default="", help="EX,EY,EZ,TX,TY,TZ,FOV: a second view beside it"
+    )
+    ap.add_argument("--back-view", action="store_true", help="the world's two-view image")
     ap.add_argument("--tag", default="")
     args = ap.parse_args()
-    camera = DESK_CAMERA
-    if args.camera:
+
+    def parse_camera(flag: str, text: str) -> Camera:
         try:
-            v = [float(x) for x in args.camera.split(",")]
+            v = [float(x) for x in text.split(",")]
         except ValueError:
             v = []
         if len(v) != 7 or not 5.0 <= v[6] <= 120.0:
-            ap.error(
-                f"--camera: 7 numbers EX,EY,EZ,TX,TY,TZ,FOV (FOV 5-120 deg), got {args.camera!r}"
-            )
-        camera = Camera(eye=tuple(v[:3]), target=tuple(v[3:6]), fov=v[6], far=DESK_CAMERA.far)
+            ap.error(f"{flag}: 7 numbers EX,EY,EZ,TX,TY,TZ,FOV (FOV 5-120 deg), got {text!r}")
+        return Camera(eye=tuple(v[:3]), target=tuple(v[3:6]), fov=v[6], far=DESK_CAMERA.far)
+
+    camera = parse_camera("--camera", args.camera) if args.camera else None
+    second = parse_camera("--second-camera", args.second_camera) if args.second_camera else None
     try:
         sizes = [int(s) for s in args.sizes.split(",")]
     except ValueError:
@@ -191,12 +225,17 @@ def main() -> None:
         ap.error(f"--episodes >= {TEST_EVERY}, --reach >= 1 and every size >= 16")
     torch.set_num_threads(1)
     t0 = time.time()
-    data = approach_states(args.episodes, sizes, args.reach, camera)
+    data = approach_states(args.episodes, sizes, args.reach, camera, second, args.back_view)
+    camera = camera or (DESK_SIDE_STRIP if args.back_view else DESK_CAMERA)
     hidden = data["case_pixels"] < HIDDEN_PIXELS
     print(f"{len(data['action'])} approach states from {len(np.unique(data['episode']))} episodes")
     res: dict[str, Any] = {
         "world": {"env": "desk", "domain": "original", "aligned_start": True, "guarded_down": True},
         "camera": {"eye": list(camera.eye), "target": list(camera.target), "fov": camera.fov},
+        "second_camera": None
+        if second is None
+        else {"eye": list(second.eye), "target": list(second.target), "fov": second.fov},
+        "back_view": bool(args.back_view),
         "episodes": args.episodes,
         "episodes_case_on_desk": int(len(np.unique(data["episode"]))),
         "states": int(len(data["action"])),

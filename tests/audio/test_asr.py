@@ -9,6 +9,7 @@ import re
 from collections import defaultdict
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from difvar.audio import read_manifest
@@ -86,6 +87,22 @@ def test_a_clip_is_heard_alike_whatever_was_heard_before(wordset: Path, word_lm:
     backwards = [long_lived.transcribe(y) for y in clips[::-1]][::-1]
     fresh = [PocketSphinxASR(lm=lm).transcribe(y) for y in clips]
     assert in_order == backwards == fresh
+
+
+def test_hear_gives_the_answer_with_the_best_hypothesis_and_its_posterior(wordset: Path) -> None:
+    """``hear`` answers as ``transcribe`` does, and tells the best hypothesis and its posterior:
+    the answer is the best hypothesis unless that one is silence (then it is a fallback)."""
+    lm = set_commands_lm(wordset)
+    asr = PocketSphinxASR(lm=lm)
+    clips = [load_audio(wordset / c.path, 16000) for c in read_manifest(wordset / "manifest.csv")]
+    heard = [asr.hear(y) for y in clips[:8]]
+    assert [h.text for h in heard] == [asr.transcribe(y) for y in clips[:8]]
+    for h in heard:
+        assert 0.0 <= h.posterior <= 1.0
+        assert h.text == h.best or (h.from_fallback and not h.best)
+    assert sum(bool(h.best) for h in heard) >= 6  # spoken digits: mostly heard at once
+    quiet = asr.hear(np.zeros(16000, np.float32))
+    assert quiet.text == quiet.best == "" and not quiet.from_fallback
 
 
 def test_each_language_model_has_its_own_transcript_cache(wordset: Path, tmp_path: Path) -> None:

@@ -300,3 +300,41 @@ def test_an_aligned_start_puts_the_case_on_the_lattice_of_the_moves(make_world) 
         m = plain.mechanics
         offsets.append((m.tip[:2] - m.case_xyz[:2]) / step)
     assert not np.allclose(np.array(offsets), np.round(offsets), atol=1e-3)
+
+
+def test_strip_heights_share_the_rows() -> None:
+    from difvar.envs.base import strip_heights
+
+    assert strip_heights(64, 1) == [64]
+    assert strip_heights(65, 2) == [33, 32]
+    with pytest.raises(ValueError, match="views"):
+        strip_heights(64, 0)
+
+
+def test_a_back_view_shows_the_desk_from_two_cameras(make_world) -> None:
+    """back_view: the top half of the image is the side camera's view, the bottom half the back
+    camera's; both see the pill case, and a move along y (the side camera's depth) shifts the
+    case across the back view's image by more than across the side view's."""
+    e = make_world("desk", back_view=True, aligned_start=True)
+    obs, _ = e.reset(seed=3, options={"goal": D.INTENT_PICK})
+    while e.mechanics.case_parent != "desk":
+        obs, _ = e.reset(seed=int(e.np_random.integers(1 << 30)), options={"goal": D.INTENT_PICK})
+    size = obs["image"].shape[1]
+    image, bodies = e.camera_image_and_bodies()
+    np.testing.assert_array_equal(image, obs["image"])
+    half = size // 2
+
+    def case_columns() -> tuple[float, float]:
+        _, ids = e.camera_image_and_bodies()
+        cols = [np.nonzero(ids[rows] == e.case)[1] for rows in (slice(0, half), slice(half, size))]
+        assert all(len(c) for c in cols), "each camera sees the pill case"
+        return float(cols[0].mean()), float(cols[1].mean())
+
+    top, bottom = case_columns()
+    e.mechanics.case_xyz[1] += 0.06  # two moves along the desk
+    e.teleport(e.tip_position())  # drawn again
+    top2, bottom2 = case_columns()
+    assert abs(bottom2 - bottom) > abs(top2 - top) + 1.0, (top, top2, bottom, bottom2)
+    plain = make_world("desk", aligned_start=True)
+    plain.reset(seed=3, options={"goal": D.INTENT_PICK})
+    assert not np.array_equal(plain.camera_image()[:, half:], e.camera_image()[:, half:])

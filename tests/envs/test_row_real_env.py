@@ -191,3 +191,33 @@ def test_aligned_start_puts_objects_and_gripper_on_one_lattice(make_world, domai
         cells = (env.gripper_xy - origin) / step
         np.testing.assert_allclose(cells, np.round(cells), atol=1e-6)
     assert R.ALIGNED_GAP_MOVES[-1] < R.UNSEEN_ALIGNED_GAP_MOVES
+
+
+def test_a_second_view_shows_the_row_from_two_cameras(make_world) -> None:
+    """second_view: the image's top half is the middle band of the first camera's view, the
+    bottom half the second camera's, varied as the first in training and at its unseen pose in
+    the unseen place; both show the objects; the ordinal target stays the first camera's."""
+    band = CAMERA_VIEWS["side"].centre().band(2)
+    assert math.tan(math.radians(band.fov) / 2) == pytest.approx(
+        math.tan(math.radians(CAMERA_VIEWS["side"].centre().fov) / 2) / 2
+    )
+    e = make_world("row-real", camera_view="side", second_view="front")
+    seen = set()
+    for seed in range(3):
+        obs, _ = e.reset(seed=seed)
+        first, second = e.view_cameras
+        assert first == e.view_camera.band(2) and second.eye != first.eye
+        seen.add(second.eye)
+        _, bodies = e.camera_image_and_bodies()
+        for rows in (slice(0, 32), slice(32, 64)):
+            assert np.isin(e._obj_ids, bodies[rows]).all(), "each camera sees the four objects"
+        u = e.view_camera.project(np.c_[e.block_positions(), np.full(4, 0.05)], 64, 64)[:, 0]
+        assert np.all(np.diff(u) > 0)
+    assert len(seen) == 3  # the second camera is varied too
+    uns = make_world("row-real", domain="unseen", camera_view="side", second_view="front")
+    uns.reset(seed=0)
+    assert uns.view_cameras[1] == CAMERA_VIEWS["front"].unseen().band(2)
+    with pytest.raises(ValueError, match="second_view must differ"):
+        make_world("row-real", camera_view="side", second_view="side")
+    with pytest.raises(ValueError, match="camera_view 'top'"):
+        make_world("row-real", second_view="top")

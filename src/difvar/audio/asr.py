@@ -107,6 +107,27 @@ class CommandsLM:
         return sorted({w for t in self.texts for w in t.split()})
 
 
+@dataclass(frozen=True)
+class Heard:
+    """What the recogniser made of one clip.
+
+    Attributes:
+        text: its answer (:meth:`PocketSphinxASR.transcribe`): under a commands model, the best
+            hypothesis with words when the best one is silence.
+        best: the best hypothesis's words ("" when it heard silence).
+        posterior: that hypothesis's posterior probability, in [0, 1] (pocketsphinx's).
+    """
+
+    text: str
+    best: str
+    posterior: float
+
+    @property
+    def from_fallback(self) -> bool:
+        """Whether the words come only from a lower hypothesis (the best one was silence)."""
+        return bool(self.text) and not self.best
+
+
 def pronunciation(decoder: object, word: str) -> str | None:
     """The dictionary's phones of ``word``, or those of two dictionary words it is made of
     ("leftmost" = "left" + "most"); None when neither is found."""
@@ -161,6 +182,11 @@ class PocketSphinxASR:
         """``(n,)`` float32 audio in [-1, 1] at ``sample_rate`` Hz -> lower-case text, the same
         whatever this recogniser heard before (a long-lived one, as the web app's, and a batch
         over a set hear a clip alike)."""
+        return self.hear(waveform).text
+
+    def hear(self, waveform: np.ndarray) -> Heard:
+        """:meth:`transcribe`'s answer with the best hypothesis and its posterior (a
+        :class:`Heard`); the same audio as :meth:`transcribe` takes."""
         pcm = (np.clip(waveform, -1.0, 1.0) * PCM_SCALE).astype(np.int16).tobytes()
         d = self._decoder
         d.reinit_feat()  # forget the last clips' noise and cepstral-mean estimates
@@ -169,15 +195,16 @@ class PocketSphinxASR:
         d.end_utt()
         hyp = d.hyp()
         text = hyp.hypstr.strip().lower() if hyp is not None else ""
+        posterior = float(hyp.prob) if hyp is not None else 0.0
         if self.lm is None:
-            return text
-        words = text_words(text)
+            return Heard(text, text, posterior)
+        best = words = text_words(text)
         if not words:  # heard as silence: the best hypothesis with words
             for h in islice(d.nbest(), NBEST_FALLBACK):
                 words = text_words(h.hypstr) if h is not None else []
                 if words:
                     break
-        return " ".join(words)
+        return Heard(" ".join(words), " ".join(best), posterior)
 
 
 def cache_key(root: Path, path: str) -> str:

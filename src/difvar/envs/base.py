@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import abc
 import contextlib
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass
@@ -99,6 +100,13 @@ class Camera:
         proj = p.computeProjectionMatrixFOV(self.fov, width / height, self.near, self.far)
         return list(view), list(proj)
 
+    def band(self, views: int) -> Camera:
+        """The same camera with its vertical field narrowed so that a strip ``views`` times as
+        wide as it is high shows the middle band of this camera's square view (the same
+        horizontal field): one of ``views`` views stacked in one image."""
+        half = math.atan(math.tan(math.radians(self.fov) / 2) / views)
+        return dataclasses.replace(self, fov=math.degrees(2 * half))
+
     def project(self, points: np.ndarray, width: int, height: int) -> np.ndarray:
         """Pixel coordinates ``(n, 2)`` (u right, v down) of world points ``(n, 3)``."""
         view, proj = self.matrices(width, height)
@@ -109,6 +117,16 @@ class Camera:
         u = (ndc[:, 0] + 1) / 2 * width
         vv = (1 - ndc[:, 1]) / 2 * height
         return np.c_[u, vv]
+
+
+def strip_heights(size: int, views: int) -> list[int]:
+    """Rows of a ``size`` x ``size`` image given to each of ``views`` camera views stacked top
+    to bottom (the first takes what does not divide evenly); one view fills the image."""
+    if not 1 <= views <= size:
+        raise ValueError(f"an image of {size} rows holds 1 to {size} views, not {views}")
+    heights = [size // views] * views
+    heights[0] += size - sum(heights)
+    return heights
 
 
 class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
@@ -245,6 +263,12 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
     def view_camera(self) -> Camera:
         """The camera of the current view (a moving agent or domain randomisation changes it)."""
         return self._current_camera()
+
+    @property
+    def view_cameras(self) -> list[Camera]:
+        """The cameras whose views make the image, top to bottom (one unless a world's option
+        stacks several, :func:`strip_heights`)."""
+        return self._view_cameras()
 
     def view_intent(self) -> int:
         """The intent the current view shows (:attr:`empty_intent` when none); it decides the
@@ -390,20 +414,30 @@ class CommandEnv(gym.Env[dict[str, np.ndarray], Any], abc.ABC):
         assert seg is not None
         return img, seg
 
+    def _view_cameras(self) -> list[Camera]:
+        """The cameras whose views make the image, top to bottom (:func:`strip_heights`): the
+        episode's one camera unless a world shows several (subclass hook)."""
+        return [self._current_camera()]
+
     def _render_view(self, size: int, bodies: bool) -> tuple[np.ndarray, np.ndarray | None]:
-        view, proj = self._current_camera().matrices(size, size)
-        _, _, rgba, _, seg = self.client.getCameraImage(
-            size,
-            size,
-            view,
-            proj,
-            shadow=0,
-            renderer=p.ER_TINY_RENDERER,
-            flags=0 if bodies else p.ER_NO_SEGMENTATION_MASK,
-        )
-        img = np.asarray(rgba, dtype=np.uint8).reshape(size, size, 4)[:, :, :3]
-        ids = np.asarray(seg, dtype=np.int32).reshape(size, size) if bodies else None
-        return np.ascontiguousarray(img.transpose(2, 0, 1)), ids
+        cameras = self._view_cameras()
+        imgs, ids = [], []
+        for camera, height in zip(cameras, strip_heights(size, len(cameras)), strict=True):
+            view, proj = camera.matrices(size, height)
+            _, _, rgba, _, seg = self.client.getCameraImage(
+                size,
+                height,
+                view,
+                proj,
+                shadow=0,
+                renderer=p.ER_TINY_RENDERER,
+                flags=0 if bodies else p.ER_NO_SEGMENTATION_MASK,
+            )
+            imgs.append(np.asarray(rgba, dtype=np.uint8).reshape(height, size, 4)[:, :, :3])
+            if bodies:
+                ids.append(np.asarray(seg, dtype=np.int32).reshape(height, size))
+        img = np.concatenate(imgs, 0)
+        return np.ascontiguousarray(img.transpose(2, 0, 1)), np.concatenate(ids) if bodies else None
 
     def render(self) -> np.ndarray:
         """A larger camera frame for videos, ``(H, W, 3)`` uint8."""

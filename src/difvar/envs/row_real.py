@@ -104,6 +104,11 @@ class RowRealEnv(RowEnv):
         camera_view: where the camera stands and how training varies it, a name of
             :data:`~difvar.envs.row_real_cameras.CAMERA_VIEWS` (``front``: the world as before;
             ``side``: across the row, opposite the robot; ``high``: steeper).
+        second_view: a second camera, another name of ``CAMERA_VIEWS``, varied (and in the
+            unseen place moved) as the first: the image shows the middle band of the first
+            camera's view in its top half and of the second's in its bottom half
+            (:meth:`Camera.band`); the ordinal target stays the first camera's. A departure
+            from the paper's one camera; ``None`` (the default) = one camera.
         near_miss: share of pair-collection views that are near misses (see
             :meth:`exploration_step`); 0 = the views as before.
         near_miss_turn: share of the near misses drawn as a pre-grasp position at the other
@@ -131,6 +136,7 @@ class RowRealEnv(RowEnv):
         action_step: float = 0.03,
         camera: Camera | None = None,
         camera_view: str = DEFAULT_CAMERA_VIEW,
+        second_view: str | None = None,
         near_miss: float = 0.0,
         near_miss_turn: float = NEAR_MISS_TURN,
         aligned_start: bool = False,
@@ -154,6 +160,11 @@ class RowRealEnv(RowEnv):
         self._fixed_camera = camera
         self.camera_view = camera_view
         self._view = named_view(camera_view)
+        if second_view == camera_view:
+            raise ValueError(f"second_view must differ from camera_view ({camera_view!r})")
+        self.second_view = second_view
+        self._second = named_view(second_view) if second_view else None
+        self._second_camera = self._second.centre() if self._second else None
         self._yaw_index = 0
         self._lifted: int | None = None  # object index (not ordinal) held up by the gripper
         self._obj_yaw = np.zeros(4)
@@ -213,6 +224,11 @@ class RowRealEnv(RowEnv):
     def _current_camera(self) -> Camera:
         return self._episode_camera
 
+    def _view_cameras(self) -> list[Camera]:
+        if self._second_camera is None:
+            return [self._episode_camera]
+        return [self._episode_camera.band(2), self._second_camera.band(2)]
+
     def _set_fingers(self, q: float) -> None:
         for link in self._finger_links:
             self.client.resetJointState(self.robot, link, q)
@@ -226,6 +242,8 @@ class RowRealEnv(RowEnv):
             self._episode_camera = self._view.unseen()
         else:
             self._episode_camera = self._view.sample(rng)
+        if self._second is not None:
+            self._second_camera = self._second.unseen() if unseen else self._second.sample(rng)
         self.camera = self._episode_camera
         lo, hi = np.asarray(TABLE_HUES[0]), np.asarray(TABLE_HUES[1])
         wood = lo + rng.random() * (hi - lo) + rng.uniform(-TABLE_TINT, TABLE_TINT, 3)

@@ -55,6 +55,11 @@ from difvar.envs.desk.scene import desk_urdf, pill_case_urdf
 CURRICULUM_START = "curriculum"  # start_kind: the training curriculum, j in [1, reach]
 FRONTIER_START = "frontier"  # ... its frontier band, j in [low, reach]
 DESK_CAMERA = Camera(eye=(0.25, -1.30, 0.95), target=(0.50, 0.02, -0.05), fov=35.0, far=4.0)
+# With ``back_view``: the world's camera in the image's top half (aimed a little higher, with the
+# same horizontal field: a strip twice as wide as it is high), and a camera at the back wall,
+# facing the robot, in the bottom half; a move along y is across its image (docs/desk-camera.md).
+DESK_SIDE_STRIP = Camera(eye=(0.25, -1.30, 0.95), target=(0.52, 0.02, 0.06), fov=24.0, far=4.0)
+DESK_BACK_STRIP = Camera(eye=(0.87, 0.0, 1.05), target=(0.45, 0.0, -0.02), fov=34.0, far=4.0)
 
 
 def act_on(m: DeskMechanics, action: int, step: float) -> None:
@@ -72,7 +77,12 @@ class DeskEnv(CommandEnv):
 
     Args:
         action_step: fingertip displacement per move action (m).
-        camera: override the static camera.
+        camera: override the static camera (with ``back_view``: the top half's).
+        back_view: a second static camera, at the back wall facing the robot: the image shows
+            the side camera's view in its top half and the back camera's in its bottom half
+            (``DESK_SIDE_STRIP``, ``DESK_BACK_STRIP``), so that the offset along the desk, which
+            the side camera sees in depth, is across the back one's image. A departure from the
+            paper's one camera; off by default.
         start_near_task: probability that an episode starts near a task object (any of them,
             drawn at random; see ``START_NEAR_TASK``), else anywhere over the desk. Training and
             evaluation use the same distribution.
@@ -133,6 +143,7 @@ class DeskEnv(CommandEnv):
         start_path_remaining: int = START_PATH_REMAINING,
         guarded_down: bool = False,
         aligned_start: bool = False,
+        back_view: bool = False,
         **kwargs: Any,
     ) -> None:
         if start_path_remaining < 1:
@@ -154,7 +165,8 @@ class DeskEnv(CommandEnv):
         self.layout = LAYOUTS[domain]
         self.action_step = float(action_step)
         self.aligned_start = bool(aligned_start)
-        self.camera = camera or DESK_CAMERA
+        self.back_view = bool(back_view)
+        self.camera = camera or (DESK_SIDE_STRIP if self.back_view else DESK_CAMERA)
         self.action_space = gym.spaces.Discrete(N_ACTIONS)
         self.mechanics = DeskMechanics(self.layout, guarded_down=bool(guarded_down))
         super().__init__(sounds, domain, image_size, episode_length, **kwargs)
@@ -189,16 +201,24 @@ class DeskEnv(CommandEnv):
         self._ik_goal: np.ndarray | None = None
         self._led_shown: bool | None = None
 
+    def _view_cameras(self) -> list[Camera]:
+        return [self.camera, DESK_BACK_STRIP] if self.back_view else [self.camera]
+
     def _in_view(self, points: np.ndarray) -> bool:
-        eye = np.asarray(self._current_camera().eye, dtype=np.float64)
-        return points_in_view(self.client, eye, points, (self.robot, self.case))
+        """Whether one of the image's cameras sees at least half of ``points`` ``(K, 3)``."""
+        return any(
+            points_in_view(
+                self.client, np.asarray(c.eye, np.float64), points, (self.robot, self.case)
+            )
+            for c in self._view_cameras()
+        )
 
     def bulb_in_view(self) -> bool:
-        """Whether the camera sees the light bulb (not hidden by the arm or the pill case)."""
+        """Whether a camera sees the light bulb (not hidden by the arm or the pill case)."""
         return self._in_view(self._bulb_points)
 
     def led_in_view(self) -> bool:
-        """Whether the camera sees the alarm clock's LED."""
+        """Whether a camera sees the alarm clock's LED."""
         return self._in_view(self._led_points)
 
     # ----------------------------------------------------------------- state
