@@ -104,8 +104,9 @@ class RowRealEnv(RowEnv):
         camera_view: where the camera stands and how training varies it, a name of
             :data:`~difvar.envs.row_real_cameras.CAMERA_VIEWS` (``front``: the world as before;
             ``side``: across the row, opposite the robot; ``high``: steeper).
-        second_view: a second camera, another name of ``CAMERA_VIEWS``, varied (and in the
-            unseen place moved) as the first: the image shows the middle band of the first
+        second_view: a second camera, another name of ``CAMERA_VIEWS``, drawn from its own
+            range every training episode (its unseen pose in the unseen place; ``camera`` fixes
+            the first only): the image shows the middle band of the first
             camera's view in its top half and of the second's in its bottom half
             (:meth:`Camera.band`); the ordinal target stays the first camera's. A departure
             from the paper's one camera; ``None`` (the default) = one camera.
