@@ -44,7 +44,6 @@ from torch import nn  # noqa: E402
 
 from difvar.envs.base import Camera  # noqa: E402
 from difvar.envs.desk import DESK_CAMERA, DeskEnv  # noqa: E402
-from difvar.envs.desk.env import DESK_SIDE_STRIP  # noqa: E402
 from difvar.envs.desk.layout import INTENT_PICK  # noqa: E402
 
 RESULTS = Path(__file__).parent / "results"
@@ -58,18 +57,19 @@ N_ACTIONS = 9  # Desk's action space (difvar.envs.desk.ACTION_NAMES)
 HIDDEN_PIXELS = 2  # the case counts as hidden when the camera sees fewer of its pixels
 
 
-def views(env: DeskEnv, cameras: list[Camera], size: int) -> np.ndarray:
-    """``(3 * len(cameras), size, size)`` uint8: the state seen by each camera, stacked on the
-    channels (the env's camera is put back)."""
+def seen_by(env: DeskEnv, camera: Camera, size: int) -> np.ndarray:
+    """``(3, size, size)`` uint8: the env's state seen by ``camera`` (its own is put back)."""
     own = env.camera
+    env.camera = camera
     try:
-        out = []
-        for c in cameras:
-            env.camera = c
-            out.append(env.camera_image(size))
+        return env.camera_image(size)
     finally:
         env.camera = own
-    return np.concatenate(out, 0)
+
+
+def described(camera: Camera) -> dict[str, Any]:
+    """A camera as the result file records it."""
+    return {"eye": list(camera.eye), "target": list(camera.target), "fov": camera.fov}
 
 
 def approach_states(
@@ -79,20 +79,20 @@ def approach_states(
     camera: Camera | None = None,
     second: Camera | None = None,
     back_view: bool = False,
-) -> dict[str, np.ndarray]:
+) -> tuple[dict[str, np.ndarray], list[Camera]]:
     """The solver's *pick up* approach states: ``image_<size>`` ``(N, 3, size, size)`` uint8
     (``(N, 6, size, size)`` with a ``second`` camera: its view on the next channels),
     ``robot`` ``(N, 4)`` float32 (M_t: the fingertip and the fingers' opening, as the policy
     reads them),
     ``offset`` ``(N, 2)`` int (case minus fingertip, in moves), ``action`` ``(N,)`` int (the
-    solver's), ``episode`` ``(N,)`` int, ``case_pixels`` ``(N,)`` int (at the first size)."""
+    solver's), ``episode`` ``(N,)`` int, ``case_pixels`` ``(N,)`` int (at the first size); and
+    the cameras of the world's image, top to bottom."""
     env = DeskEnv(aligned_start=True, guarded_down=True, camera=camera, back_view=back_view)
     out: dict[str, list[Any]] = {k: [] for k in ("robot", "offset", "action", "episode")}
     out["case_pixels"] = []
     for s in sizes:
         out[f"image_{s}"] = []
     step = float(env.action_step)
-    extra = [second] if second is not None else []
     try:
         for e in range(episodes):
             obs, _ = env.reset(seed=PROBE_SEED + e, options={"goal": INTENT_PICK})
@@ -108,18 +108,19 @@ def approach_states(
                     out["action"].append(a)
                     out["episode"].append(e)
                     image, bodies = env.camera_image_and_bodies(sizes[0])
-                    if second is not None:
-                        image = np.concatenate([image, views(env, [second], sizes[0])], 0)
-                    out[f"image_{sizes[0]}"].append(image)
                     out["case_pixels"].append(int((bodies == env.case).sum()))
-                    for s in sizes[1:]:
-                        out[f"image_{s}"].append(views(env, [env.camera, *extra], s))
+                    images = {sizes[0]: image} | {s: env.camera_image(s) for s in sizes[1:]}
+                    for s, im in images.items():
+                        if second is not None:
+                            im = np.concatenate([im, seen_by(env, second, s)], 0)
+                        out[f"image_{s}"].append(im)
                 obs, _, done, _, info = env.step(a)
                 if done or info.get("is_success"):
                     break
+        cameras = env.view_cameras
     finally:
         env.close()
-    return {k: np.stack(v) for k, v in out.items()}
+    return {k: np.stack(v) for k, v in out.items()}, cameras
 
 
 class Reader(nn.Module):
@@ -217,6 +218,8 @@ def main() -> None:
 
     camera = parse_camera("--camera", args.camera) if args.camera else None
     second = parse_camera("--second-camera", args.second_camera) if args.second_camera else None
+    if second is not None and args.back_view:
+        ap.error("--second-camera or --back-view: the world's image already holds two views")
     try:
         sizes = [int(s) for s in args.sizes.split(",")]
     except ValueError:
@@ -225,17 +228,17 @@ def main() -> None:
         ap.error(f"--episodes >= {TEST_EVERY}, --reach >= 1 and every size >= 16")
     torch.set_num_threads(1)
     t0 = time.time()
-    data = approach_states(args.episodes, sizes, args.reach, camera, second, args.back_view)
-    camera = camera or (DESK_SIDE_STRIP if args.back_view else DESK_CAMERA)
+    data, cameras = approach_states(
+        args.episodes, sizes, args.reach, camera, second, args.back_view
+    )
     hidden = data["case_pixels"] < HIDDEN_PIXELS
     print(f"{len(data['action'])} approach states from {len(np.unique(data['episode']))} episodes")
     res: dict[str, Any] = {
         "world": {"env": "desk", "domain": "original", "aligned_start": True, "guarded_down": True},
-        "camera": {"eye": list(camera.eye), "target": list(camera.target), "fov": camera.fov},
-        "second_camera": None
-        if second is None
-        else {"eye": list(second.eye), "target": list(second.target), "fov": second.fov},
+        "camera": described(cameras[0]),
+        "second_camera": None if second is None else described(second),
         "back_view": bool(args.back_view),
+        "image_cameras": [described(c) for c in cameras],
         "episodes": args.episodes,
         "episodes_case_on_desk": int(len(np.unique(data["episode"]))),
         "states": int(len(data["action"])),
