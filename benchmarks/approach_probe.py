@@ -45,6 +45,7 @@ from torch import nn  # noqa: E402
 from difvar.envs.base import Camera  # noqa: E402
 from difvar.envs.desk import DESK_CAMERA, DeskEnv  # noqa: E402
 from difvar.envs.desk.layout import INTENT_PICK  # noqa: E402
+from difvar.rl.policy import grid_conv  # noqa: E402
 
 RESULTS = Path(__file__).parent / "results"
 PROBE_SEED = 8383  # episodes apart from training (seed 0) and the other probes
@@ -127,17 +128,11 @@ class Reader(nn.Module):
     """A small CNN on the image, with the robot's state beside its features, and three heads:
     dx and dy (``2 * reach + 1`` classes each) and the solver's action. Stride-2 convolutions
     take a ``size`` px image down to 8 x 8 cells (one more per doubling of 64 px), so a larger
-    image is not averaged away."""
+    image is not averaged away: the ``features-grid`` policy's CNN (:func:`grid_conv`)."""
 
     def __init__(self, size: int, reach: int, channels: int = 3) -> None:
         super().__init__()
-        layers: list[nn.Module] = [nn.Conv2d(channels, 32, 5, stride=2, padding=2), nn.ReLU()]
-        layers += [nn.Conv2d(32, 64, 3, stride=2, padding=1), nn.ReLU()]
-        cells = size // 4
-        while cells > 8:
-            layers += [nn.Conv2d(64, 64, 3, stride=2, padding=1), nn.ReLU()]
-            cells //= 2
-        self.conv = nn.Sequential(*layers, nn.AdaptiveAvgPool2d(8), nn.Flatten())
+        self.conv = grid_conv(channels, size)
         self.body = nn.Sequential(nn.Linear(64 * 8 * 8 + 4, HIDDEN), nn.ReLU())
         self.dx = nn.Linear(HIDDEN, 2 * reach + 1)
         self.dy = nn.Linear(HIDDEN, 2 * reach + 1)

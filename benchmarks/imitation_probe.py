@@ -49,6 +49,7 @@ from difvar.methods.base import run_config  # noqa: E402
 from difvar.representation import load_representation  # noqa: E402
 from difvar.representation.train import REP_FILE  # noqa: E402
 from difvar.rl.evaluate import intrinsic_eval_env, run_episodes  # noqa: E402
+from difvar.rl.policy import EXTRACTORS  # noqa: E402
 from difvar.rl.ppo import POLICY_FILE  # noqa: E402
 from difvar.rl.train import make_ppo  # noqa: E402
 from difvar.utils import write_json  # noqa: E402
@@ -148,7 +149,7 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=20, help="test episodes per intent")
     ap.add_argument(
         "--extractor",
-        choices=["features", "features-keypoints", "keypoints", "nature"],
+        choices=EXTRACTORS,
         default=None,
         help="the fitted policy's extractor (default: the run's)",
     )

@@ -58,6 +58,7 @@ from difvar.methods import get_method  # noqa: E402
 from difvar.methods.base import eval_file_name  # noqa: E402
 from difvar.pipeline import collect, default_sounds, train_rep  # noqa: E402
 from difvar.representation.train import load_representation, rep_file  # noqa: E402
+from difvar.rl.policy import EXTRACTORS  # noqa: E402
 from difvar.utils import atomic_path, read_json, write_json  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -211,9 +212,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=500_000, help="PPO steps of the base policy")
     ap.add_argument("--eval-every", type=int, default=100_000, help="PPO steps between points")
     ap.add_argument("--curve-episodes", type=int, default=20, help="episodes/intent per point")
-    ap.add_argument(
-        "--extractor", default="features", help="features, features-keypoints, keypoints or nature"
-    )
+    ap.add_argument("--extractor", default="features", choices=EXTRACTORS, help="policy extractor")
     ap.add_argument("--n-envs", type=int, default=8)
     ap.add_argument("--pairs", type=int, default=8_000, help="Dif-VAR training pairs")
     ap.add_argument("--rep-epochs", type=int, default=30)

@@ -241,13 +241,21 @@ class PPOConfig(StrictModel):
         description="image features: SB3 NatureCNN, a CNN with spatial soft-argmax keypoints, "
         "an MLP layer on the frozen Dif-VAR image features h^I, or that layer reading h^I and "
         "the keypoints of its own CNN on the raw image (features-keypoints: where things are, "
-        "which h^I does not tell; difvar.rl.policy)",
+        "which h^I does not tell), or that layer reading h^I and the grid of cells of its own "
+        "stride-2 CNN on the raw image (features-grid: the image's layout kept; "
+        "difvar.rl.policy)",
     )
     keypoints: int = Field(
         32, ge=1, description="soft-argmax maps of the keypoints (and features-keypoints) extractor"
     )
     appearance_dim: int = Field(
         64, ge=1, description="keypoints extractor: pooled appearance vector"
+    )
+    grid_channels: int = Field(
+        64, ge=1, description="features-grid extractor: channels of each cell of its CNN's grid"
+    )
+    grid_cells: int = Field(
+        8, ge=1, description="features-grid extractor: the grid is grid_cells x grid_cells"
     )
     features_width: int = Field(
         256, ge=1, description="features extractor: width of its layer on [h^I, v^I, v^S_g, M]"

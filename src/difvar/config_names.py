@@ -33,11 +33,11 @@ Voices = Literal["train", "unseen"]
 """Who speaks the goal commands: training speakers or unseen ones (the paper's test)."""
 VecEnvKind = Literal["sharded", "subproc", "dummy"]
 """How parallel envs run (see :func:`difvar.rl.vec.make_vec_env`)."""
-Extractor = Literal["nature", "keypoints", "features", "features-keypoints"]
+Extractor = Literal["nature", "keypoints", "features", "features-keypoints", "features-grid"]
 """The policy's image features (see :mod:`difvar.rl.policy`)."""
-FEATURE_EXTRACTORS = ("features", "features-keypoints")
+FEATURE_EXTRACTORS = ("features", "features-keypoints", "features-grid")
 """The extractors that read Dif-VAR's frozen image features (``h_image``)."""
-PIXEL_EXTRACTORS = ("nature", "keypoints", "features-keypoints")
+PIXEL_EXTRACTORS = ("nature", "keypoints", "features-keypoints", "features-grid")
 """The extractors that read the raw image (``image``) through a CNN of their own."""
 ImageFeatures = Literal["hidden", "map"]
 """What the ``features`` policy reads of Dif-VAR's image encoder: h^I or its last conv map."""

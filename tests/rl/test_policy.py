@@ -10,6 +10,7 @@ from difvar.rl.policy import (
     SpatialSoftArgmax,
     extractor_kwargs,
     extractor_width,
+    grid_conv,
     policy_kwargs,
     uses_image_features,
     uses_raw_image,
@@ -157,3 +158,40 @@ def test_features_keypoints_extractor_reads_h_image_and_where_things_are_in_the_
         ImageFeatureExtractor(space, width=8)
     with pytest.raises(ValueError, match="features-keypoints"):
         ImageFeatureExtractor(_feature_space(), width=8, keypoints=4)
+
+
+@pytest.mark.parametrize("size, convs", [(32, 2), (64, 3), (128, 4)])
+def test_grid_conv_halves_the_image_down_to_its_cells(size: int, convs: int) -> None:
+    """The grid CNN keeps the image's layout: stride-2 convolutions down to ``cells`` wide,
+    then exactly ``cells x cells`` cells of ``grid_channels`` each, whatever the image size."""
+    net = grid_conv(3, size, grid_channels=5, cells=8)
+    assert sum(isinstance(m, torch.nn.Conv2d) for m in net) == convs
+    assert net(torch.zeros(2, 3, size, size)).shape == (2, 5 * 8 * 8)
+
+
+def test_features_grid_extractor_reads_h_image_and_the_layout_of_the_image() -> None:
+    """``features-grid``: the features layer also reads the cells of its own grid CNN on the
+    raw image; a change of the image alone changes its output, the CNN is trained by the
+    policy's loss, and keypoints and a grid are not asked for at once."""
+    space = gym.spaces.Dict(
+        {**_feature_space().spaces, "image": gym.spaces.Box(0, 255, (3, 32, 32), np.uint8)}
+    )
+    ppo = PPOConfig(extractor="features-grid", features_width=8, grid_channels=3, grid_cells=4)
+    assert uses_image_features(ppo.extractor) and uses_raw_image(ppo.extractor)
+    kw = policy_kwargs(ppo)
+    assert kw["features_extractor_kwargs"] == {"width": 8, "grid": (3, 4)}
+    ex = ImageFeatureExtractor(space, **kw["features_extractor_kwargs"])
+    assert ex.net[0].in_features == 16 + 2 + 4 + 4 + 3 * 4 * 4
+    rng = np.random.default_rng(3)
+    obs = {k: torch.as_tensor(space[k].sample()[None].repeat(3, 0)) for k in space}
+    obs["image"] = torch.as_tensor(rng.integers(0, 256, (3, 3, 32, 32), dtype=np.uint8))
+    out = ex(obs)
+    assert out.shape == (3, 8)
+    other = {**obs, "image": torch.flip(obs["image"], dims=(2,))}
+    assert not torch.allclose(ex(other), out)  # only the image moved
+    out.sum().backward()
+    assert ex.grid is not None and all(p.grad is not None for p in ex.grid.parameters())
+    with pytest.raises(ValueError, match="not both"):
+        ImageFeatureExtractor(space, width=8, keypoints=4, grid=(3, 4))
+    with pytest.raises(ValueError, match="features-grid"):
+        ImageFeatureExtractor(_feature_space(), width=8, grid=(3, 4))

@@ -1,6 +1,7 @@
 import json
 from pathlib import Path
 
+import pytest
 import torch
 from checks import assert_rates_add_up
 from rl_budgets import TINY_PPO, tiny_rl
@@ -85,16 +86,22 @@ def test_features_policy_trains_resumes_and_evaluates(tiny_rep: Path, tmp_path: 
     assert (run / "eval-original-train-voices.json").is_file()
 
 
-def test_features_keypoints_policy_trains_and_evaluates(tiny_rep: Path, tmp_path: Path) -> None:
-    """``features-keypoints`` end to end: the policy sees h^I and the raw image, trains,
-    evaluates, and the served robot's one-module step gives the policy's own greedy action."""
+@pytest.mark.parametrize("extractor", ["features-keypoints", "features-grid"])
+def test_features_and_pixels_policy_trains_and_evaluates(
+    tiny_rep: Path, tmp_path: Path, extractor: str
+) -> None:
+    """``features-keypoints`` and ``features-grid`` end to end: the policy sees h^I and the
+    raw image, trains, evaluates, and the served robot's one-module step gives the policy's own
+    greedy action."""
     from stable_baselines3 import PPO
 
     from difvar.representation import load_representation
     from difvar.serve.robot import ActNet
 
     method = get_method("difvar-flat")
-    ppo = TINY_PPO.model_copy(update={"extractor": "features-keypoints", "keypoints": 4})
+    ppo = TINY_PPO.model_copy(
+        update={"extractor": extractor, "keypoints": 4, "grid_channels": 4, "grid_cells": 4}
+    )
     run = tmp_path / "run"
     assert method.train(tiny_rl(ppo=ppo), run, rep=tiny_rep, progress=False)["steps"] >= 64
     policy = PPO.load(run / "policy.zip")

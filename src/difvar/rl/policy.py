@@ -15,6 +15,10 @@
   CNN on the raw image (the keypoints extractor's convolutions). h^I is trained to tell which
   intent a view shows, not where an object lies (Desk's pill case, placed anywhere in a
   region: ``benchmarks/case_probe.py``); the keypoints give the policy the place.
+* ``"features-grid"``: the same layer reading h^I *and* the flattened cells of a small
+  stride-2 CNN of its own on the raw image (:func:`grid_conv`), the image's layout kept: each
+  cell tells what is at its place. A CNN of this shape reads Desk's last moves to the pill case
+  from the pixels better than keypoints do (``benchmarks/approach_probe.py``).
 """
 
 from __future__ import annotations
@@ -75,6 +79,22 @@ def keypoint_conv(channels: int, keypoints: int) -> nn.Sequential:
     )
 
 
+def grid_conv(channels: int, size: int, grid_channels: int = 64, cells: int = 8) -> nn.Sequential:
+    """The grid CNN: ``(B, channels, size, size)`` -> ``(B, grid_channels * cells**2)``.
+
+    Stride-2 convolutions halve the image until it is ``cells`` wide (two at least, one more per
+    doubling), then an adaptive average pool makes the grid exactly ``cells x cells``, so a
+    larger image is not averaged away into a few cells.
+    """
+    layers: list[nn.Module] = [nn.Conv2d(channels, 32, 5, stride=2, padding=2), nn.ReLU()]
+    layers += [nn.Conv2d(32, grid_channels, 3, stride=2, padding=1), nn.ReLU()]
+    width = size // 4
+    while width > cells:
+        layers += [nn.Conv2d(grid_channels, grid_channels, 3, stride=2, padding=1), nn.ReLU()]
+        width //= 2
+    return nn.Sequential(*layers, nn.AdaptiveAvgPool2d(cells), nn.Flatten())
+
+
 def _image_shape(observation_space: gym.spaces.Dict, who: str) -> tuple[int, int, int]:
     image = observation_space["image"]
     if len(image.shape) != 3:
@@ -132,7 +152,9 @@ class ImageFeatureExtractor(BaseFeaturesExtractor):
     ``s = sqrt(d)``, the same scale as h^I. The robot state is used as it is. With
     ``keypoints = K > 0`` (the ``features-keypoints`` extractor) the layer also reads the
     ``(x, y)`` in [-1, 1] of K soft-argmax keypoints of a CNN of its own on the current raw
-    ``image`` (:func:`keypoint_conv`), trained by the policy's loss: where things are.
+    ``image`` (:func:`keypoint_conv`), trained by the policy's loss: where things are. With
+    ``grid = (C, G) `` (the ``features-grid`` extractor) it reads instead the ``C x G x G``
+    cells of :func:`grid_conv` on the raw image.
 
     Args:
         observation_space: Dict with ``h_image``, with ``keypoints`` an ``image`` (3, H, W)
@@ -141,7 +163,9 @@ class ImageFeatureExtractor(BaseFeaturesExtractor):
         scale_embeddings: multiply ``v_image`` and ``v_goal`` by ``sqrt(d)``.
         frames: views in ``h_image`` and ``v_image`` (``PPOConfig.frame_stack``); each view's
             h^I is layer-normalised on its own.
-        keypoints: K, soft-argmax maps on the raw image (0: the image is not read).
+        keypoints: K, soft-argmax maps on the raw image (0: not these).
+        grid: ``(channels, cells)`` of the grid CNN on the raw image (None: not this); at most
+            one of ``keypoints`` and ``grid``.
     """
 
     def __init__(
@@ -151,6 +175,7 @@ class ImageFeatureExtractor(BaseFeaturesExtractor):
         scale_embeddings: bool = False,
         frames: int = 1,
         keypoints: int = 0,
+        grid: tuple[int, int] | None = None,
     ) -> None:
         if IMAGE_FEATURES_KEY not in observation_space.spaces:
             raise ValueError(
@@ -158,10 +183,13 @@ class ImageFeatureExtractor(BaseFeaturesExtractor):
                 "(IntrinsicRewardVecEnv(image_features=True))"
             )
         has_image = "image" in observation_space.spaces
-        if has_image != (keypoints > 0):
+        if keypoints and grid is not None:
+            raise ValueError("the features extractor reads keypoints or a grid, not both")
+        if has_image != (keypoints > 0 or grid is not None):
             raise ValueError(
-                "the features extractor reads the raw image only with keypoints > 0 (the "
-                f"'features-keypoints' extractor); got keypoints={keypoints} and "
+                "the features extractor reads the raw image only with keypoints > 0 or a grid "
+                f"(the 'features-keypoints' or 'features-grid' extractor); got "
+                f"keypoints={keypoints}, grid={grid} and "
                 f"{'an' if has_image else 'no'} 'image' observation"
             )
         super().__init__(observation_space, features_dim=width)
@@ -174,14 +202,21 @@ class ImageFeatureExtractor(BaseFeaturesExtractor):
         vec_dim = sum(int(observation_space[k].shape[0]) for k in self.vector_keys)
         self.frames = frames
         self.norm = nn.LayerNorm(h_dim // frames)
-        self.conv: nn.Module | None = None
+        self.conv: nn.Module | None = None  # keypoints (parameter names as committed runs')
+        self.grid: nn.Module | None = None
+        image_dim = 0
         if keypoints:
             c, h, w = _image_shape(observation_space, "the features-keypoints extractor")
             self.conv = keypoint_conv(c, keypoints)
             with torch.no_grad():
                 fh, fw = self.conv(torch.zeros(1, c, h, w)).shape[-2:]
             self.soft_argmax = SpatialSoftArgmax(int(fh), int(fw))
-        self.net = nn.Sequential(nn.Linear(h_dim + vec_dim + 2 * keypoints, width), nn.ReLU())
+            image_dim = 2 * keypoints
+        elif grid is not None:
+            c, h, w = _image_shape(observation_space, "the features-grid extractor")
+            self.grid = grid_conv(c, min(h, w), *grid)
+            image_dim = grid[0] * grid[1] ** 2
+        self.net = nn.Sequential(nn.Linear(h_dim + vec_dim + image_dim, width), nn.ReLU())
         per_view = {k: frames if k == STACKED_EMBEDDING else 1 for k in self.vector_keys}
         self.gains = {
             k: (float(observation_space[k].shape[0]) / per_view[k]) ** 0.5
@@ -196,6 +231,8 @@ class ImageFeatureExtractor(BaseFeaturesExtractor):
         parts += [observations[k].flatten(1).float() * self.gains[k] for k in self.vector_keys]
         if self.conv is not None:
             parts.append(self.soft_argmax(self.conv(observations["image"].float())))
+        if self.grid is not None:
+            parts.append(self.grid(observations["image"].float()))
         return self.net(torch.cat(parts, dim=1))
 
 
@@ -206,17 +243,24 @@ def extractor_width(ppo: PPOConfig) -> int:
         "keypoints": ppo.appearance_dim,
         "features": ppo.features_width,
         "features-keypoints": ppo.features_width,
+        "features-grid": ppo.features_width,
     }[ppo.extractor]
 
 
 def extractor_kwargs(
-    name: str, width: int, keypoints: int, scale_embeddings: bool = False, frames: int = 1
+    name: str,
+    width: int,
+    keypoints: int,
+    scale_embeddings: bool = False,
+    frames: int = 1,
+    grid: tuple[int, int] = (64, 8),
 ) -> dict[str, Any]:
     """SB3 ``policy_kwargs`` entries for extractor ``name`` (see :data:`EXTRACTORS`).
 
     ``width`` is the extractor's free width: NatureCNN's output size, the keypoints
     extractor's appearance vector, or the features extractor's layer (the hierarchical policy
-    sizes it to match parameter counts).
+    sizes it to match parameter counts). ``grid`` is the ``features-grid`` CNN's
+    ``(channels, cells)``.
     """
     if name in FEATURE_EXTRACTORS:
         return {
@@ -224,7 +268,8 @@ def extractor_kwargs(
             "features_extractor_kwargs": {"width": width}
             | ({"scale_embeddings": True} if scale_embeddings else {})
             | ({"frames": frames} if frames > 1 else {})
-            | ({"keypoints": keypoints} if name == "features-keypoints" else {}),
+            | ({"keypoints": keypoints} if name == "features-keypoints" else {})
+            | ({"grid": tuple(grid)} if name == "features-grid" else {}),
         }
     if name == "nature":
         return {
@@ -253,7 +298,12 @@ def policy_kwargs(
     width = extractor_width(ppo) if features_dim is None else features_dim
     return {
         **extractor_kwargs(
-            ppo.extractor, width, ppo.keypoints, ppo.scale_embeddings, ppo.frame_stack
+            ppo.extractor,
+            width,
+            ppo.keypoints,
+            ppo.scale_embeddings,
+            ppo.frame_stack,
+            (ppo.grid_channels, ppo.grid_cells),
         ),
         "net_arch": head_arch(ppo.head_width if hidden is None else hidden),
     }
