@@ -257,6 +257,9 @@ class PPOConfig(StrictModel):
     grid_cells: int = Field(
         8, ge=1, description="features-grid extractor: the grid is grid_cells x grid_cells"
     )
+    grid_width: int = Field(
+        128, ge=1, description="features-grid extractor: width of the layer on the grid's cells"
+    )
     features_width: int = Field(
         256, ge=1, description="features extractor: width of its layer on [h^I, v^I, v^S_g, M]"
     )

@@ -170,18 +170,24 @@ def test_grid_conv_halves_the_image_down_to_its_cells(size: int, convs: int) -> 
 
 
 def test_features_grid_extractor_reads_h_image_and_the_layout_of_the_image() -> None:
-    """``features-grid``: the features layer also reads the cells of its own grid CNN on the
-    raw image; a change of the image alone changes its output, the CNN is trained by the
-    policy's loss, and keypoints and a grid are not asked for at once."""
+    """``features-grid``: the features layer also reads a layer on the cells of its own grid CNN
+    on the raw image; a change of the image alone changes its output, the CNN is trained by the
+    policy's loss, SB3's orthogonal initialisation is off (its gain blew the cells up and the
+    fit learnt only the actions' marginal), and keypoints and a grid are not asked for at
+    once."""
     space = gym.spaces.Dict(
         {**_feature_space().spaces, "image": gym.spaces.Box(0, 255, (3, 32, 32), np.uint8)}
     )
-    ppo = PPOConfig(extractor="features-grid", features_width=8, grid_channels=3, grid_cells=4)
+    ppo = PPOConfig(
+        extractor="features-grid", features_width=8, grid_channels=3, grid_cells=4, grid_width=5
+    )
     assert uses_image_features(ppo.extractor) and uses_raw_image(ppo.extractor)
     kw = policy_kwargs(ppo)
-    assert kw["features_extractor_kwargs"] == {"width": 8, "grid": (3, 4)}
+    assert kw["features_extractor_kwargs"] == {"width": 8, "grid": (3, 4, 5)}
+    assert kw["ortho_init"] is False and "ortho_init" not in policy_kwargs(PPOConfig())
     ex = ImageFeatureExtractor(space, **kw["features_extractor_kwargs"])
-    assert ex.net[0].in_features == 16 + 2 + 4 + 4 + 3 * 4 * 4
+    assert ex.net[0].in_features == 16 + 2 + 4 + 4 + 5
+    assert ex.grid is not None and ex.grid[1].in_features == 3 * 4 * 4
     rng = np.random.default_rng(3)
     obs = {k: torch.as_tensor(space[k].sample()[None].repeat(3, 0)) for k in space}
     obs["image"] = torch.as_tensor(rng.integers(0, 256, (3, 3, 32, 32), dtype=np.uint8))
@@ -190,8 +196,8 @@ def test_features_grid_extractor_reads_h_image_and_the_layout_of_the_image() -> 
     other = {**obs, "image": torch.flip(obs["image"], dims=(2,))}
     assert not torch.allclose(ex(other), out)  # only the image moved
     out.sum().backward()
-    assert ex.grid is not None and all(p.grad is not None for p in ex.grid.parameters())
+    assert all(p.grad is not None for p in ex.grid.parameters())
     with pytest.raises(ValueError, match="not both"):
-        ImageFeatureExtractor(space, width=8, keypoints=4, grid=(3, 4))
+        ImageFeatureExtractor(space, width=8, keypoints=4, grid=(3, 4, 5))
     with pytest.raises(ValueError, match="features-grid"):
-        ImageFeatureExtractor(_feature_space(), width=8, grid=(3, 4))
+        ImageFeatureExtractor(_feature_space(), width=8, grid=(3, 4, 5))

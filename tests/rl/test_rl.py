@@ -100,7 +100,13 @@ def test_features_and_pixels_policy_trains_and_evaluates(
 
     method = get_method("difvar-flat")
     ppo = TINY_PPO.model_copy(
-        update={"extractor": extractor, "keypoints": 4, "grid_channels": 4, "grid_cells": 4}
+        update={
+            "extractor": extractor,
+            "keypoints": 4,
+            "grid_channels": 4,
+            "grid_cells": 4,
+            "grid_width": 8,
+        }
     )
     run = tmp_path / "run"
     assert method.train(tiny_rl(ppo=ppo), run, rep=tiny_rep, progress=False)["steps"] >= 64

@@ -153,8 +153,8 @@ class ImageFeatureExtractor(BaseFeaturesExtractor):
     ``keypoints = K > 0`` (the ``features-keypoints`` extractor) the layer also reads the
     ``(x, y)`` in [-1, 1] of K soft-argmax keypoints of a CNN of its own on the current raw
     ``image`` (:func:`keypoint_conv`), trained by the policy's loss: where things are. With
-    ``grid = (C, G) `` (the ``features-grid`` extractor) it reads instead the ``C x G x G``
-    cells of :func:`grid_conv` on the raw image.
+    ``grid = (C, G, W)`` (the ``features-grid`` extractor) it reads instead ``W`` features of
+    the ``C x G x G`` cells of :func:`grid_conv` on the raw image (a linear layer on them).
 
     Args:
         observation_space: Dict with ``h_image``, with ``keypoints`` an ``image`` (3, H, W)
@@ -164,8 +164,8 @@ class ImageFeatureExtractor(BaseFeaturesExtractor):
         frames: views in ``h_image`` and ``v_image`` (``PPOConfig.frame_stack``); each view's
             h^I is layer-normalised on its own.
         keypoints: K, soft-argmax maps on the raw image (0: not these).
-        grid: ``(channels, cells)`` of the grid CNN on the raw image (None: not this); at most
-            one of ``keypoints`` and ``grid``.
+        grid: ``(channels, cells, width)`` of the grid CNN on the raw image and of the layer
+            that reads its cells (None: not this); at most one of ``keypoints`` and ``grid``.
     """
 
     def __init__(
@@ -175,7 +175,7 @@ class ImageFeatureExtractor(BaseFeaturesExtractor):
         scale_embeddings: bool = False,
         frames: int = 1,
         keypoints: int = 0,
-        grid: tuple[int, int] | None = None,
+        grid: tuple[int, int, int] | None = None,
     ) -> None:
         if IMAGE_FEATURES_KEY not in observation_space.spaces:
             raise ValueError(
@@ -214,8 +214,14 @@ class ImageFeatureExtractor(BaseFeaturesExtractor):
             image_dim = 2 * keypoints
         elif grid is not None:
             c, h, w = _image_shape(observation_space, "the features-grid extractor")
-            self.grid = grid_conv(c, min(h, w), *grid)
-            image_dim = grid[0] * grid[1] ** 2
+            # a linear layer of their own first: beside h^I in the one wide layer, thousands of
+            # nearly constant cells drowned its few hundred inputs (the fit to the solver learnt
+            # the actions' marginal only; benchmarks/imitation_probe.py)
+            cells, image_dim = grid[0] * grid[1] ** 2, grid[2]
+            self.grid = nn.Sequential(
+                grid_conv(c, min(h, w), grid[0], grid[1]),
+                nn.Linear(cells, image_dim),
+            )
         self.net = nn.Sequential(nn.Linear(h_dim + vec_dim + image_dim, width), nn.ReLU())
         per_view = {k: frames if k == STACKED_EMBEDDING else 1 for k in self.vector_keys}
         self.gains = {
@@ -253,14 +259,14 @@ def extractor_kwargs(
     keypoints: int,
     scale_embeddings: bool = False,
     frames: int = 1,
-    grid: tuple[int, int] = (64, 8),
+    grid: tuple[int, int, int] = (64, 8, 128),
 ) -> dict[str, Any]:
     """SB3 ``policy_kwargs`` entries for extractor ``name`` (see :data:`EXTRACTORS`).
 
     ``width`` is the extractor's free width: NatureCNN's output size, the keypoints
     extractor's appearance vector, or the features extractor's layer (the hierarchical policy
     sizes it to match parameter counts). ``grid`` is the ``features-grid`` CNN's
-    ``(channels, cells)``.
+    ``(channels, cells, width)``.
     """
     if name in FEATURE_EXTRACTORS:
         return {
@@ -292,7 +298,9 @@ def policy_kwargs(
 ) -> dict[str, Any]:
     """SB3 ``policy_kwargs`` of Dif-VAR's policy: ``ppo.extractor`` of width ``features_dim``
     (default :func:`extractor_width`) and pi / vf heads of ``hidden`` units (default
-    ``ppo.head_width``)."""
+    ``ppo.head_width``). The ``features-grid`` policy keeps PyTorch's initialisation
+    (``ortho_init=False``): SB3's orthogonal one, of gain sqrt(2) per layer, blew the grid CNN's
+    cells on the mostly uniform image up to tens and left half the features layer's units dead."""
     from difvar.rl.ppo import head_arch
 
     width = extractor_width(ppo) if features_dim is None else features_dim
@@ -303,7 +311,7 @@ def policy_kwargs(
             ppo.keypoints,
             ppo.scale_embeddings,
             ppo.frame_stack,
-            (ppo.grid_channels, ppo.grid_cells),
+            (ppo.grid_channels, ppo.grid_cells, ppo.grid_width),
         ),
         "net_arch": head_arch(ppo.head_width if hidden is None else hidden),
-    }
+    } | ({"ortho_init": False} if ppo.extractor == "features-grid" else {})
