@@ -302,6 +302,36 @@ def test_an_aligned_start_puts_the_case_on_the_lattice_of_the_moves(make_world) 
     assert not np.allclose(np.array(offsets), np.round(offsets), atol=1e-3)
 
 
+@pytest.mark.parametrize("domain", ["original", "unseen"])
+def test_a_narrow_case_is_grasped_one_move_off_its_centre_line(make_world, domain: str) -> None:
+    """narrow_case: the fingers close on the pill case from one move off its centre along y
+    (the closing axis) as along x; the default case only from its centre line along y; two
+    moves off, neither."""
+
+    def grasps(e, dx: int, dy: int) -> bool:
+        e.reset(seed=7, options={"goal": D.INTENT_PICK})
+        m = e.mechanics
+        while m.case_parent != "desk":
+            e.reset(seed=int(e.np_random.integers(1000)), options={"goal": D.INTENT_PICK})
+            m = e.mechanics
+        cx, cy = m.case_xyz[:2]
+        m.tip = np.r_[cx + dx * e.action_step, cy + dy * e.action_step, m.case_bottom() + 0.01]
+        m.opening, m.held = D.GRIPPER.max_opening, None
+        found = m.grasp_candidate()
+        return found is not None and found[0] == "case"
+
+    narrow = make_world("desk", domain=domain, narrow_case=True)
+    plain = make_world("desk", domain=domain)
+    assert narrow.layout.case_size[1] == D.NARROW_CASE_WIDTH[domain]
+    assert narrow.layout.case_size[1] < plain.layout.case_size[1]
+    assert narrow.layout.case_size[0::2] == plain.layout.case_size[0::2]
+    for e in (narrow, plain):
+        assert grasps(e, 0, 0) and grasps(e, 1, 0) and grasps(e, -1, 0)
+        assert not grasps(e, 0, 2) and not grasps(e, 2, 0)
+    assert grasps(narrow, 0, 1) and grasps(narrow, -1, -1) and grasps(narrow, 1, 1)
+    assert not grasps(plain, 0, 1) and not grasps(plain, 0, -1)
+
+
 def test_strip_heights_share_the_rows() -> None:
     from difvar.envs.base import strip_heights
 

@@ -10,6 +10,7 @@ collection (:meth:`DeskEnv.exploration_step`) teleports to states whose views co
 from __future__ import annotations
 
 import copy
+import dataclasses
 from typing import Any
 
 import gymnasium as gym
@@ -41,6 +42,7 @@ from difvar.envs.desk.layout import (
     LED_RINGING_RGBA,
     MOVES,
     N_ACTIONS,
+    NARROW_CASE_WIDTH,
     NEAR_CABINET_LO,
     START_NEAR_STEPS,
     START_NEAR_TASK,
@@ -107,6 +109,13 @@ class DeskEnv(CommandEnv):
             its point as before and is then moved onto the lattice; a case in the drawer lies a
             whole number of moves off the drawer's knob along y (the fingers centre on the
             knob when they grasp it). Off by default.
+        narrow_case: the pill case is narrower along the fingers' closing axis
+            (``NARROW_CASE_WIDTH``: 1.5 cm in the original place, 1.8 cm in the unseen one,
+            for 3.5 and 4 cm), so the grasp's margin along y, the axis the world's camera sees
+            in depth (a move is under a pixel), is more than one move, as along x: with
+            ``aligned_start`` the fingers close on it from any of the nine lattice points
+            within one move of its centre, not only the three on its centre line. The camera,
+            which looks along y, sees the case's 7 cm side as before. Off by default.
 
     With ``action_feedback`` (:class:`CommandEnv`) a move against the workspace's bounds or a
     surface, opening open fingers, closing closed ones and "stay" did nothing.
@@ -144,6 +153,7 @@ class DeskEnv(CommandEnv):
         guarded_down: bool = False,
         aligned_start: bool = False,
         back_view: bool = False,
+        narrow_case: bool = False,
         **kwargs: Any,
     ) -> None:
         if start_path_remaining < 1:
@@ -163,6 +173,11 @@ class DeskEnv(CommandEnv):
         if domain not in LAYOUTS:
             raise ValueError(f"domain must be one of {tuple(LAYOUTS)}, got {domain!r}")
         self.layout = LAYOUTS[domain]
+        self.narrow_case = bool(narrow_case)
+        if self.narrow_case:
+            sx, _, sz = self.layout.case_size
+            case_size = (sx, NARROW_CASE_WIDTH[domain], sz)
+            self.layout = dataclasses.replace(self.layout, case_size=case_size)
         self.action_step = float(action_step)
         self.aligned_start = bool(aligned_start)
         self.back_view = bool(back_view)

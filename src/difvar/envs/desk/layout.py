@@ -143,6 +143,11 @@ GRIPPER = GripperGeometry()
 LIFT_HEIGHT = 0.05  # CALVIN's "lifted": more than 5 cm above where it rested
 CASE_DRAWER_DX = (0.05, 0.09)  # case centre behind the drawer front face, when in the drawer
 CASE_DRAWER_DY = 0.06  # |case centre - drawer centre| along y, when in the drawer
+# DeskEnv(narrow_case=True): the case's width along the fingers' closing axis (y) per domain.
+# The grasp's margin along y is (max_opening - width) / 2: 2.25 cm for the original case (3.5
+# cm), under one 3 cm move; at 1.5 cm it is 3.25 cm, so fingers one move off the case's centre
+# line still close on it, as they do along x (finger half-width + half the case's 7 cm length).
+NARROW_CASE_WIDTH = {"original": 0.015, "unseen": 0.018}
 
 # Workspace of the fingertip point (reachable with the gripper pointing down).
 WS_LO = np.array([0.20, -0.36, -0.12])
