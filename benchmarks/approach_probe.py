@@ -42,6 +42,7 @@ import torch  # noqa: E402
 from policy_probe_args import write_probe_result  # noqa: E402
 from torch import nn  # noqa: E402
 
+from difvar.config import PPOConfig  # noqa: E402
 from difvar.envs.base import Camera  # noqa: E402
 from difvar.envs.desk import DESK_CAMERA, DeskEnv  # noqa: E402
 from difvar.envs.desk.layout import INTENT_PICK  # noqa: E402
@@ -132,8 +133,10 @@ class Reader(nn.Module):
 
     def __init__(self, size: int, reach: int, channels: int = 3) -> None:
         super().__init__()
-        self.conv = grid_conv(channels, size)
-        self.body = nn.Sequential(nn.Linear(64 * 8 * 8 + 4, HIDDEN), nn.ReLU())
+        ppo = PPOConfig()  # the features-grid policy's CNN
+        self.conv = grid_conv(channels, size, ppo.grid_channels, ppo.grid_cells)
+        cells = ppo.grid_channels * ppo.grid_cells**2
+        self.body = nn.Sequential(nn.Linear(cells + 4, HIDDEN), nn.ReLU())
         self.dx = nn.Linear(HIDDEN, 2 * reach + 1)
         self.dy = nn.Linear(HIDDEN, 2 * reach + 1)
         self.act = nn.Linear(HIDDEN, N_ACTIONS)

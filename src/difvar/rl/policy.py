@@ -17,8 +17,8 @@
   region: ``benchmarks/case_probe.py``); the keypoints give the policy the place.
 * ``"features-grid"``: the same layer reading h^I *and* the flattened cells of a small
   stride-2 CNN of its own on the raw image (:func:`grid_conv`), the image's layout kept: each
-  cell tells what is at its place. A CNN of this shape reads Desk's last moves to the pill case
-  from the pixels better than keypoints do (``benchmarks/approach_probe.py``).
+  cell tells what is at its place. A CNN of this shape, trained on Desk's approach states
+  alone, reads the last moves to the pill case from the pixels (``benchmarks/approach_probe.py``).
 """
 
 from __future__ import annotations
@@ -79,7 +79,7 @@ def keypoint_conv(channels: int, keypoints: int) -> nn.Sequential:
     )
 
 
-def grid_conv(channels: int, size: int, grid_channels: int = 64, cells: int = 8) -> nn.Sequential:
+def grid_conv(channels: int, size: int, grid_channels: int, cells: int) -> nn.Sequential:
     """The grid CNN: ``(B, channels, size, size)`` -> ``(B, grid_channels * cells**2)``.
 
     Stride-2 convolutions halve the image until it is ``cells`` wide (two at least, one more per
@@ -253,21 +253,28 @@ def extractor_width(ppo: PPOConfig) -> int:
     }[ppo.extractor]
 
 
+def grid_shape(ppo: PPOConfig) -> tuple[int, int, int]:
+    """``(channels, cells, width)`` of the ``features-grid`` extractor as ``ppo`` sets it."""
+    return ppo.grid_channels, ppo.grid_cells, ppo.grid_width
+
+
 def extractor_kwargs(
     name: str,
     width: int,
     keypoints: int,
     scale_embeddings: bool = False,
     frames: int = 1,
-    grid: tuple[int, int, int] = (64, 8, 128),
+    grid: tuple[int, int, int] | None = None,
 ) -> dict[str, Any]:
     """SB3 ``policy_kwargs`` entries for extractor ``name`` (see :data:`EXTRACTORS`).
 
     ``width`` is the extractor's free width: NatureCNN's output size, the keypoints
     extractor's appearance vector, or the features extractor's layer (the hierarchical policy
     sizes it to match parameter counts). ``grid`` is the ``features-grid`` CNN's
-    ``(channels, cells, width)``.
+    ``(channels, cells, width)`` (default: ``PPOConfig``'s).
     """
+    if grid is None:
+        grid = grid_shape(PPOConfig())
     if name in FEATURE_EXTRACTORS:
         return {
             "features_extractor_class": ImageFeatureExtractor,
@@ -311,7 +318,7 @@ def policy_kwargs(
             ppo.keypoints,
             ppo.scale_embeddings,
             ppo.frame_stack,
-            (ppo.grid_channels, ppo.grid_cells, ppo.grid_width),
+            grid_shape(ppo),
         ),
         "net_arch": head_arch(ppo.head_width if hidden is None else hidden),
     } | ({"ortho_init": False} if ppo.extractor == "features-grid" else {})
