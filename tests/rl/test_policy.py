@@ -129,6 +129,22 @@ def test_scaled_embeddings_enter_the_layer_on_the_scale_of_h_image() -> None:
     assert policy_kwargs(ppo)["features_extractor_kwargs"]["scale_embeddings"] is True
 
 
+def _assert_the_image_alone_moves_it(
+    ex: ImageFeatureExtractor, space: gym.spaces.Dict, cnn: torch.nn.Module | None
+) -> None:
+    """A change of the raw image alone (h^I and the vectors the same) changes the extractor's
+    ``(3, 8)`` output, and the policy's loss reaches every parameter of its ``cnn``."""
+    rng = np.random.default_rng(2)
+    obs = {k: torch.as_tensor(space[k].sample()[None].repeat(3, 0)) for k in space}
+    obs["image"] = torch.as_tensor(rng.integers(0, 256, (3, 3, 32, 32), dtype=np.uint8))
+    out = ex(obs)
+    assert out.shape == (3, 8)
+    other = {**obs, "image": torch.flip(obs["image"], dims=(3,))}
+    assert not torch.allclose(ex(other), out)
+    out.sum().backward()
+    assert cnn is not None and all(p.grad is not None for p in cnn.parameters())
+
+
 def test_features_keypoints_extractor_reads_h_image_and_where_things_are_in_the_image() -> None:
     """``features-keypoints``: the features layer also reads K keypoints of its own CNN on the
     raw image, so a change of the image alone (h^I the same) changes its output, and the CNN
@@ -144,15 +160,7 @@ def test_features_keypoints_extractor_reads_h_image_and_where_things_are_in_the_
     assert kw["features_extractor_kwargs"] == {"width": 8, "keypoints": 4}
     ex = ImageFeatureExtractor(space, **kw["features_extractor_kwargs"])
     assert ex.features_dim == 8 and ex.net[0].in_features == 16 + 2 + 4 + 4 + 2 * 4
-    rng = np.random.default_rng(2)
-    obs = {k: torch.as_tensor(space[k].sample()[None].repeat(3, 0)) for k in space}
-    obs["image"] = torch.as_tensor(rng.integers(0, 256, (3, 3, 32, 32), dtype=np.uint8))
-    out = ex(obs)
-    assert out.shape == (3, 8)
-    other = {**obs, "image": torch.flip(obs["image"], dims=(3,))}
-    assert not torch.allclose(ex(other), out)  # only the image moved
-    out.sum().backward()
-    assert all(p.grad is not None for p in ex.conv.parameters())
+    _assert_the_image_alone_moves_it(ex, space, ex.conv)
     # the raw image is read only by the keypoints branch: never silently ignored
     with pytest.raises(ValueError, match="features-keypoints"):
         ImageFeatureExtractor(space, width=8)
@@ -187,16 +195,8 @@ def test_features_grid_extractor_reads_h_image_and_the_layout_of_the_image() -> 
     assert kw["ortho_init"] is False and "ortho_init" not in policy_kwargs(PPOConfig())
     ex = ImageFeatureExtractor(space, **kw["features_extractor_kwargs"])
     assert ex.net[0].in_features == 16 + 2 + 4 + 4 + 5
-    assert ex.grid is not None and ex.grid[1].in_features == 3 * 4 * 4
-    rng = np.random.default_rng(3)
-    obs = {k: torch.as_tensor(space[k].sample()[None].repeat(3, 0)) for k in space}
-    obs["image"] = torch.as_tensor(rng.integers(0, 256, (3, 3, 32, 32), dtype=np.uint8))
-    out = ex(obs)
-    assert out.shape == (3, 8)
-    other = {**obs, "image": torch.flip(obs["image"], dims=(2,))}
-    assert not torch.allclose(ex(other), out)  # only the image moved
-    out.sum().backward()
-    assert all(p.grad is not None for p in ex.grid.parameters())
+    assert ex.grid is not None and ex.grid[1].in_features == 3 * 4 * 4  # the cells' own layer
+    _assert_the_image_alone_moves_it(ex, space, ex.grid)
     with pytest.raises(ValueError, match="not both"):
         ImageFeatureExtractor(space, width=8, keypoints=4, grid=(3, 4, 5))
     with pytest.raises(ValueError, match="features-grid"):
