@@ -1,0 +1,62 @@
+env: row-real
+sounds: synthetic
+method: difvar-flat
+steps: 400000
+n_envs: 8
+vec_env: sharded
+reward: ic+
+image_size: 64
+ppo:
+  learning_rate: 0.0003
+  n_steps: 128
+  batch_size: 256
+  n_epochs: 4
+  gamma: 0.95
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  target_kl: null
+  features_dim: 128
+  extractor: features-grid
+  keypoints: 32
+  appearance_dim: 64
+  grid_channels: 64
+  grid_cells: 8
+  grid_width: 128
+  features_width: 256
+  image_features: hidden
+  head_width: 128
+  scale_embeddings: true
+  frame_stack: 1
+  action_memory: 0
+  self_imitation: 0.0
+  sil_batches: 4
+  sil_value_coef: 0.01
+  sil_capacity: 50000
+  sil_min_return: 1.0
+  ent_coef_final: null
+  ent_anneal_start: 0
+  ent_anneal_end: 0
+checkpoint_every: 100000
+seed: 0
+device: auto
+torch_threads: 1
+env_kwargs:
+  aligned_start: true
+  camera_view: side
+goal_sampling: by_failure
+goal_sampling_floor: 0.2
+goal_sampling_window: 100
+goal_sampling_min_episodes: 10
+goal_augment: 0.5
+start_curriculum:
+  share: 0.0
+  frontier: 0.0
+  first_reach: 4
+  max_reach: 100
+  growth: 1.5
+  raise_at: 0.5
+  lower_at: 0.1
+  window: 20
