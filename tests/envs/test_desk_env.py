@@ -309,16 +309,20 @@ def test_a_narrow_case_is_grasped_one_move_off_its_centre_line(make_world, domai
     moves off, neither."""
 
     def grasps(e, dx: int, dy: int) -> bool:
-        e.reset(seed=7, options={"goal": D.INTENT_PICK})
+        """Open fingers dx, dy moves off the case's centre, at the case's mid-height: does the
+        "close" action grasp it?"""
+        seed = 7
+        e.reset(seed=seed, options={"goal": D.INTENT_PICK})
+        while e.mechanics.case_parent != "desk":
+            seed += 1
+            e.reset(seed=seed, options={"goal": D.INTENT_PICK})
         m = e.mechanics
-        while m.case_parent != "desk":
-            e.reset(seed=int(e.np_random.integers(1000)), options={"goal": D.INTENT_PICK})
-            m = e.mechanics
         cx, cy = m.case_xyz[:2]
-        m.tip = np.r_[cx + dx * e.action_step, cy + dy * e.action_step, m.case_bottom() + 0.01]
+        mid_height = m.case_bottom() + e.layout.case_size[2] / 2
+        m.tip = np.r_[cx + dx * e.action_step, cy + dy * e.action_step, mid_height]
         m.opening, m.held = D.GRIPPER.max_opening, None
-        found = m.grasp_candidate()
-        return found is not None and found[0] == "case"
+        e.step(D.ACT_CLOSE)
+        return m.held == "case"
 
     narrow = make_world("desk", domain=domain, narrow_case=True)
     plain = make_world("desk", domain=domain)
