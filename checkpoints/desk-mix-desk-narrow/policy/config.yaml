@@ -1,7 +1,7 @@
 env: desk
 sounds: mix-desk
 method: difvar-flat
-steps: 300000
+steps: 400000
 n_envs: 8
 vec_env: sharded
 reward: ic+
